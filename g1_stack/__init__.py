@@ -1,0 +1,1 @@
+"""g1-stack runtime: robot interface and backends, simulation, scenarios, metrics, CLI."""

@@ -1,0 +1,1 @@
+"""Simulation: procedural scenes, the MuJoCo world, head camera, monitors, video."""

@@ -1,0 +1,1 @@
+"""The project's robot models (only the Unitree G1 today)."""
