@@ -15,6 +15,8 @@ soles, and the joint torques that transmit it while holding gravity are
     tau = g_a(q) - sum_i J_i,a(q)^T w_i,
 
 sent as LowCmd feed-forward torques beside the joint PD that tracks the reference posture.
+When the reference carries joint accelerations, g_a(q) becomes the inverse dynamics
+(M(q) a + h(q, v))_a of that acceleration, so moving arms do not lag their PD.
 """
 
 from __future__ import annotations
@@ -70,8 +72,10 @@ class StandingBalance:
         self.kd = np.array(C.default_kd()) * self.cfg.kd_scale
 
     def compute(self, est: BaseEstimate, q_ref: np.ndarray, dq_ref: np.ndarray,
-                com_ref_world: np.ndarray) -> BalanceOutput:
-        """One control tick. ``q_ref``/``dq_ref``: (29,) motor order; ``com_ref_world``: (3,)."""
+                com_ref_world: np.ndarray, ddq_ref: np.ndarray | None = None) -> BalanceOutput:
+        """One control tick. ``q_ref``/``dq_ref``/``ddq_ref``: (29,) motor order [rad, rad/s,
+        rad/s^2]; ``com_ref_world``: (3,) [m]. With ``ddq_ref`` the feed-forward holds the
+        inverse dynamics of the reference joint acceleration (base acceleration taken as 0)."""
         m, d, cfg = self.model, self.data, self.cfg
         q, v = est.q, est.v
         pin.computeJointJacobians(m, d, q)
@@ -87,7 +91,12 @@ class StandingBalance:
         tau = np.zeros(C.NUM_MOTORS)
         cop_c, alpha, frame = self._clip_to_support(cop, sole_p, sole_R)
         if cfg.feedforward:
-            g = pin.computeGeneralizedGravity(m, d, q)
+            if ddq_ref is None:
+                g = pin.computeGeneralizedGravity(m, d, q)
+            else:
+                a = np.zeros(m.nv)
+                a[self._va] = ddq_ref
+                g = pin.rnea(m, d, q, v, a)
             f_xy = self.mass * omega**2 * (c[:2] - cop_c)
             jt_w = np.zeros(m.nv)
             origin, R_f = frame

@@ -14,6 +14,8 @@ from typing import Callable
 import mujoco
 import numpy as np
 
+from ..config import ConfigError
+
 SHAPES = ("box", "cylinder", "sphere", "capsule")
 _MJ_SHAPE = {
     "box": mujoco.mjtGeom.mjGEOM_BOX,
@@ -113,6 +115,11 @@ class TableParams:
     object_lateral_m: tuple[float, float] = (0.10, 0.22)  # |y| of the target
     n_distractors: tuple[int, int] = (0, 2)
     walls: bool = False
+
+    def validate(self, path: str) -> None:
+        bad = [s for s in self.object_shapes if s not in SHAPES]
+        if bad or not self.object_shapes:
+            raise ConfigError(f"{path}.object_shapes: {bad or 'empty'} not allowed; allowed: {', '.join(SHAPES)}")
 
 
 @dataclass

@@ -1,0 +1,113 @@
+"""Scenario files (YAML): the task, the scene generator and its parameters, and the settings
+of every part. ``load_scenario`` validates everything and raises ``ScenarioError`` naming the
+file, the field and what is allowed."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from control.balance import BalanceConfig
+from control.ik import IkConfig
+from control.smoothing import SmoothingConfig
+
+from .config import ConfigError, apply_overrides, from_dict
+from .sim.scene import GENERATORS
+
+TASKS = ("pregrasp",)
+HANDS = ("auto", "left", "right")
+
+
+class ScenarioError(ConfigError):
+    """A scenario file is malformed."""
+
+
+@dataclass
+class SceneConfig:
+    kind: str = "table"
+    params: dict = field(default_factory=dict)
+
+    def validate(self, path: str) -> None:
+        if self.kind not in GENERATORS:
+            raise ConfigError(f"{path}.kind: unknown scene generator {self.kind!r}; allowed: {', '.join(GENERATORS)}")
+        self.params_obj = from_dict(GENERATORS[self.kind][0], self.params, f"{path}.params")
+
+
+@dataclass
+class PregraspConfig:
+    """Where the palm goes: beside the target, palm facing it, ``standoff_m`` from its surface."""
+
+    hand: str = "auto"  # auto: the hand on the target's side
+    standoff_m: float = 0.08  # palm centre to the object's surface along the approach axis
+    palm_above_table_m: float = 0.075  # lowest palm-centre height above the table top
+
+    def validate(self, path: str) -> None:
+        if self.hand not in HANDS:
+            raise ConfigError(f"{path}.hand: {self.hand!r} is not allowed; allowed: {', '.join(HANDS)}")
+        if not 0.0 < self.standoff_m < 0.5:
+            raise ConfigError(f"{path}.standoff_m: must be in (0, 0.5) m, got {self.standoff_m}")
+
+
+@dataclass
+class SimConfig:
+    max_duration_s: float = 8.0  # hard stop of the closed loop [s of sim time]
+    stand_before_s: float = 0.5  # balance only, before the reach starts
+    control_dt_s: float = 0.002  # balance + smoothing period (physics is 0.002)
+    settle_speed_m_s: float = 0.005  # palm speed under which the reach counts as settled
+    settle_hold_s: float = 0.5  # ... for this long
+    metrics_dt_s: float = 0.02  # clearance sampling period
+
+    def validate(self, path: str) -> None:
+        if self.control_dt_s < 0.002 or abs(self.control_dt_s / 0.002 - round(self.control_dt_s / 0.002)) > 1e-9:
+            raise ConfigError(f"{path}.control_dt_s: must be a multiple of the 0.002 s physics step, "
+                              f"got {self.control_dt_s}")
+        if self.max_duration_s <= self.stand_before_s:
+            raise ConfigError(f"{path}.max_duration_s: must exceed stand_before_s")
+
+
+@dataclass
+class SuccessConfig:
+    pos_tol_m: float = 0.02
+    ori_tol_rad: float = 0.15
+
+
+@dataclass
+class Scenario:
+    task: str
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    description: str = ""
+    pregrasp: PregraspConfig = field(default_factory=PregraspConfig)
+    ik: IkConfig = field(default_factory=IkConfig)
+    balance: BalanceConfig = field(default_factory=BalanceConfig)
+    smoothing: SmoothingConfig = field(default_factory=SmoothingConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+    success: SuccessConfig = field(default_factory=SuccessConfig)
+    name: str = ""
+
+    def validate(self, path: str) -> None:
+        if self.task not in TASKS:
+            raise ConfigError(f"task: unknown task {self.task!r}; allowed: {', '.join(TASKS)}")
+
+
+def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scenario:
+    """Read and validate a scenario file; ``overrides`` are ``key=value`` strings (``--set``)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(f"{path}: no such scenario file")
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise ScenarioError(f"{path}: not valid YAML: {e}") from None
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"{path}: a scenario file is a mapping with at least 'task' and 'scene'")
+    if "task" not in raw:
+        raise ScenarioError(f"{path}: missing required field 'task'; allowed tasks: {', '.join(TASKS)}")
+    try:
+        raw = apply_overrides(raw, overrides or [])
+        sc = from_dict(Scenario, raw, "")
+    except ConfigError as e:
+        raise ScenarioError(f"{path}: {str(e).lstrip('.')}") from None
+    sc.name = sc.name or path.stem
+    return sc

@@ -1,0 +1,97 @@
+"""Head camera (Unitree's D435 mount) rendering: RGB, depth and segmentation, headless by default.
+
+The planner camera hides the robot's high-poly visual meshes (geom group 2) and turns off
+shadows, reflections and the skybox: on Mesa's software EGL that is about 2 ms per 64x64
+frame instead of about 96 ms (measured on the project's 2-core machine).
+
+Intrinsics of a W x H render with vertical field of view ``fovy``:
+    fy = (H / 2) / tan(fovy / 2),  fx = fy (square pixels),  cx = (W - 1) / 2,  cy = (H - 1) / 2
+in pixels, with the optical axis along the camera's -z (MuJoCo) = +z (OpenCV convention after
+flipping y and z).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from models.g1 import constants as C
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    @property
+    def K(self) -> np.ndarray:
+        return np.array([[self.fx, 0, self.cx], [0, self.fy, self.cy], [0, 0, 1.0]])
+
+
+def intrinsics(model: mujoco.MjModel, camera: str = C.HEAD_CAMERA, width: int = C.HEAD_CAMERA_SIZE_PX,
+               height: int = C.HEAD_CAMERA_SIZE_PX) -> Intrinsics:
+    fovy = np.deg2rad(model.cam_fovy[model.camera(camera).id])
+    fy = 0.5 * height / np.tan(0.5 * fovy)
+    return Intrinsics(width, height, fy, fy, (width - 1) / 2, (height - 1) / 2)
+
+
+class HeadCamera:
+    """Renders the head camera. ``draw_robot_meshes`` shows group 2 (slow on software GL)."""
+
+    def __init__(self, model: mujoco.MjModel, width: int = C.HEAD_CAMERA_SIZE_PX,
+                 height: int = C.HEAD_CAMERA_SIZE_PX, draw_robot_meshes: bool = False):
+        self.model = model
+        self.renderer = mujoco.Renderer(model, height=height, width=width)
+        self.option = mujoco.MjvOption()
+        mujoco.mjv_defaultOption(self.option)
+        if not draw_robot_meshes:
+            self.option.geomgroup[2] = 0
+        self.camera = C.HEAD_CAMERA
+        self.intrinsics = intrinsics(model, self.camera, width, height)
+        scn = self.renderer.scene
+        for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION, mujoco.mjtRndFlag.mjRND_SKYBOX):
+            scn.flags[flag] = 0
+
+    def _update(self, data):
+        self.renderer.update_scene(data, camera=self.camera, scene_option=self.option)
+        scn = self.renderer.scene
+        for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION, mujoco.mjtRndFlag.mjRND_SKYBOX):
+            scn.flags[flag] = 0
+
+    def rgb(self, data: mujoco.MjData) -> np.ndarray:
+        """(H, W, 3) uint8."""
+        self._update(data)
+        return self.renderer.render().copy()
+
+    def depth(self, data: mujoco.MjData) -> np.ndarray:
+        """(H, W) float32 metric depth along the optical axis [m]."""
+        self.renderer.enable_depth_rendering()
+        try:
+            self._update(data)
+            return self.renderer.render().astype(np.float32)
+        finally:
+            self.renderer.disable_depth_rendering()
+
+    def segmentation(self, data: mujoco.MjData) -> np.ndarray:
+        """(H, W) int32 geom id per pixel, -1 for background."""
+        self.renderer.enable_segmentation_rendering()
+        try:
+            self._update(data)
+            seg = self.renderer.render()
+        finally:
+            self.renderer.disable_segmentation_rendering()
+        ids = seg[..., 0].astype(np.int32)
+        ids[seg[..., 1] != int(mujoco.mjtObj.mjOBJ_GEOM)] = -1
+        return ids
+
+    def close(self) -> None:
+        self.renderer.close()

@@ -1,0 +1,109 @@
+"""Ground-truth monitors for metrics: falls, collisions and clearance. Controllers never see these."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from models.g1 import constants as C
+
+from .world import World
+
+FALL_PELVIS_HEIGHT_M = 0.45
+FALL_TILT_RAD = 0.8
+
+
+@dataclass
+class CollisionEvent:
+    t_s: float
+    geom_a: str
+    geom_b: str
+    kind: str  # "self" | "table" | "object" | "wall" | "obstacle" | "floor"
+
+    def as_dict(self) -> dict:
+        return {"t_s": round(self.t_s, 3), "geoms": [self.geom_a, self.geom_b], "kind": self.kind}
+
+
+@dataclass
+class ContactMonitor:
+    """Counts collision events: a robot geom (other than a sole on the floor) starting to touch
+    anything. A pair touching over consecutive checks is one event."""
+
+    world: World
+    events: list[CollisionEvent] = field(default_factory=list)
+    fell: bool = False
+    fall_time_s: float | None = None
+    max_tilt_rad: float = 0.0
+
+    def __post_init__(self):
+        m = self.world.model
+        self._robot = np.zeros(m.ngeom, dtype=bool)
+        self._robot[self.world.robot_geoms] = True
+        self._foot = np.zeros(m.ngeom, dtype=bool)
+        self._foot[self.world.foot_geoms] = True
+        self._kind = {}
+        for kind, ids in self.world.scene_geoms.items():
+            for g in ids:
+                self._kind[int(g)] = kind
+        self._kind[self.world.floor_geom] = "floor"
+        self._active: set[tuple[int, int]] = set()
+        self._pelvis = m.body(C.BASE_BODY).id
+
+    def update(self, data: mujoco.MjData) -> None:
+        m = self.world.model
+        now: set[tuple[int, int]] = set()
+        for i in range(data.ncon):
+            c = data.contact[i]
+            g1, g2 = int(c.geom1), int(c.geom2)
+            r1, r2 = self._robot[g1], self._robot[g2]
+            if not (r1 or r2):
+                continue
+            other = g2 if r1 else g1
+            mine = g1 if r1 else g2
+            if self._foot[mine] and other == self.world.floor_geom:
+                continue
+            pair = (min(g1, g2), max(g1, g2))
+            now.add(pair)
+            if pair not in self._active:
+                kind = "self" if (r1 and r2) else self._kind.get(other, "scene")
+                self.events.append(CollisionEvent(float(data.time), m.geom(mine).name or f"geom{mine}",
+                                                  m.geom(other).name or f"geom{other}", kind))
+                if kind == "floor" and not self.fell:
+                    self.fell, self.fall_time_s = True, float(data.time)
+        self._active = now
+        R = data.xmat[self._pelvis].reshape(3, 3)
+        tilt = float(np.arccos(np.clip(R[2, 2], -1, 1)))
+        self.max_tilt_rad = max(self.max_tilt_rad, tilt)
+        if not self.fell and (data.xpos[self._pelvis][2] < FALL_PELVIS_HEIGHT_M or tilt > FALL_TILT_RAD):
+            self.fell, self.fall_time_s = True, float(data.time)
+
+    @property
+    def collisions(self) -> int:
+        return sum(1 for e in self.events if e.kind != "floor")
+
+
+class ClearanceMonitor:
+    """Minimum distance between the arms (hands included) and the tables and objects [m]."""
+
+    def __init__(self, world: World, max_distance_m: float = 0.5):
+        self.world = world
+        self.distmax = max_distance_m
+        arm = np.concatenate([world.arm_geoms["left"], world.arm_geoms["right"]])
+        scene = np.concatenate([world.scene_geoms.get(k, np.zeros(0, int)) for k in ("table", "object")])
+        self.pairs = [(int(a), int(b)) for a in arm for b in scene]
+        self.min_clearance_m = float(max_distance_m)
+        self._fromto = np.zeros(6)
+
+    def update(self, data: mujoco.MjData) -> float:
+        m = self.world.model
+        best = self.distmax
+        for a, b in self.pairs:
+            # bounding-sphere prefilter: skip pairs that cannot be closer than the current best
+            if np.linalg.norm(data.geom_xpos[a] - data.geom_xpos[b]) - m.geom_rbound[a] - m.geom_rbound[b] > best:
+                continue
+            d = mujoco.mj_geomDistance(m, data, a, b, best, self._fromto)
+            best = min(best, d)
+        self.min_clearance_m = min(self.min_clearance_m, best)
+        return best

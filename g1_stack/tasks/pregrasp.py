@@ -1,0 +1,218 @@
+"""Pre-grasp reach: the G1 stands before a table and brings a palm to the pre-grasp pose
+beside the target object, closed loop in MuJoCo.
+
+The target object's true pose gives the pre-grasp pose (the vision planner replaces this
+later). Timeline: stand (balance only) -> plan the whole-body IK path -> execute it through
+ruckig -> hold until the palm is still -> measure with simulator ground truth.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from control.ik.whole_body import rotation_error_rad
+from control.kinematics import build_pin_model
+from control.reach import ReachController
+from models.g1 import constants as C
+
+from ..robot.mujoco_backend import MujocoRobot
+from ..scenario import PregraspConfig, Scenario
+from ..sim.monitors import ClearanceMonitor, ContactMonitor
+from ..sim.scene import Scene, generate_scene
+from ..sim.world import build_world
+
+
+@dataclass
+class PreGraspTarget:
+    hand: str
+    p_world: np.ndarray  # (3,) palm centre [m]
+    R_world: np.ndarray  # (3, 3) palm frame: x along the fingers, y = approach (palm normal)
+    approach_world: np.ndarray  # (3,)
+
+
+def pregrasp_target(scene: Scene, cfg: PregraspConfig) -> PreGraspTarget:
+    """Palm beside the target, facing it, ``standoff_m`` from its surface, fingers forward.
+
+    The approach is horizontal and lateral in the robot's start frame: the right hand
+    approaches from the object's right (+y), the left hand from its left (-y).
+    """
+    obj = scene.item(scene.target)
+    c = np.array(obj.pos, dtype=float)
+    _, _, yaw = scene.robot_start_xy_yaw
+    fwd = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    left = np.array([-np.sin(yaw), np.cos(yaw), 0.0])
+    y_in_robot = float((c[:2] - np.array(scene.robot_start_xy_yaw[:2])) @ left[:2])
+    hand = cfg.hand if cfg.hand != "auto" else ("right" if y_in_robot < 0 else "left")
+    approach = left if hand == "right" else -left
+    p = c - approach * (obj.half_extent_xy_m() + cfg.standoff_m)
+    tables = scene.of_kind("table")
+    if tables:
+        top = max(t.top_z_m for t in tables)
+        p[2] = max(p[2], top + cfg.palm_above_table_m)
+    R = np.column_stack([fwd, approach, np.cross(fwd, approach)])
+    return PreGraspTarget(hand, p, R, approach)
+
+
+def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: bool = False,
+                 viewer: bool = False, progress=None) -> dict:
+    """One closed-loop pre-grasp episode. Returns the metrics dict (also written to out_dir)."""
+    wall0 = time.perf_counter()
+    scene = generate_scene(scn.scene.kind, scn.scene.params_obj, seed)
+    world = build_world(scene)
+    plan_world = build_world(scene, static_objects=True)
+    obstacles = [int(g) for k in ("table", "object") for g in plan_world.scene_geoms.get(k, [])]
+    robot = MujocoRobot(world)
+    target = pregrasp_target(scene, scn.pregrasp)
+    ctrl = ReachController(build_pin_model(), world.joints, plan_world.model, obstacles, scn.sim.control_dt_s,
+                           scn.ik, scn.balance, scn.smoothing)
+    contacts = ContactMonitor(world)
+    clearance = ClearanceMonitor(world)
+    rec = None
+    if video and out_dir is not None:
+        from ..sim.video import VideoRecorder
+        rec = VideoRecorder(world.model, Path(out_dir) / "video.mp4")
+    view = _open_viewer(world.model, robot.data) if viewer else None
+
+    state = robot.read()
+    ctrl.reset(state, scene.robot_start_xy_yaw)
+    n_metrics = max(1, int(round(scn.sim.metrics_dt_s / scn.sim.control_dt_s)))
+    ik_res = None
+    settled_since = None
+    settle_time = None
+    trace = []
+    loop_wall = 0.0
+    k = 0
+    while robot.time_s < scn.sim.max_duration_s - 1e-9:
+        t_loop = time.perf_counter()
+        state = robot.read()
+        t = robot.time_s
+        if ik_res is None and t >= scn.sim.stand_before_s:
+            ik_res = ctrl.plan_reach(target.p_world, target.R_world, target.hand, t)
+        cmd = ctrl.step(state, t)
+        robot.write(cmd)
+        robot.advance(scn.sim.control_dt_s)
+        contacts.update(robot.data)
+        if k % n_metrics == 0:
+            clearance.update(robot.data)
+            palm = _palm_truth(world.model, robot.data, target.hand)
+            trace.append((t, *palm[0], *ctrl.last_balance.cop_world, *ctrl.last_balance.dcm_world))
+        loop_wall += time.perf_counter() - t_loop
+        if rec is not None:
+            rec.maybe_capture(robot.data, robot.data.xpos[world.model.body("pelvis").id] + np.array([0.15, 0, -0.15]))
+        if view is not None:
+            view.sync()
+        k += 1
+        if contacts.fell:
+            break
+        if ik_res is not None and ctrl.path_done:
+            _, _, speed = ctrl.palm_estimate(target.hand)
+            if speed < scn.sim.settle_speed_m_s:
+                settled_since = t if settled_since is None else settled_since
+                if t - settled_since >= scn.sim.settle_hold_s:
+                    settle_time = t
+                    break
+            else:
+                settled_since = None
+        if progress is not None:
+            progress(robot.time_s / scn.sim.max_duration_s)
+    if rec is not None:
+        rec.close()
+    if view is not None:
+        view.close()
+
+    p_palm, R_palm = _palm_truth(world.model, robot.data, target.hand)
+    pos_err = float(np.linalg.norm(p_palm - target.p_world))
+    ori_err = rotation_error_rad(target.R_world, R_palm)
+    fell = bool(contacts.fell)
+    sim_t = robot.time_s
+    success = (pos_err <= scn.success.pos_tol_m and ori_err <= scn.success.ori_tol_rad and contacts.collisions == 0
+               and not fell)
+    hand_body = C.HAND_BODIES[target.hand]
+    metrics = {
+        "scenario": scn.name,
+        "task": scn.task,
+        "seed": seed,
+        "success": bool(success),
+        "fell": fell,
+        "collisions": contacts.collisions,
+        "min_clearance_m": round(clearance.min_clearance_m, 5),
+        "hand_pos_error_m": round(pos_err, 5),
+        "hand_ori_error_rad": round(ori_err, 5),
+        "real_time_factor": round(sim_t / max(loop_wall, 1e-9), 3),
+        "wall_time_s": round(time.perf_counter() - wall0, 3),
+        "sim_time_s": round(sim_t, 3),
+        "settled": settle_time is not None,
+        "settle_time_s": None if settle_time is None else round(settle_time, 3),
+        "hand": target.hand,
+        "ik_reachable": bool(ik_res.reachable) if ik_res else False,
+        "ik_reason": ik_res.reason if ik_res else "not_planned",
+        "ik_iterations": ik_res.iterations if ik_res else 0,
+        "ik_ms_per_iter": round(ik_res.per_iter_ms, 4) if ik_res else None,
+        "ik_pos_error_m": round(ik_res.pos_error_m, 5) if ik_res else None,
+        "max_tilt_rad": round(contacts.max_tilt_rad, 4),
+        "rejected_cmds": robot.rejected_cmds,
+        "torque_clamp_steps": robot.clamp_steps,
+        "smoother_errors": ctrl.smoother.errors,
+        "collision_events": [e.as_dict() for e in contacts.events[:20]],
+        "final_qpos": [float(x) for x in robot.data.qpos[:36]],
+        "hand_frame": {"body": hand_body, "site": C.PALM_SITES[target.hand],
+                       "pos_in_body_m": list(C.PALM_POS_IN_HAND_M[target.hand]),
+                       "quat_in_body_wxyz": list(C.PALM_QUAT_IN_HAND_WXYZ[target.hand])},
+        "target_hand_pos_world_m": [float(x) for x in target.p_world],
+        "target_hand_rot_world": [[float(x) for x in row] for row in target.R_world],
+        "target_object": {"name": scene.target, "shape": scene.item(scene.target).geoms[0].shape,
+                          "pos_world_m": list(scene.item(scene.target).pos)},
+    }
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
+        np.save(out / "trace.npy", np.array(trace))
+        if video:
+            _plot_trace(np.array(trace), target, out / "reach.png")
+    return metrics
+
+
+def _palm_truth(model: mujoco.MjModel, data: mujoco.MjData, hand: str):
+    sid = model.site(C.PALM_SITES[hand]).id
+    return data.site_xpos[sid].copy(), data.site_xmat[sid].reshape(3, 3).copy()
+
+
+def _open_viewer(model, data):
+    try:
+        import mujoco.viewer
+        return mujoco.viewer.launch_passive(model, data)
+    except Exception as e:  # no display, no GLFW
+        raise RuntimeError(f"--viewer needs a display (DISPLAY set, GLFW working): {e}") from None
+
+
+def _plot_trace(trace: np.ndarray, target: PreGraspTarget, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if len(trace) == 0:
+        return
+    t = trace[:, 0]
+    err = np.linalg.norm(trace[:, 1:4] - target.p_world, axis=1)
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.5))
+    ax[0].plot(t, 100 * err)
+    ax[0].axhline(2.0, color="r", ls="--", lw=0.8, label="2 cm success")
+    ax[0].set(xlabel="t [s]", ylabel="palm error [cm]", title="palm to pre-grasp target", yscale="log")
+    ax[0].legend()
+    ax[1].plot(t, trace[:, 4], label="CoP x")
+    ax[1].plot(t, trace[:, 6], label="DCM x")
+    ax[1].plot(t, trace[:, 5], label="CoP y")
+    ax[1].plot(t, trace[:, 7], label="DCM y")
+    ax[1].set(xlabel="t [s]", ylabel="[m]", title="balance: commanded CoP and measured DCM")
+    ax[1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
