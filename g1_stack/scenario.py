@@ -52,7 +52,7 @@ class PregraspConfig:
 
 @dataclass
 class SimConfig:
-    max_duration_s: float = 8.0  # hard stop of the closed loop [s of sim time]
+    max_duration_s: float = 12.0  # hard stop of the closed loop [s of sim time]
     stand_before_s: float = 0.5  # balance only, before the reach starts
     control_dt_s: float = 0.002  # balance + smoothing period (physics is 0.002)
     settle_speed_m_s: float = 0.005  # palm speed under which the reach counts as settled

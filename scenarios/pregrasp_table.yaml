@@ -15,7 +15,7 @@ pregrasp:
   hand: auto
   standoff_m: 0.08
 sim:
-  max_duration_s: 6.0
+  max_duration_s: 12.0
 success:
   pos_tol_m: 0.02
   ori_tol_rad: 0.15

@@ -41,7 +41,7 @@ class IkConfig:
     hand_orientation_cost: float = 3.0
     com_cost: float = 20.0
     pelvis_orientation_cost: float = 0.1
-    torso_orientation_cost: float = 0.1
+    torso_orientation_cost: float = 0.5
     posture_cost: float = 0.02
     damping: float = 1e-3
     leg_velocity_rad_s: float = 0.3

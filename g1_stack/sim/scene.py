@@ -62,9 +62,15 @@ class SceneItem:
         return float(g.size[0]) if g.shape != "box" else float(g.size[1])
 
     def half_height_m(self) -> float:
+        """Half height of a single-geom object [m]."""
         g = self.geoms[0]
-        return {"box": g.size[2] if len(g.size) > 2 else g.size[0], "sphere": g.size[0],
-                "cylinder": g.size[1], "capsule": g.size[1] + g.size[0]}[g.shape]
+        if g.shape == "box":
+            return float(g.size[2])
+        if g.shape == "sphere":
+            return float(g.size[0])
+        if g.shape == "cylinder":
+            return float(g.size[1])
+        return float(g.size[1] + g.size[0])  # capsule: half length of the axis + radius
 
 
 @dataclass
@@ -194,8 +200,10 @@ def _table_scene(p: TableParams, rng: np.random.Generator, seed: int) -> Scene:
         yaw = float(rng.uniform(-np.pi, np.pi)) if shape == "box" else 0.0
         if k == 0:
             yaw = 0.0  # the target box is axis-aligned so its side faces the palm
-        scene.items.append(SceneItem(f"obj{k}", "object", (x, y, height + hh), yaw,
-                                     [_object_geom(shape, r, hh, rgba)], movable=True, color=cname))
+        geom = _object_geom(shape, r, hh, rgba)
+        item = SceneItem(f"obj{k}", "object", (x, y, 0.0), yaw, [geom], movable=True, color=cname)
+        item.pos = (x, y, height + item.half_height_m())
+        scene.items.append(item)
         placed.append((x, y, r))
     scene.target = "obj0"
     if p.walls:

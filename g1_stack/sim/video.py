@@ -12,7 +12,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 class VideoRecorder:
-    def __init__(self, model: mujoco.MjModel, path: Path, fps: int = 25, width: int = 640, height: int = 480,
+    def __init__(self, model: mujoco.MjModel, path: Path, fps: int = 25, width: int = 480, height: int = 360,
                  azimuth_deg: float = 135.0, elevation_deg: float = -20.0, distance_m: float = 2.2):
         try:
             import imageio.v2 as imageio

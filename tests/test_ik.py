@@ -1,0 +1,98 @@
+"""Whole-body IK: converges on reachable targets made by forward kinematics, reports
+unreachable ones with the closest feasible pose, keeps feet fixed and stays collision-free."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from control.ik import IkConfig, PreGraspIK
+from g1_stack.sim.world import place_robot
+from models.g1 import constants as C
+
+
+def _stand(world):
+    d = mujoco.MjData(world.model)
+    place_robot(world, d)
+    return d
+
+
+def _palm(model, qpos, hand):
+    d = mujoco.MjData(model)
+    d.qpos[:] = qpos
+    mujoco.mj_kinematics(model, d)
+    s = model.site(C.PALM_SITES[hand]).id
+    return d.site_xpos[s].copy(), d.site_xmat[s].reshape(3, 3).copy(), d
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_converges_on_random_reachable_targets(flat_world, seed):
+    """Targets are palm poses of random arm configurations (reachable by construction)."""
+    m = flat_world.model
+    d = _stand(flat_world)
+    rng = np.random.default_rng(seed)
+    hand = "right" if seed % 2 else "left"
+    q_goal = d.qpos.copy()
+    joints = C.RIGHT_ARM_JOINTS if hand == "right" else C.LEFT_ARM_JOINTS
+    for name in joints:
+        a = m.joint(name).qposadr[0]
+        lo, hi = m.jnt_range[m.joint(name).id]
+        q_goal[a] = np.clip(q_goal[a] + rng.uniform(-0.5, 0.5), lo + 0.05, hi - 0.05)
+    p_t, R_t, _ = _palm(m, q_goal, hand)
+    cfg = IkConfig(approach_back_m=0.0, approach_up_m=0.0, pos_tol_m=0.005)
+    res = PreGraspIK(m, hand, cfg).solve(d.qpos.copy(), p_t, R_t)
+    assert res.reachable, res.reason
+    assert res.pos_error_m <= cfg.pos_tol_m and res.ori_error_rad <= cfg.ori_tol_rad
+    p, R, dd = _palm(m, res.qpos, hand)  # independent recomputation from the returned qpos
+    assert np.linalg.norm(p - p_t) <= cfg.pos_tol_m + 1e-9
+    # feet did not move (hard equality constraints)
+    d0 = _stand(flat_world)
+    for s in ("left", "right"):
+        sid = m.site(C.FOOT_SITES[s]).id
+        np.testing.assert_allclose(dd.site_xpos[sid], d0.site_xpos[sid], atol=2e-3)
+
+
+def test_unreachable_target_is_reported_with_closest_feasible_pose(flat_world):
+    m = flat_world.model
+    d = _stand(flat_world)
+    p_t = np.array([1.5, -0.3, 0.9])  # 1.5 m ahead: out of reach while both feet stay put
+    res = PreGraspIK(m, "right", IkConfig(max_iters=300)).solve(d.qpos.copy(), p_t, np.eye(3))
+    assert not res.reachable
+    assert res.reason in ("stalled", "max_iters")
+    assert res.pos_error_m > 0.5
+    p, _, _ = _palm(m, res.qpos, "right")
+    np.testing.assert_allclose(p, res.hand_pos_world, atol=1e-9)
+    # the closest feasible pose is within joint limits and closer than where it started
+    for js in C.JOINTS:
+        a = m.joint(js.name).qposadr[0]
+        assert js.q_min_rad - 1e-6 <= res.qpos[a] <= js.q_max_rad + 1e-6
+    p0, _, _ = _palm(m, d.qpos, "right")
+    assert np.linalg.norm(p - p_t) < np.linalg.norm(p0 - p_t) - 0.1
+
+
+def test_pregrasp_path_keeps_clear_of_table_and_objects(plan_world, table_scene):
+    from g1_stack.scenario import PregraspConfig
+    from g1_stack.tasks.pregrasp import pregrasp_target
+
+    m = plan_world.model
+    d = _stand(plan_world)
+    tgt = pregrasp_target(table_scene, PregraspConfig())
+    obst = [int(g) for k in ("table", "object") for g in plan_world.scene_geoms[k]]
+    cfg = IkConfig()
+    res = PreGraspIK(m, tgt.hand, cfg, obst).solve(d.qpos.copy(), tgt.p_world, tgt.R_world)
+    assert res.reachable, res.reason
+    assert res.per_iter_ms < 5.0  # generous: the benchmark tracks the real figure
+    arm = [int(g) for g in plan_world.arm_geoms[tgt.hand]]
+    ft = np.zeros(6)
+    dd = mujoco.MjData(m)
+    worst = np.inf
+    for q in res.path:
+        dd.qpos[:] = q
+        mujoco.mj_forward(m, dd)
+        worst = min(worst, min(mujoco.mj_geomDistance(m, dd, a, b, 0.3, ft) for a in arm for b in obst))
+    assert worst > 0.0, f"IK path penetrates an obstacle by {-worst:.4f} m"
+    assert worst >= cfg.final_clearance_m - 0.01
+
+
+def test_bad_hand_name_is_rejected(flat_world):
+    with pytest.raises(ValueError, match="hand must be 'left' or 'right'"):
+        PreGraspIK(flat_world.model, "middle")

@@ -1,0 +1,95 @@
+"""Every scenario file loads, steps and stays finite; malformed files give documented errors;
+scenes are reproducible from their seed."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from g1_stack.scenario import ScenarioError, load_scenario
+from g1_stack.sim.scene import generate_scene
+
+SCENARIOS = sorted(Path(__file__).resolve().parents[1].joinpath("scenarios").glob("*.yaml"))
+
+
+def test_there_are_scenarios():
+    assert SCENARIOS
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
+def test_scenario_loads_steps_and_stays_finite(path):
+    from control.kinematics import build_pin_model
+    from control.reach import ReachController
+    from g1_stack.robot.mujoco_backend import MujocoRobot
+    from g1_stack.sim.world import build_world
+
+    scn = load_scenario(path)
+    scene = generate_scene(scn.scene.kind, scn.scene.params_obj, 0)
+    world = build_world(scene)
+    robot = MujocoRobot(world)
+    ctrl = ReachController(build_pin_model(), world.joints, build_world(scene, static_objects=True).model, [],
+                           scn.sim.control_dt_s, scn.ik, scn.balance, scn.smoothing)
+    ctrl.reset(robot.read(), scene.robot_start_xy_yaw)
+    for _ in range(100):  # 0.2 s closed loop
+        robot.write(ctrl.step(robot.read(), robot.time_s))
+        robot.advance(scn.sim.control_dt_s)
+    assert np.all(np.isfinite(robot.data.qpos)) and np.all(np.isfinite(robot.data.qvel))
+    assert robot.data.qpos[2] > 0.7
+
+
+BAD = [
+    ("scene: {kind: table}\n", "missing required field 'task'"),
+    ("task: juggle\n", "unknown task 'juggle'; allowed: pregrasp"),
+    ("task: pregrasp\nscene: {kind: tabel}\n", "scene.kind: unknown scene generator 'tabel'; allowed: flat, table, room"),
+    ("task: pregrasp\nscene: {kind: table, params: {table_hieght_m: [0.6, 0.7]}}\n",
+     "scene.params: unknown field 'table_hieght_m'; allowed fields: table_distance_m"),
+    ("task: pregrasp\nscene: {kind: table, params: {table_height_m: [0.8, 0.6]}}\n", "needs min <= max"),
+    ("task: pregrasp\nscene: {kind: table, params: {object_shapes: [box, donut]}}\n",
+     "scene.params.object_shapes: ['donut'] not allowed; allowed: box, cylinder, sphere, capsule"),
+    ("task: pregrasp\npregrasp: {hand: both}\n", "pregrasp.hand: 'both' is not allowed; allowed: auto, left, right"),
+    ("task: pregrasp\nik: {max_iters: lots}\n", "ik.max_iters: expected an integer, got 'lots'"),
+    ("task: pregrasp\nsim: {control_dt_s: 0.003}\n", "sim.control_dt_s: must be a multiple of the 0.002 s physics step"),
+    ("task: pregrasp\nbalance: 3\n", "balance: expected a mapping of fields"),
+    ("- just\n- a list\n", "a scenario file is a mapping"),
+    ("task: [unclosed\n", "not valid YAML"),
+]
+
+
+@pytest.mark.parametrize("text,message", BAD, ids=[m[:30] for _, m in BAD])
+def test_malformed_scenarios_name_the_field_and_allowed_values(tmp_path, text, message):
+    p = tmp_path / "bad.yaml"
+    p.write_text(text)
+    with pytest.raises(ScenarioError) as e:
+        load_scenario(p)
+    assert message in str(e.value)
+    assert str(p) in str(e.value)
+
+
+def test_overrides_apply_and_are_validated():
+    path = SCENARIOS[0]
+    s = load_scenario(path, ["ik.hand_position_cost=7", "scene.params.n_distractors=[1, 1]"])
+    assert s.ik.hand_position_cost == 7.0
+    with pytest.raises(ScenarioError, match="ik: unknown field 'nope'"):
+        load_scenario(path, ["ik.nope=1"])
+
+
+@pytest.mark.parametrize("kind", ["flat", "table", "room"])
+def test_scenes_are_reproducible_from_seed(kind):
+    from g1_stack.sim.scene import GENERATORS
+
+    params = GENERATORS[kind][0]()
+    a, b, c = generate_scene(kind, params, 5), generate_scene(kind, params, 5), generate_scene(kind, params, 6)
+    assert a == b
+    if kind != "flat":
+        assert a != c and len(a.items) > 0
+
+
+def test_table_scene_places_target_on_table_within_reach_ranges():
+    from g1_stack.sim.scene import TableParams
+
+    p = TableParams()
+    for seed in range(20):
+        sc = generate_scene("table", p, seed)
+        table, obj = sc.item("table0"), sc.item(sc.target)
+        assert obj.pos[2] == pytest.approx(table.top_z_m + obj.half_height_m())
+        assert p.object_lateral_m[0] <= abs(obj.pos[1]) <= p.object_lateral_m[1]
