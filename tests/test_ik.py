@@ -57,7 +57,7 @@ def test_unreachable_target_is_reported_with_closest_feasible_pose(flat_world):
     p_t = np.array([1.5, -0.3, 0.9])  # 1.5 m ahead: out of reach while both feet stay put
     res = PreGraspIK(m, "right", IkConfig(max_iters=300)).solve(d.qpos.copy(), p_t, np.eye(3))
     assert not res.reachable
-    assert res.reason in ("stalled", "max_iters")
+    assert res.reason in ("stalled", "max_iters", "com_outside_support")
     assert res.pos_error_m > 0.5
     p, _, _ = _palm(m, res.qpos, "right")
     np.testing.assert_allclose(p, res.hand_pos_world, atol=1e-9)

@@ -11,8 +11,9 @@ the hand and arm clear of the table, the objects and the robot's own body at eve
 - pelvis and torso orientation near upright; posture regularisation toward standing.
 
 Convergence to tolerance gives ``reachable=True``. Otherwise (the error stalls, iterations run
-out, or the CoM leaves the support polygon) the result says ``reachable=False`` with a reason
-and the closest feasible configuration found; the caller decides what to do with it.
+out, or the next step would take the CoM out of the support polygon) the result says
+``reachable=False`` with a reason and the closest feasible configuration found (limits,
+collisions and balance all respected); the caller decides what to do with it.
 """
 
 from __future__ import annotations
@@ -179,9 +180,8 @@ class PreGraspIK:
         pe, oe = self._errors(conf, p_target_world, R_target_world)
         com = conf.data.subtree_com[1].copy()
         reachable = reason == "converged"
-        if reachable and not self._com_in_support(conf, com):
-            reachable, reason = False, "com_outside_support"
-            notes.append("the CoM left the support polygon before the hand reached its target")
+        if reason == "com_outside_support":
+            notes.append("the CoM would leave the support polygon: stopped at the last balanced pose")
         T = conf.get_transform_frame_to_world(self.palm_site, "site")
         return IkResult(reachable, reason, conf.q.copy(), np.array(path), cfg.dt_s,
                         T.translation().copy(), T.rotation().as_matrix().copy(), pe, oe, com, iters, dt,
@@ -196,7 +196,11 @@ class PreGraspIK:
         for it in range(1, max(max_iters, 1) + 1):
             v = mink.solve_ik(conf, tasks, cfg.dt_s, cfg.solver, damping=cfg.damping,
                               limits=limits, constraints=self.constraints)
+            q_prev = conf.q.copy()
             conf.integrate_inplace(v, cfg.dt_s)
+            if not self._com_in_support(conf, conf.data.subtree_com[1]):
+                conf.update(q_prev)  # a pose the robot cannot stand in is not feasible: stop before it
+                return "com_outside_support", it
             path.append(conf.q.copy())
             pe, oe = self._errors(conf, p_t, R_t)
             if pe <= pos_tol and oe <= ori_tol:
