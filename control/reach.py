@@ -10,8 +10,6 @@ scene with objects where the task says they are). Pipeline per control tick:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import mujoco
 import numpy as np
 import pinocchio as pin
@@ -25,16 +23,6 @@ from .estimation import BaseEstimate, LegOdometry
 from .ik import IkConfig, IkResult, PreGraspIK
 from .kinematics import PALM_FRAMES, pin_to_mj_qpos
 from .smoothing import JointSmoother, SmoothingConfig
-
-
-@dataclass
-class ReachTrace:
-    """What the controller did at one tick (for plots)."""
-
-    t_s: float
-    cop: np.ndarray
-    dcm: np.ndarray
-    com_ref: np.ndarray
 
 
 class ReachController:

@@ -63,3 +63,15 @@ def test_cli_rejects_bad_seeds_and_bad_overrides(tmp_path, capsys):
     assert "selects no seed" in capsys.readouterr().err
     assert main(["run", "scenarios/pregrasp_table.yaml", "--out", str(tmp_path), "--set", "ik.bogus=1"]) == 2
     assert "ik: unknown field 'bogus'" in capsys.readouterr().err
+
+
+def test_sweep_writes_csv_and_plot(tmp_path):
+    import csv
+
+    out = tmp_path / "sweep"
+    assert main(["sweep", "scenarios/pregrasp_table.yaml", "--set", "pregrasp.standoff_m=0.08,0.3",
+                 "--seeds", "0:1", "--out", str(out), "--jobs", "1"]) == 0
+    rows = list(csv.DictReader(open(out / "sweep.csv")))
+    assert [r["pregrasp.standoff_m"] for r in rows] == ["0.08", "0.3"]
+    assert (out / "sweep.png").stat().st_size > 1000
+    assert all(0.0 <= float(r["success_rate"]) <= 1.0 for r in rows)

@@ -56,8 +56,8 @@ class SceneItem:
     top_z_m: float = 0.0  # for tables: height of the top surface
 
     def half_extent_xy_m(self) -> float:
-        """Horizontal radius of a single-geom object (box: half diagonal of its footprint is
-        not used; the half size along the approach axis is what pre-grasp needs)."""
+        """Half size of a single-geom object along the robot's lateral axis [m] (the radius
+        of round shapes; a target box is axis-aligned, so its y half size)."""
         g = self.geoms[0]
         return float(g.size[0]) if g.shape != "box" else float(g.size[1])
 

@@ -30,10 +30,6 @@ class World:
     scene_geoms: dict[str, np.ndarray] = field(default_factory=dict)  # per item kind
     floor_geom: int = -1
 
-    def item_geoms(self, name: str) -> np.ndarray:
-        ids = [g for g in range(self.model.ngeom) if (self.model.geom(g).name or "").startswith(name + "/")]
-        return np.array(ids, dtype=int)
-
 
 def build_world(scene: Scene, static_objects: bool = False) -> World:
     """Compile G1 + scene. ``static_objects`` welds objects in place (the planning world)."""

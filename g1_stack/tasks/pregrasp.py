@@ -60,7 +60,7 @@ def pregrasp_target(scene: Scene, cfg: PregraspConfig) -> PreGraspTarget:
 
 
 def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: bool = False,
-                 viewer: bool = False, progress=None) -> dict:
+                 viewer: bool = False) -> dict:
     """One closed-loop pre-grasp episode. Returns the metrics dict (also written to out_dir)."""
     wall0 = time.perf_counter()
     scene = generate_scene(scn.scene.kind, scn.scene.params_obj, seed)
@@ -119,8 +119,6 @@ def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
                     break
             else:
                 settled_since = None
-        if progress is not None:
-            progress(robot.time_s / scn.sim.max_duration_s)
     if rec is not None:
         rec.close()
     if view is not None:
