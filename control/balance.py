@@ -59,6 +59,30 @@ class BalanceOutput:
     dcm_world: np.ndarray  # (2,) measured capture point [m]
 
 
+def contact_torques(model: pin.Model, data, q: np.ndarray, v: np.ndarray, joint_cols: np.ndarray,
+                    contacts, ddq_ref: np.ndarray | None = None) -> np.ndarray:
+    """Joint torques that hold the robot's dynamics while the soles carry the given forces.
+
+    ``contacts``: (sole frame id, force (3,) world [N], centre of pressure (2,) world [m]).
+    ``data`` must hold forward kinematics and joint Jacobians at ``q``. Returns (n_joints,)
+    torques in the order of ``joint_cols``: tau = (M a + h)_a - sum_i J_i,a^T w_i, with
+    w_i the force at the CoP expressed at the sole frame (LOCAL_WORLD_ALIGNED).
+    """
+    if ddq_ref is None:
+        g = pin.computeGeneralizedGravity(model, data, q)
+    else:
+        a = np.zeros(model.nv)
+        a[joint_cols] = ddq_ref
+        g = pin.rnea(model, data, q, v, a)
+    jt_w = np.zeros(model.nv)
+    for f, force, cop in contacts:
+        o = data.oMf[f].translation
+        r = np.array([cop[0] - o[0], cop[1] - o[1], 0.0])
+        wrench = np.concatenate([force, np.cross(r, force)])
+        jt_w += pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED).T @ wrench  # (nv,)
+    return (g - jt_w)[joint_cols]
+
+
 class StandingBalance:
     def __init__(self, model: pin.Model, table: JointTable, config: BalanceConfig | None = None):
         self.cfg = config or BalanceConfig()
@@ -91,25 +115,16 @@ class StandingBalance:
         tau = np.zeros(C.NUM_MOTORS)
         cop_c, alpha, frame = self._clip_to_support(cop, sole_p, sole_R)
         if cfg.feedforward:
-            if ddq_ref is None:
-                g = pin.computeGeneralizedGravity(m, d, q)
-            else:
-                a = np.zeros(m.nv)
-                a[self._va] = ddq_ref
-                g = pin.rnea(m, d, q, v, a)
             f_xy = self.mass * omega**2 * (c[:2] - cop_c)
-            jt_w = np.zeros(m.nv)
             origin, R_f = frame
+            contacts = []
             for i, f in enumerate(self._soles):
                 force = alpha[i] * np.array([f_xy[0], f_xy[1], self.mass * GRAVITY])
                 # this sole's own CoP: the commanded x (feet frame), its own centre line in y
                 local = R_f.T @ (sole_p[i][:2] - origin)
                 p_i = origin + R_f @ np.array([(R_f.T @ (cop_c - origin))[0], local[1]])
-                r = np.array([p_i[0] - sole_p[i][0], p_i[1] - sole_p[i][1], 0.0])
-                wrench = np.concatenate([force, np.cross(r, force)])
-                J = pin.getFrameJacobian(m, d, f, pin.LOCAL_WORLD_ALIGNED)  # (6, nv)
-                jt_w += J.T @ wrench
-            tau = (g - jt_w)[self._va]
+                contacts.append((f, force, p_i))
+            tau = contact_torques(m, d, q, v, self._va, contacts, ddq_ref)
         return BalanceOutput(np.asarray(q_ref, float), np.asarray(dq_ref, float), tau, self.kp, self.kd,
                              cop_c, xi)
 

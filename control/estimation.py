@@ -28,33 +28,61 @@ class BaseEstimate:
 
 
 class LegOdometry:
-    """Standing leg odometry: base position from the soles' fixed world poses."""
+    """Leg odometry: the base pose from the soles in contact, each anchored where it landed.
+
+    The contact schedule comes from the controller (``set_contacts``): standing, both soles
+    are anchored; walking, the stance sole is. A sole that lands is anchored at its estimated
+    position, on the floor plane (``floor_z``).
+    """
 
     def __init__(self, model: pin.Model, table: JointTable):
         self.model = model
         self.data = model.createData()
         self.table = table
-        self._sole_ids = [model.getFrameId(SOLE_FRAMES[s]) for s in ("left", "right")]
-        self._p_sole_world: list[np.ndarray] | None = None
+        self._sole_ids = {s: model.getFrameId(SOLE_FRAMES[s]) for s in ("left", "right")}
+        self._anchor: dict[str, np.ndarray | None] = {"left": None, "right": None}
         self._slots = table.motor
+        self.floor_z = 0.0
+        self._last: BaseEstimate | None = None
 
     def joint_state(self, state) -> tuple[np.ndarray, np.ndarray]:
         ms = state.motor_state
         return ms.q[self._slots].astype(float), ms.dq[self._slots].astype(float)
 
     def reset(self, state, start_xy_yaw: tuple[float, float, float], floor_z: float = 0.0) -> None:
-        """Anchor the soles in the world: the robot stands at ``start_xy_yaw`` on a floor at ``floor_z``."""
+        """Anchor both soles: the robot stands at ``start_xy_yaw`` on a floor at ``floor_z``."""
         q_m, _ = self.joint_state(state)
         quat = np.asarray(state.imu_state.quaternion, dtype=float)
         q = joints_to_pin(self.table, q_m, np.zeros(3), quat)
         pin.framesForwardKinematics(self.model, self.data, q)
-        soles = [self.data.oMf[f].translation.copy() for f in self._sole_ids]
+        soles = {s: self.data.oMf[f].translation.copy() for s, f in self._sole_ids.items()}
         x, y, _ = start_xy_yaw
-        z = floor_z - min(p[2] for p in soles)
-        self._p_sole_world = [p + np.array([x, y, z]) for p in soles]
+        z = floor_z - min(p[2] for p in soles.values())
+        self.floor_z = floor_z
+        self._anchor = {s: p + np.array([x, y, z]) for s, p in soles.items()}
+
+    def set_contacts(self, left: bool, right: bool) -> None:
+        """Declare which soles are on the ground from now on (the contact schedule)."""
+        for side, on in (("left", left), ("right", right)):
+            if not on:
+                self._anchor[side] = None
+            elif self._anchor[side] is None:
+                if self._last is None:
+                    raise RuntimeError("LegOdometry: a sole can only land after an update()")
+                p = self._last_sole_world(side)
+                self._anchor[side] = np.array([p[0], p[1], self.floor_z])  # the sole lands on the floor
+        if all(a is None for a in self._anchor.values()):
+            raise ValueError("LegOdometry needs at least one sole in contact")
+
+    def sole_world(self, side: str) -> np.ndarray:
+        """Estimated world position of a sole centre (3,), from the last update."""
+        return self._last_sole_world(side)
+
+    def _last_sole_world(self, side: str) -> np.ndarray:
+        return self.data.oMf[self._sole_ids[side]].translation + self._last.q[0:3]
 
     def update(self, state) -> BaseEstimate:
-        if self._p_sole_world is None:
+        if all(a is None for a in self._anchor.values()):
             raise RuntimeError("LegOdometry.reset() must be called with the start pose first")
         q_m, dq_m = self.joint_state(state)
         quat = np.asarray(state.imu_state.quaternion, dtype=float)
@@ -68,12 +96,18 @@ class LegOdometry:
         pin.updateFramePlacements(m, d)
         p_base = np.zeros(3)
         v_base_world = np.zeros(3)
-        for f, p_w in zip(self._sole_ids, self._p_sole_world):
-            p_base += p_w - d.oMf[f].translation
+        n = 0
+        for side, f in self._sole_ids.items():
+            anchor = self._anchor[side]
+            if anchor is None:
+                continue
+            p_base += anchor - d.oMf[f].translation
             v_base_world -= pin.getFrameVelocity(m, d, f, pin.LOCAL_WORLD_ALIGNED).linear
-        p_base /= 2
-        v_base_world /= 2
+            n += 1
+        p_base /= n
+        v_base_world /= n
         q[0:3] = p_base
         R = pin.Quaternion(quat[0], quat[1], quat[2], quat[3]).toRotationMatrix()
         v[0:3] = R.T @ v_base_world
-        return BaseEstimate(q, v, q_m, dq_m)
+        self._last = BaseEstimate(q, v, q_m, dq_m)
+        return self._last
