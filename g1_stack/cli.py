@@ -54,6 +54,28 @@ def _cmd_bench(a) -> int:
     return 0
 
 
+def _cmd_tune_gains(a) -> int:
+    from control.gains import derive_gains, format_gains
+
+    from .sim.scene import FlatParams, generate_scene
+    from .sim.world import build_world
+
+    world = build_world(generate_scene("flat", FlatParams(), 0))
+    qpos = world.model.key_qpos[world.model.key("stand").id]
+    rows = derive_gains(world.model, qpos, a.omega_hz, a.zeta, a.reflected_only)
+    print(format_gains(rows, a.omega_hz, a.zeta, a.reflected_only))
+    return 0
+
+
+def _cmd_tune_step(a) -> int:
+    from .tune import step_response
+
+    s = step_response(a.joint, a.step, Path(a.out), a.kp, a.kd)
+    print(json.dumps(s, indent=2))
+    print(f"wrote {Path(a.out) / f'step_{a.joint}.png'} and .json")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="g1-stack", description="Whole-body execution stack for the Unitree G1")
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -89,6 +111,20 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--scenario", default="scenarios/pregrasp_table.yaml")
     b.add_argument("--seeds", type=int, default=3, help="reach runs for the real-time factor")
     b.set_defaults(fn=_cmd_bench)
+    t = sub.add_parser("tune", help="gain tools: derived PD gains, joint step response")
+    tsub = t.add_subparsers(dest="tune_cmd", required=True)
+    tg = tsub.add_parser("gains", help="print kp/kd derived from joint inertia, natural frequency and damping")
+    tg.add_argument("--omega-hz", type=float, default=4.0)
+    tg.add_argument("--zeta", type=float, default=0.7)
+    tg.add_argument("--reflected-only", action="store_true", help="use the motor armature alone as J")
+    tg.set_defaults(fn=_cmd_tune_gains)
+    ts = tsub.add_parser("step", help="step one joint's target on the standing robot; plot and metrics")
+    ts.add_argument("--joint", required=True)
+    ts.add_argument("--step", type=float, default=0.2, help="[rad]")
+    ts.add_argument("--kp", type=float, default=None)
+    ts.add_argument("--kd", type=float, default=None)
+    ts.add_argument("--out", default="runs/tune")
+    ts.set_defaults(fn=_cmd_tune_step)
     return p
 
 
