@@ -58,6 +58,12 @@ class BalanceOutput:
     cop_world: np.ndarray  # (2,) commanded centre of pressure [m]
     dcm_world: np.ndarray  # (2,) measured capture point [m]
 
+    def fill(self, cmd, motor_slots: np.ndarray) -> None:
+        """Write the per-motor targets, torques and gains into a LowCmd's motor slots."""
+        mc = cmd.motor_cmd
+        mc.q[motor_slots], mc.dq[motor_slots], mc.tau[motor_slots] = self.q, self.dq, self.tau
+        mc.kp[motor_slots], mc.kd[motor_slots] = self.kp, self.kd
+
 
 def contact_torques(model: pin.Model, data, q: np.ndarray, v: np.ndarray, joint_cols: np.ndarray,
                     contacts, ddq_ref: np.ndarray | None = None) -> np.ndarray:

@@ -103,8 +103,7 @@ class ReachController:
             self.com_ref = (1 - a) * self._path_com[i] + a * self._path_com[j]
         q_ref, dq_ref, ddq_ref = self.smoother.update()
         out = self.balance.compute(est, q_ref, dq_ref, self.com_ref, ddq_ref)
-        mc, sl = self.cmd.motor_cmd, self.table.motor
-        mc.q[sl], mc.dq[sl], mc.tau[sl], mc.kp[sl], mc.kd[sl] = out.q, out.dq, out.tau, out.kp, out.kd
+        out.fill(self.cmd, self.table.motor)
         self.last_balance = out
         return self.cmd
 

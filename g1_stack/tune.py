@@ -62,8 +62,7 @@ def step_response(joint: str, step_rad: float, out_dir: Path, kp: float | None =
         if robot.time_s >= t_step_s:
             target[i] += step_rad
         out = bal.compute(est, target, np.zeros(29), com_ref)
-        mc = cmd.motor_cmd
-        mc.q[sl], mc.dq[sl], mc.tau[sl], mc.kp[sl], mc.kd[sl] = out.q, out.dq, out.tau, out.kp, out.kd
+        out.fill(cmd, sl)
         robot.write(cmd)
         robot.advance(0.002)
         ts.append(robot.time_s)

@@ -27,8 +27,7 @@ def _stand_for(world, pin_model, seconds, cfg):
     for _ in range(int(seconds / 0.002)):
         est = odo.update(robot.read())
         out = bal.compute(est, q_ref, np.zeros(29), com_ref)
-        mc = cmd.motor_cmd
-        mc.q[sl], mc.dq[sl], mc.tau[sl], mc.kp[sl], mc.kd[sl] = out.q, out.dq, out.tau, out.kp, out.kd
+        out.fill(cmd, sl)
         robot.write(cmd)
         robot.step()
     return robot, odo
