@@ -76,6 +76,68 @@ def _cmd_tune_step(a) -> int:
     return 0
 
 
+def _cmd_planner_data(a) -> int:
+    from planner import TASKS
+    from planner.dataset import generate
+
+    tasks = a.tasks.split(",") if a.tasks else list(TASKS)
+    bad = [t for t in tasks if t not in TASKS]
+    if bad:
+        raise ValueError(f"--tasks {bad}: allowed {', '.join(TASKS)}")
+    m = generate(Path(a.out), {t: range(a.first_seed, a.first_seed + a.scenes) for t in tasks},
+                 {t: a.views for t in tasks}, workers=a.jobs)
+    print(json.dumps(m, indent=2))
+    return 0
+
+
+def _cmd_planner_train(a) -> int:
+    from planner.train import TrainConfig, train
+
+    from planner.model import PlannerConfig
+
+    allowed = ("spatial_film", "depth_scale_conditioning", "attention", "learned_scale_weights")
+    bad = [x for x in a.ablate if x not in allowed]
+    if bad:
+        raise ValueError(f"--ablate {bad[0]!r}: allowed {', '.join(allowed)}")
+    model = PlannerConfig(**{x: False for x in a.ablate})
+    meta = train(Path(a.data), Path(a.out), TrainConfig(steps=a.steps, batch=a.batch, lr=a.lr, model=model),
+                 Path(a.init) if a.init else None, tuple(a.tasks.split(",")) if a.tasks else None)
+    print(json.dumps(meta, indent=2))
+    print(f"wrote {a.out} and {Path(a.out).with_suffix('.losses.png')}")
+    return 0
+
+
+def _cmd_planner_eval(a) -> int:
+    from planner.bench import bench_subprocess
+    from planner.evaluate import evaluate
+    from planner.policy import DEFAULT_CHECKPOINT
+
+    from .runner import parse_seeds
+
+    ck = Path(a.checkpoint) if a.checkpoint else DEFAULT_CHECKPOINT
+    abl = dict(x.split("=", 1) for x in a.ablation) if a.ablation else None
+    s = evaluate(ck, parse_seeds(a.seeds), Path(a.out), a.views, not a.no_baselines,
+                 {k: Path(v) for k, v in abl.items()} if abl else None)
+    b = bench_subprocess(ck)
+    s["plan_hz"], s["peak_rss_mb"] = b["plan_hz"], b["peak_rss_mb"]  # the planner alone, 2 threads
+    (Path(a.out) / "summary.json").write_text(json.dumps(s, indent=2))
+    keys = ("explore", "goal_nav", "ref_goal", "pregrasp", "plan_hz", "peak_rss_mb")
+    print(json.dumps({k: s[k] for k in keys}, indent=2))
+    print(f"wrote {Path(a.out) / 'summary.json'} and {Path(a.out) / 'examples.png'}")
+    return 0
+
+
+def _cmd_planner_bench(a) -> int:
+    from planner.bench import bench_subprocess
+    from planner.policy import DEFAULT_CHECKPOINT
+
+    res = bench_subprocess(Path(a.checkpoint) if a.checkpoint else DEFAULT_CHECKPOINT, n=a.n)
+    Path(a.out).mkdir(parents=True, exist_ok=True)
+    (Path(a.out) / "planner_bench.json").write_text(json.dumps(res, indent=2))
+    print(json.dumps(res, indent=2))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="g1-stack", description="Whole-body execution stack for the Unitree G1")
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -125,6 +187,40 @@ def build_parser() -> argparse.ArgumentParser:
     ts.add_argument("--kd", type=float, default=None)
     ts.add_argument("--out", default="runs/tune")
     ts.set_defaults(fn=_cmd_tune_step)
+    pl = sub.add_parser("planner", help="the diffusion planner: data, train, eval, bench")
+    psub = pl.add_subparsers(dest="planner_cmd", required=True)
+    pd = psub.add_parser("data", help="generate the self-supervised dataset (sharded, resumable)")
+    pd.add_argument("--out", default="data/planner")
+    pd.add_argument("--scenes", type=int, default=150, help="scenes per task")
+    pd.add_argument("--views", type=int, default=20, help="views per scene")
+    pd.add_argument("--first-seed", type=int, default=0)
+    pd.add_argument("--tasks", default="", help="comma list; default all")
+    pd.add_argument("--jobs", type=int, default=2)
+    pd.set_defaults(fn=_cmd_planner_data)
+    pt = psub.add_parser("train", help="train (or fine-tune with --init) a planner checkpoint")
+    pt.add_argument("--data", default="data/planner")
+    pt.add_argument("--out", default="planner/checkpoints/planner.pt")
+    pt.add_argument("--steps", type=int, default=4000)
+    pt.add_argument("--batch", type=int, default=32)
+    pt.add_argument("--lr", type=float, default=3e-4)
+    pt.add_argument("--init", default="", help="checkpoint to fine-tune from")
+    pt.add_argument("--tasks", default="", help="train on these tasks only (comma list)")
+    pt.add_argument("--ablate", action="append", default=[], help="switch a component off (repeatable): "
+                    "spatial_film, depth_scale_conditioning, attention, learned_scale_weights")
+    pt.set_defaults(fn=_cmd_planner_train)
+    pe = psub.add_parser("eval", help="held-out evaluation; writes OUT/summary.json")
+    pe.add_argument("--checkpoint", default="")
+    pe.add_argument("--seeds", required=True)
+    pe.add_argument("--out", required=True)
+    pe.add_argument("--views", type=int, default=2, help="views per scene and task")
+    pe.add_argument("--no-baselines", action="store_true")
+    pe.add_argument("--ablation", action="append", default=[], metavar="NAME=CHECKPOINT")
+    pe.set_defaults(fn=_cmd_planner_eval)
+    pb = psub.add_parser("bench", help="plans per second with 2 threads and peak memory")
+    pb.add_argument("--checkpoint", default="")
+    pb.add_argument("--n", type=int, default=50)
+    pb.add_argument("--out", default="runs/planner_bench")
+    pb.set_defaults(fn=_cmd_planner_bench)
     return p
 
 

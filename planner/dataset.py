@@ -1,0 +1,325 @@
+"""Self-supervised dataset from procedural scenes through the G1 head camera.
+
+The simulator plays the part that AnyTraverse (traversability, attention) and ML-Depth-Pro
+(metric depth) play in the paper: segmentation gives free floor and the task's attention,
+depth gives metric depth, and a planner over the scene's free space (with the attention's
+object as the goal) gives the ground-truth image-space trajectory with per-waypoint depth.
+
+Tasks: ``explore`` (rooms; goal: farthest free point ahead), ``goal_nav`` (rooms; goal: in
+front of a visible table, or of a visible obstacle with its own attention, which teaches
+attention-directed goals for reference images), ``pregrasp`` (robot at a table; goal: the
+pre-grasp palm pose beside the target; depths in centimetres).
+
+Shards: ``DIR/<task>_<shard>.npz`` (compressed), ``DIR/manifest.json``; a shard that exists
+is skipped, so an interrupted run resumes. Deterministic by seed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from models.g1 import constants as C  # noqa: E402
+
+from . import K_WAYPOINTS, TASK_SCALE, TASKS  # noqa: E402
+from .geometry import Occupancy, project  # noqa: E402
+
+ROBOT_RADIUS_M = 0.3
+GOAL_STANDOFF_M = 0.45  # goal point this far from the goal object's footprint
+PREGRASP_APPROACH_BACK_M = 0.15
+
+
+@dataclass
+class Sample:
+    rgb: np.ndarray  # (64, 64, 3) uint8
+    trav: np.ndarray  # (64, 64) uint8 {0, 1}
+    attn: np.ndarray  # (64, 64) uint8 {0, 1}
+    depth: np.ndarray  # (64, 64) float16 [m]
+    traj_px: np.ndarray  # (K + 2, 2) float32: K waypoints, then start, then goal [pixels]
+    wp_depth: np.ndarray  # (K,) float32, in the task's depth unit (m or cm)
+    task: int
+    scale: int
+    T_world_cam: np.ndarray  # (4, 4)
+    goal_world: np.ndarray  # (3,)
+    scene_seed: int
+    view: int
+    target_geom_ids: tuple = ()
+
+
+class SceneRenderer:
+    """One compiled scene with the head camera; views are set by moving the robot."""
+
+    def __init__(self, scene):
+        from g1_stack.sim.camera import HeadCamera
+        from g1_stack.sim.world import build_world
+
+        self.scene = scene
+        self.world = build_world(scene, static_objects=True)
+        self.model = self.world.model
+        self.data = mujoco.MjData(self.model)
+        self.cam = HeadCamera(self.model)
+        self.key = self.model.key_qpos[self.model.key("stand").id].copy()
+        self.cam_id = self.model.camera(C.HEAD_CAMERA).id
+
+    def set_view(self, x: float, y: float, yaw: float, rng: np.random.Generator | None = None) -> np.ndarray:
+        q = self.key.copy()
+        q[0:2] = [x, y]
+        q[3:7] = [np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]
+        if rng is not None:  # camera-pose randomisation through the waist (as the robot would move)
+            q[self.model.joint("waist_pitch_joint").qposadr[0]] = rng.uniform(-0.08, 0.08)
+            q[self.model.joint("waist_yaw_joint").qposadr[0]] = rng.uniform(-0.08, 0.08)
+            self.model.vis.headlight.diffuse[:] = rng.uniform(0.3, 0.8)
+            self.model.vis.headlight.ambient[:] = rng.uniform(0.05, 0.3)
+            self.model.light_diffuse[0] = rng.uniform(0.3, 0.9, 3)
+        self.data.qpos[:] = q
+        mujoco.mj_forward(self.model, self.data)
+        T = np.eye(4)
+        T[:3, :3] = self.data.cam_xmat[self.cam_id].reshape(3, 3)
+        T[:3, 3] = self.data.cam_xpos[self.cam_id]
+        return T
+
+    def render(self):
+        return self.cam.rgb(self.data), self.cam.depth(self.data), self.cam.segmentation(self.data)
+
+    def close(self):
+        self.cam.close()
+
+
+def _in_image(px: np.ndarray, margin: float = 0.5) -> bool:
+    """All pixels inside the 64x64 frame, ``margin`` px from its border (negative: outside allowed)."""
+    return bool(np.all((px >= margin) & (px <= 63 - margin)))
+
+
+def _free_line(occ: Occupancy, a: np.ndarray, b: np.ndarray, clearance: float) -> bool:
+    n = max(2, int(np.linalg.norm(b - a) / 0.05))
+    pts = a[None] + np.linspace(0, 1, n)[:, None] * (b - a)[None]
+    return bool(np.all(occ.clearance(pts) >= clearance))
+
+
+def plan_floor_path(occ: Occupancy, start: np.ndarray, goal: np.ndarray, rng) -> np.ndarray | None:
+    """Free 2D path start -> goal: the straight line, else the shortest one-detour path.
+
+    Detours are sampled perpendicular to the straight line; each leg must keep the robot's
+    radius clear of every footprint. Returns (M, 2) corner points or None.
+    """
+    if _free_line(occ, start, goal, ROBOT_RADIUS_M):
+        return np.stack([start, goal])
+    d = goal - start
+    L = np.linalg.norm(d)
+    n = np.array([-d[1], d[0]]) / max(L, 1e-9)
+    best, best_len = None, np.inf
+    for s in np.linspace(0.2, 0.8, 4):
+        for off in (0.3, -0.3, 0.6, -0.6, 0.9, -0.9, 1.2, -1.2):
+            m = start + s * d + off * n
+            if _free_line(occ, start, m, ROBOT_RADIUS_M) and _free_line(occ, m, goal, ROBOT_RADIUS_M):
+                length = np.linalg.norm(m - start) + np.linalg.norm(goal - m)
+                if length < best_len:
+                    best, best_len = np.stack([start, m, goal]), length
+    return best
+
+
+def resample(poly: np.ndarray, k: int) -> np.ndarray:
+    """k points evenly spaced by arc length along a polyline (M, D)."""
+    seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    t = np.linspace(0, s[-1], k)
+    return np.stack([np.interp(t, s, poly[:, j]) for j in range(poly.shape[1])], axis=1)
+
+
+def _nav_sample(r: SceneRenderer, occ: Occupancy, task: str, rng, seed: int, view: int) -> Sample | None:
+    scene = r.scene
+    for _ in range(20):  # a free robot pose
+        xy = rng.uniform(-occ.half + 0.8, occ.half - 0.8, 2) * 0.7
+        if occ.clearance(xy)[0] > 0.6:
+            break
+    else:
+        return None
+    yaw = rng.uniform(-np.pi, np.pi)
+    if task == "goal_nav":  # face roughly toward an object so one is in view
+        cands = [it for it in scene.items if it.kind in ("table", "obstacle")]
+        it = cands[rng.integers(len(cands))]
+        yaw = np.arctan2(it.pos[1] - xy[1], it.pos[0] - xy[0]) + rng.uniform(-0.35, 0.35)
+    T = r.set_view(xy[0], xy[1], yaw, rng)
+    rgb, depth, seg = r.render()
+    m = r.model
+    floor = seg == r.world.floor_geom
+    fwd = np.array([np.cos(yaw), np.sin(yaw)])
+    start = xy + 0.5 * fwd
+    K = r.cam.intrinsics.K
+    if task == "explore":
+        best = None
+        for a in np.linspace(-0.4, 0.4, 17):
+            dirv = np.array([np.cos(yaw + a), np.sin(yaw + a)])
+            free = 0.0
+            for dist in np.arange(0.3, 3.01, 0.1):
+                if occ.clearance(start + dist * dirv)[0] < ROBOT_RADIUS_M:
+                    break
+                free = dist
+            if best is None or free > best[0] + 1e-9:
+                best = (free, dirv)
+        if best is None or best[0] < 1.0:
+            return None
+        goal = start + min(best[0] - 0.2, 2.8) * best[1]
+        attn = floor
+        target_ids: tuple = ()
+    else:
+        vis = []
+        for it in scene.items:
+            if it.kind not in ("table", "obstacle"):
+                continue
+            ids = [g for g in range(m.ngeom) if (m.geom(g).name or "").startswith(it.name + "/")]
+            mask = np.isin(seg, ids)
+            if mask.sum() >= 15:
+                vis.append((it, mask, tuple(ids)))
+        if not vis:
+            return None
+        tables = [v for v in vis if v[0].kind == "table"]
+        pick = tables[0] if tables and rng.uniform() < 0.5 else vis[rng.integers(len(vis))]
+        it, attn, target_ids = pick
+        # goal: GOAL_STANDOFF_M from the footprint, on the robot's side of the object
+        to_robot = xy - np.array(it.pos[:2])
+        to_robot /= max(np.linalg.norm(to_robot), 1e-9)
+        goal = None
+        for dist in np.arange(0.05, 2.0, 0.05):
+            p = np.array(it.pos[:2]) + dist * to_robot
+            if occ.clearance(p)[0] >= GOAL_STANDOFF_M:
+                goal = p
+                break
+        if goal is None or np.linalg.norm(goal - xy) < 0.9:
+            return None
+    poly = plan_floor_path(occ, start, goal, rng)
+    if poly is None:
+        return None
+    wp = resample(poly, K_WAYPOINTS)
+    wp3 = np.column_stack([wp, np.zeros(len(wp))])
+    px, d = project(wp3, T, K)
+    if not _in_image(px) or np.any(d <= 0.1):
+        return None
+    traj = np.concatenate([px, px[:1], px[-1:]], axis=0).astype(np.float32)
+    return Sample(rgb, floor.astype(np.uint8), attn.astype(np.uint8), depth.astype(np.float16), traj,
+                  d.astype(np.float32), TASKS.index(task), TASK_SCALE[task], T, wp3[-1], seed, view, target_ids)
+
+
+def _pregrasp_sample(r: SceneRenderer, rng, seed: int, view: int) -> Sample | None:
+    from g1_stack.scenario import PregraspConfig
+    from g1_stack.tasks.pregrasp import pregrasp_target
+
+    x, y, yaw = rng.uniform(-0.03, 0.03), rng.uniform(-0.05, 0.05), rng.uniform(-0.15, 0.15)
+    r.scene.robot_start_xy_yaw = (x, y, yaw)
+    T = r.set_view(x, y, yaw, rng)
+    rgb, depth, seg = r.render()
+    m = r.model
+    ids = tuple(g for g in range(m.ngeom) if (m.geom(g).name or "").startswith(r.scene.target + "/"))
+    attn = np.isin(seg, ids)
+    if attn.sum() < 4:
+        return None
+    tgt = pregrasp_target(r.scene, PregraspConfig())
+    p_start = tgt.p_world - PREGRASP_APPROACH_BACK_M * tgt.approach_world + np.array([0, 0, 0.05])
+    wp3 = resample(np.stack([p_start, tgt.p_world]), K_WAYPOINTS)
+    px, d = project(wp3, T, r.cam.intrinsics.K)
+    if not _in_image(px, margin=-24.0):  # the palm goes beside the object, which may be past the frame's edge
+        return None
+    traj = np.concatenate([px, px[:1], px[-1:]], axis=0).astype(np.float32)
+    floor = seg == r.world.floor_geom
+    return Sample(rgb, floor.astype(np.uint8), attn.astype(np.uint8), depth.astype(np.float16), traj,
+                  (d * 100.0).astype(np.float32), TASKS.index("pregrasp"), TASK_SCALE["pregrasp"], T, tgt.p_world,
+                  seed, view, ids)
+
+
+def scene_for(task: str, seed: int):
+    from g1_stack.sim.scene import RoomParams, TableParams, generate_scene
+
+    if task == "pregrasp":
+        return generate_scene("table", TableParams(), seed)
+    return generate_scene("room", RoomParams(), seed)
+
+
+def samples_from_scene(task: str, seed: int, n_views: int) -> list[Sample]:
+    """Up to ``n_views`` labelled samples of ``task`` from scene ``seed`` (deterministic)."""
+    rng = np.random.default_rng([seed, TASKS.index(task)])
+    scene = scene_for(task, seed)
+    r = SceneRenderer(scene)
+    occ = Occupancy(scene) if task != "pregrasp" else None
+    out = []
+    try:
+        for v in range(n_views * 3):
+            s = _pregrasp_sample(r, rng, seed, v) if task == "pregrasp" else _nav_sample(r, occ, task, rng, seed, v)
+            if s is not None:
+                out.append(s)
+            if len(out) >= n_views:
+                break
+    finally:
+        r.close()
+    return out
+
+
+FIELDS = ("rgb", "trav", "attn", "depth", "traj_px", "wp_depth", "task", "scale", "T_world_cam", "goal_world",
+          "scene_seed", "view")
+
+
+def write_shard(path: Path, samples: list[Sample]) -> None:
+    arrays = {f: np.stack([np.asarray(getattr(s, f)) for s in samples]) for f in FIELDS}
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez_compressed(tmp, **arrays)
+    tmp.replace(path)
+
+
+def generate(out_dir: Path, seeds_per_task: dict[str, range], views_per_scene: dict[str, int],
+             scenes_per_shard: int = 10, workers: int = 2) -> dict:
+    """Write shards for every task; existing shards are kept (resume)."""
+    from concurrent.futures import ProcessPoolExecutor
+    import multiprocessing as mp
+
+    from tqdm import tqdm
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    jobs = []
+    for task, seeds in seeds_per_task.items():
+        seeds = list(seeds)
+        for i in range(0, len(seeds), scenes_per_shard):
+            path = out_dir / f"{task}_{i // scenes_per_shard:04d}.npz"
+            if not path.exists():
+                jobs.append((task, seeds[i:i + scenes_per_shard], views_per_scene[task], str(path)))
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        for _ in tqdm(pool.map(_shard_job, jobs), total=len(jobs), desc="dataset shards", unit="shard"):
+            pass
+    counts = {}
+    for p in sorted(out_dir.glob("*.npz")):
+        if p.name.endswith(".tmp.npz"):
+            continue
+        with np.load(p) as z:
+            counts[p.stem.rsplit("_", 1)[0]] = counts.get(p.stem.rsplit("_", 1)[0], 0) + int(z["task"].shape[0])
+    manifest = {"counts": counts, "seeds": {t: [min(s), max(s) + 1] for t, s in seeds_per_task.items()},
+                "views_per_scene": views_per_scene, "k_waypoints": K_WAYPOINTS}
+    (out_dir / "manifest.json").write_text(json.dumps(manifest, indent=2))
+    return manifest
+
+
+def _shard_job(args) -> int:
+    task, seeds, n_views, path = args
+    samples = []
+    for s in seeds:
+        samples += samples_from_scene(task, s, n_views)
+    if samples:
+        write_shard(Path(path), samples)
+    return len(samples)
+
+
+def load_dir(data_dir: Path) -> dict[str, np.ndarray]:
+    """All shards of a folder concatenated."""
+    parts: dict[str, list] = {f: [] for f in FIELDS}
+    paths = sorted(p for p in Path(data_dir).glob("*.npz") if not p.name.endswith(".tmp.npz"))
+    if not paths:
+        raise FileNotFoundError(f"no dataset shards in {data_dir}; make them with `g1-stack planner data --out {data_dir}`")
+    for p in paths:
+        with np.load(p) as z:
+            for f in FIELDS:
+                parts[f].append(z[f])
+    return {f: np.concatenate(v) for f, v in parts.items()}

@@ -1,0 +1,213 @@
+"""``g1-stack planner eval``: held-out scenes, the paper's metrics, baselines and ablations.
+
+Per task on scenes never used for training (seeds offset by ``EVAL_SEED_OFFSET``):
+explore: collision rate (a lifted waypoint inside an obstacle footprint or off the floor) and
+clearance; goal_nav: success (lifted goal within 0.5 m of the true goal, as in the paper);
+ref_goal: the same with the attention matched from a reference image of the target seen once
+from another viewpoint; pregrasp: success within 3 cm. Also ADE/FDE in pixels and metres,
+traversability IoU, plan rate and peak memory; rows for two baselines on the same samples (a
+straight line to the true goal; the pipeline fed ground-truth attention).
+"""
+
+from __future__ import annotations
+
+import json
+import resource
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import K_WAYPOINTS
+from .dataset import SceneRenderer, _nav_sample, _pregrasp_sample, scene_for
+from .geometry import Occupancy, lift
+from .policy import DiffusionPlanner
+
+EVAL_SEED_OFFSET = 100_000
+NAV_SUCCESS_M = 0.5
+PREGRASP_SUCCESS_M = 0.03
+OFF_FLOOR_M = 0.25
+
+
+def _reference_crop(r: SceneRenderer, item, rng, size: int = 32) -> np.ndarray | None:
+    """The target seen once from another viewpoint, cropped around it (what a user would show)."""
+    import cv2
+
+    ids = [g for g in range(r.model.ngeom) if (r.model.geom(g).name or "").startswith(item.name + "/")]
+    for _ in range(10):
+        a = rng.uniform(-np.pi, np.pi)
+        dist = rng.uniform(1.2, 2.0)
+        x, y = item.pos[0] + dist * np.cos(a), item.pos[1] + dist * np.sin(a)
+        r.set_view(x, y, a + np.pi, rng)
+        rgb, _, seg = r.render()
+        mask = np.isin(seg, ids)
+        if mask.sum() < 20:
+            continue
+        vs, us = np.nonzero(mask)
+        c_u, c_v = (us.min() + us.max()) / 2, (vs.min() + vs.max()) / 2
+        half = max(us.max() - us.min(), vs.max() - vs.min()) / 2 + 2
+        u0, u1 = int(max(0, c_u - half)), int(min(64, c_u + half + 1))
+        v0, v1 = int(max(0, c_v - half)), int(min(64, c_v + half + 1))
+        crop = rgb[v0:v1, u0:u1]
+        return cv2.resize(crop, (size, size), interpolation=cv2.INTER_LINEAR)
+    return None
+
+
+def _nav_metrics(occ: Occupancy, pts: np.ndarray, goal_gt: np.ndarray) -> dict:
+    clear = occ.clearance(pts[:, :2])
+    collide = bool(np.any(clear <= 0.0) or np.any(np.abs(pts[:, 2]) > OFF_FLOOR_M))
+    return {"collision": collide, "min_clearance_m": float(clear.min()),
+            "goal_error_m": float(np.linalg.norm(pts[-1, :2] - goal_gt[:2]))}
+
+
+def _common(plan, s, K, pts) -> dict:
+    gt_px = s.traj_px[:K_WAYPOINTS]
+    unit = 0.01 if s.scale == 1 else 1.0
+    gt_pts = lift(gt_px, s.wp_depth * unit, s.T_world_cam, K)
+    trav_pred = plan.traversability > 0.5
+    gt = s.trav.astype(bool)
+    iou = float((trav_pred & gt).sum() / max((trav_pred | gt).sum(), 1))
+    return {"ade_px": float(np.linalg.norm(plan.waypoints_px - gt_px, axis=1).mean()),
+            "fde_px": float(np.linalg.norm(plan.waypoints_px[-1] - gt_px[-1])),
+            "ade_m": float(np.linalg.norm(pts - gt_pts, axis=1).mean()),
+            "fde_m": float(np.linalg.norm(pts[-1] - gt_pts[-1])), "trav_iou": iou}
+
+
+def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, with_baselines: bool = True,
+             ablation_checkpoints: dict[str, Path] | None = None) -> dict:
+    from tqdm import tqdm
+
+    planner = DiffusionPlanner(checkpoint)
+    rows: dict[str, list[dict]] = {"explore": [], "goal_nav": [], "ref_goal": [], "pregrasp": []}
+    base_rows: dict[str, dict[str, list[dict]]] = {"straight_line": {k: [] for k in rows},
+                                                    "gt_attention": {k: [] for k in rows}}
+    plan_times = []
+    examples = []
+    for seed in tqdm(seeds, desc="planner eval", unit="seed"):
+        eseed = EVAL_SEED_OFFSET + seed
+        for task in ("explore", "goal_nav", "pregrasp"):
+            rng = np.random.default_rng([eseed, 7])
+            scene = scene_for(task, eseed)
+            r = SceneRenderer(scene)
+            occ = Occupancy(scene) if task != "pregrasp" else None
+            K = r.cam.intrinsics.K
+            got = 0
+            for v in range(views * 4):
+                if got >= views:
+                    break
+                s = _pregrasp_sample(r, rng, eseed, v) if task == "pregrasp" else _nav_sample(r, occ, task, rng, eseed, v)
+                if s is None:
+                    continue
+                got += 1
+                variants = [(task, None)]
+                if task == "goal_nav":
+                    item = next((it for it in scene.items if set(s.target_geom_ids) <=
+                                 {g for g in range(r.model.ngeom) if (r.model.geom(g).name or "").startswith(it.name + "/")}), None)
+                    ref = _reference_crop(r, item, rng) if item is not None else None
+                    if ref is not None:
+                        variants.append(("ref_goal", planner.attention_from_reference(s.rgb, ref)))
+                for name, att in variants:
+                    t0 = time.perf_counter()
+                    plan = planner.plan(s.rgb, "goal_nav" if name == "ref_goal" else task, attention=att, seed=v)
+                    pts = plan.lift(s.T_world_cam, K).points_world
+                    plan_times.append(time.perf_counter() - t0)
+                    m = _common(plan, s, K, pts)
+                    if task == "pregrasp":
+                        m["goal_error_m"] = float(np.linalg.norm(pts[-1] - s.goal_world))
+                        m["success"] = m["goal_error_m"] <= PREGRASP_SUCCESS_M
+                    else:
+                        m.update(_nav_metrics(occ, pts, s.goal_world))
+                        m["success"] = (not m["collision"]) and (task == "explore" or m["goal_error_m"] <= NAV_SUCCESS_M)
+                    rows[name].append(m)
+                    if len(examples) < 12 and v == 0:
+                        examples.append((name, s, plan))
+                    if not with_baselines:
+                        continue
+                    # baselines on the same sample: straight line to the true goal; ground-truth attention
+                    unit = 0.01 if s.scale == 1 else 1.0
+                    gt_pts = lift(s.traj_px[:K_WAYPOINTS], s.wp_depth * unit, s.T_world_cam, K)
+                    line = np.linspace(gt_pts[0], s.goal_world, K_WAYPOINTS)
+                    bl = {"goal_error_m": 0.0, "success": True}
+                    if task != "pregrasp":
+                        bl.update(_nav_metrics(occ, line, s.goal_world))
+                        bl["success"] = not bl["collision"]
+                    base_rows["straight_line"][name].append(bl)
+                    if name != "ref_goal":
+                        p2 = planner.plan(s.rgb, task, attention=s.attn.astype(np.float32), seed=v)
+                        pts2 = p2.lift(s.T_world_cam, K).points_world
+                        if task == "pregrasp":
+                            e = float(np.linalg.norm(pts2[-1] - s.goal_world))
+                            base_rows["gt_attention"][name].append({"goal_error_m": e, "success": e <= PREGRASP_SUCCESS_M})
+                        else:
+                            mm = _nav_metrics(occ, pts2, s.goal_world)
+                            mm["success"] = (not mm["collision"]) and (task == "explore" or mm["goal_error_m"] <= NAV_SUCCESS_M)
+                            base_rows["gt_attention"][name].append(mm)
+            r.close()
+    summary = _summarise(rows)
+    summary["plan_hz"] = float(1.0 / np.mean(plan_times)) if plan_times else 0.0
+    summary["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    summary["checkpoint"] = str(checkpoint)
+    summary["seeds"] = [EVAL_SEED_OFFSET + seeds[0], EVAL_SEED_OFFSET + seeds[-1] + 1]
+    if with_baselines:
+        summary["baselines"] = {k: _summarise(v) for k, v in base_rows.items()}
+    if ablation_checkpoints:
+        summary["ablations"] = {}
+        for name, path in ablation_checkpoints.items():
+            summary["ablations"][name] = evaluate(path, seeds, out_dir / f"ablation_{name}", views, False)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    _plot_examples(examples, out_dir / "examples.png")
+    return summary
+
+
+def _summarise(rows: dict[str, list[dict]]) -> dict:
+    out = {}
+    for task, rs in rows.items():
+        if not rs:
+            out[task] = {"n": 0}
+            continue
+        d: dict = {"n": len(rs)}
+        if task == "explore":
+            d["collision_rate"] = float(np.mean([r["collision"] for r in rs]))
+            d["min_clearance_m_mean"] = float(np.mean([r["min_clearance_m"] for r in rs]))
+        else:
+            d["success_rate"] = float(np.mean([r["success"] for r in rs]))
+            d["goal_error_m_median"] = float(np.median([r["goal_error_m"] for r in rs]))
+            if "collision" in rs[0]:
+                d["collision_rate"] = float(np.mean([r["collision"] for r in rs]))
+        for k in ("ade_px", "fde_px", "ade_m", "fde_m", "trav_iou"):
+            if k in rs[0]:
+                d[k] = float(np.mean([r[k] for r in rs]))
+        out[task] = d
+    return out
+
+
+def _plot_examples(examples, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not examples:
+        return
+    n = len(examples)
+    fig, axes = plt.subplots(2, n, figsize=(2.2 * n, 4.6))
+    axes = np.atleast_2d(axes).reshape(2, n)
+    for i, (name, s, plan) in enumerate(examples):
+        ax = axes[0, i]
+        ax.imshow(s.rgb)
+        ax.plot(s.traj_px[:K_WAYPOINTS, 0], s.traj_px[:K_WAYPOINTS, 1], "g.-", lw=1, ms=3, label="truth")
+        for smp in plan.samples_px:
+            ax.plot(smp[:K_WAYPOINTS, 0], smp[:K_WAYPOINTS, 1], "w-", lw=0.4, alpha=0.5)
+        ax.plot(plan.waypoints_px[:, 0], plan.waypoints_px[:, 1], "r.-", lw=1.2, ms=3, label="plan")
+        ax.set_title(name, fontsize=8)
+        ax.set_xlim(-8, 71)
+        ax.set_ylim(71, -8)
+        ax.axis("off")
+        axes[1, i].imshow(plan.attention, vmin=0, vmax=1, cmap="magma")
+        axes[1, i].set_title("attention", fontsize=7)
+        axes[1, i].axis("off")
+    axes[0, 0].legend(fontsize=6, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

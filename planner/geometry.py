@@ -1,0 +1,91 @@
+"""Camera projection and lifting, and the top-down occupancy used for labels and metrics.
+
+Camera convention: MuJoCo's camera looks along its -z axis with +y up. Pixel (u, v) has u to
+the right and v down; depth is the distance along the optical axis [m]. With intrinsics
+fx, fy, cx, cy:  x_cam = (u - cx) d / fx,  y_cam = -(v - cy) d / fy,  z_cam = -d.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def project(p_world: np.ndarray, T_world_cam: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World points (N, 3) -> pixels (N, 2) and depths (N,) [m] along the optical axis."""
+    R, t = T_world_cam[:3, :3], T_world_cam[:3, 3]
+    pc = (np.asarray(p_world) - t) @ R  # (N, 3) in the camera frame
+    d = -pc[:, 2]
+    u = K[0, 0] * pc[:, 0] / d + K[0, 2]
+    v = -K[1, 1] * pc[:, 1] / d + K[1, 2]
+    return np.stack([u, v], axis=1), d
+
+
+def lift(pixels: np.ndarray, depths_m: np.ndarray, T_world_cam: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Pixels (N, 2) with depths (N,) [m] -> world points (N, 3). Inverse of ``project``."""
+    pixels = np.asarray(pixels, float)
+    d = np.asarray(depths_m, float)
+    x = (pixels[:, 0] - K[0, 2]) * d / K[0, 0]
+    y = -(pixels[:, 1] - K[1, 2]) * d / K[1, 1]
+    pc = np.stack([x, y, -d], axis=1)
+    return pc @ T_world_cam[:3, :3].T + T_world_cam[:3, 3]
+
+
+@dataclass
+class Path3D:
+    """Waypoints in the world frame, time-stamped for a nominal speed."""
+
+    points_world: np.ndarray  # (K, 3) [m]
+    t_s: np.ndarray  # (K,) [s]
+    frame: str = "world"
+
+    @classmethod
+    def from_points(cls, pts: np.ndarray, speed_m_s: float = 0.3) -> "Path3D":
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        return cls(np.asarray(pts), np.concatenate([[0.0], np.cumsum(seg)]) / speed_m_s)
+
+
+class Occupancy:
+    """2D occupancy of a scene's footprints (tables, obstacles, walls) on a grid."""
+
+    def __init__(self, scene, half_size_m: float = 5.0, res_m: float = 0.05):
+        self.res = res_m
+        self.half = half_size_m
+        n = int(2 * half_size_m / res_m)
+        xs = (np.arange(n) + 0.5) * res_m - half_size_m
+        X, Y = np.meshgrid(xs, xs, indexing="ij")
+        occ = np.zeros((n, n), dtype=bool)
+        self.shapes = []
+        for it in scene.items:
+            if it.kind not in ("table", "obstacle", "wall"):
+                continue
+            c, s = np.cos(it.yaw_rad), np.sin(it.yaw_rad)
+            lx = c * (X - it.pos[0]) + s * (Y - it.pos[1])
+            ly = -s * (X - it.pos[0]) + c * (Y - it.pos[1])
+            g = it.geoms[0]
+            if it.kind == "table":
+                hx, hy = g.size[0], g.size[1]
+                occ |= (np.abs(lx) <= hx) & (np.abs(ly) <= hy)
+                self.shapes.append(("box", it.pos[:2], it.yaw_rad, (hx, hy)))
+            elif g.shape == "cylinder":
+                occ |= lx**2 + ly**2 <= g.size[0] ** 2
+                self.shapes.append(("circle", it.pos[:2], 0.0, (g.size[0],)))
+            else:
+                hx, hy = g.size[0], g.size[1]
+                occ |= (np.abs(lx) <= hx) & (np.abs(ly) <= hy)
+                self.shapes.append(("box", it.pos[:2], it.yaw_rad, (hx, hy)))
+        self.occ = occ
+        self._X, self._Y = X, Y
+        from scipy.ndimage import distance_transform_edt
+
+        self.dist = distance_transform_edt(~occ) * res_m  # distance to the nearest footprint [m]
+
+    def index(self, xy: np.ndarray) -> np.ndarray:
+        i = np.clip(((np.asarray(xy) + self.half) / self.res).astype(int), 0, self.occ.shape[0] - 1)
+        return i
+
+    def clearance(self, xy: np.ndarray) -> np.ndarray:
+        """Distance [m] from points (N, 2) to the nearest footprint (0 inside)."""
+        i = self.index(np.atleast_2d(xy))
+        return self.dist[i[:, 0], i[:, 1]]

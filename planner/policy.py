@@ -1,0 +1,118 @@
+"""Inference: RGB (and task) -> several diffusion samples -> scored choice -> Plan -> Path3D.
+
+Modes switch through context alone (task mode, depth scale, attention): ``goal_nav`` with the
+attention predictor's map is the autonomous goal; ``goal_nav`` with a map matched from a
+reference image is an image goal (``attention_from_reference``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from . import K_WAYPOINTS, SCALE_UNITS_M, TASK_SCALE, TASKS
+from .diffusion import Schedule
+from .geometry import Path3D, lift
+from .train import DEPTH_NORM, PX_CENTER, PX_SCALE, load_checkpoint
+
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "planner.pt"
+
+
+@dataclass
+class Plan:
+    """One chosen plan. Pixels are (u, v) in the 64x64 image."""
+
+    task: str
+    waypoints_px: np.ndarray  # (K, 2)
+    start_px: np.ndarray  # (2,)
+    goal_px: np.ndarray  # (2,)
+    depths_m: np.ndarray  # (K,) along the optical axis
+    score: float
+    samples_px: np.ndarray  # (S, K + 2, 2) every sample
+    scores: np.ndarray  # (S,)
+    attention: np.ndarray  # (64, 64) in [0, 1], the map the plan was conditioned on
+    traversability: np.ndarray  # (64, 64) predicted probability
+
+    def lift(self, T_world_cam: np.ndarray, K: np.ndarray) -> Path3D:
+        return Path3D.from_points(lift(self.waypoints_px, self.depths_m, T_world_cam, K))
+
+
+class DiffusionPlanner:
+    def __init__(self, checkpoint: Path | str = DEFAULT_CHECKPOINT, threads: int = 2):
+        torch.set_num_threads(threads)
+        path = Path(checkpoint)
+        if not path.is_file():
+            raise FileNotFoundError(f"planner checkpoint {path} not found; train one with `g1-stack planner train`")
+        self.net, self.ck = load_checkpoint(path)
+        self.sched = Schedule(self.net.cfg.diffusion_steps)
+
+    @torch.no_grad()
+    def plan(self, rgb: np.ndarray, task: str, attention: np.ndarray | None = None, n_samples: int = 8,
+             sampler: str = "ddim", steps: int = 10, seed: int = 0) -> Plan:
+        """Plan from one (64, 64, 3) uint8 image. ``attention`` overrides the predicted map."""
+        if task not in TASKS:
+            raise ValueError(f"task {task!r}: allowed {', '.join(TASKS)}")
+        if rgb.shape != (64, 64, 3) or rgb.dtype != np.uint8:
+            raise ValueError(f"rgb must be a (64, 64, 3) uint8 image, got {rgb.shape} {rgb.dtype}")
+        x = torch.from_numpy(rgb).float().permute(2, 0, 1)[None] / 255.0
+        ti = torch.tensor([TASKS.index(task)])
+        si = torch.tensor([TASK_SCALE[task]])
+        A = None if attention is None else torch.from_numpy(np.asarray(attention, np.float32))[None, None]
+        enc = self.net.encode(x, ti, si, A)
+        S = n_samples
+        encS = {k: (v.expand(S, *v.shape[1:]) if torch.is_tensor(v) else v) for k, v in enc.items()}
+
+        def eps_fn(xt, t):
+            return self.net.denoiser(xt, t, encS["cond"])
+
+        g = torch.Generator().manual_seed(seed)
+        shape = (S, K_WAYPOINTS + 2, 2)
+        xs = self.sched.ddim(eps_fn, shape, steps, g) if sampler == "ddim" else self.sched.ddpm(eps_fn, shape, g)
+        px = xs * PX_SCALE + PX_CENTER  # (S, K + 2, 2)
+        trav = torch.sigmoid(enc["trav_logits"])[0, 0].numpy()
+        scores = self._score(px.numpy(), trav, task)
+        best = int(np.argmax(scores))
+        depth_n = self.net.depth({k: v[:1] if torch.is_tensor(v) else v for k, v in encS.items()},
+                                 xs[best:best + 1, :K_WAYPOINTS])[0].numpy()
+        depth_m = depth_n * DEPTH_NORM[TASK_SCALE[task]] * SCALE_UNITS_M[TASK_SCALE[task]]
+        p = px[best].numpy()
+        A_used = enc["A"][0, 0].numpy() if enc["A"] is not None else np.zeros((64, 64), np.float32)
+        return Plan(task, p[:K_WAYPOINTS], p[K_WAYPOINTS], p[K_WAYPOINTS + 1], depth_m, float(scores[best]),
+                    px.numpy(), scores, A_used, trav)
+
+    @staticmethod
+    def _score(px: np.ndarray, trav: np.ndarray, task: str) -> np.ndarray:
+        """Higher is better: agreement with the other samples (medoid-like) and, for navigation,
+        the predicted traversability under the waypoints (the paper's own-prediction check)."""
+        wp = px[:, :K_WAYPOINTS]
+        med = np.median(wp, axis=0)
+        consensus = -np.mean(np.linalg.norm(wp - med[None], axis=2), axis=1) / 8.0
+        if task == "pregrasp":
+            return consensus
+        uv = np.clip(np.round(wp).astype(int), 0, 63)
+        on_floor = trav[uv[..., 1], uv[..., 0]].mean(axis=1)
+        return on_floor + consensus
+
+    @torch.no_grad()
+    def attention_from_reference(self, rgb: np.ndarray, ref_rgb: np.ndarray, sharpness: float = 12.0) -> np.ndarray:
+        """Attention map (64, 64) for the object shown in ``ref_rgb`` (any size, object-centred),
+        by cosine similarity of features (colour + the encoder's first scales) between the
+        reference's centre and every location of the scene image."""
+        def feats(img):
+            x = torch.from_numpy(np.ascontiguousarray(img)).float().permute(2, 0, 1)[None] / 255.0
+            x = F.interpolate(x, size=(64, 64), mode="bilinear", align_corners=False)
+            f0 = self.net.enc[0](x)
+            f1 = F.interpolate(self.net.enc[1](f0), size=(64, 64), mode="bilinear", align_corners=False)
+            rgbn = (x - x.mean(dim=1, keepdim=True)) * 4.0  # chroma
+            f = torch.cat([rgbn, x, f0, f1], 1)
+            return F.normalize(f, dim=1)[0]  # (C, 64, 64)
+
+        fs, fr = feats(rgb), feats(ref_rgb)
+        centre = fr[:, 24:40, 24:40].flatten(1).mean(1)
+        sim = torch.einsum("chw,c->hw", fs, F.normalize(centre, dim=0))
+        att = torch.sigmoid(sharpness * (sim - sim.max() + 0.15))
+        return att.numpy().astype(np.float32)

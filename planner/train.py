@@ -1,0 +1,151 @@
+"""Training: L = L_diff + 0.1 L_depth + 0.5 L_trav + 0.3 L_attn, DDPM epsilon loss, EMA weights,
+normalisation statistics stored in the checkpoint, a progress bar and a loss-curve plot."""
+
+from __future__ import annotations
+
+import copy
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from . import TASKS
+from .dataset import load_dir
+from .diffusion import Schedule
+from .model import PlannerConfig, PlannerNet
+
+PX_CENTER, PX_SCALE = 31.5, 32.0  # pixels -> [-1, 1]
+DEPTH_NORM = (4.0, 100.0)  # per depth scale: metres for navigation, centimetres for pre-grasp
+LAMBDA = {"depth": 0.1, "trav": 0.5, "attn": 0.3}
+
+
+@dataclass
+class TrainConfig:
+    steps: int = 3000
+    batch: int = 32
+    lr: float = 3e-4
+    ema: float = 0.995
+    teacher_forcing: float = 0.5  # fraction of batches conditioned on ground-truth attention
+    seed: int = 0
+    threads: int = 2
+    model: PlannerConfig = field(default_factory=PlannerConfig)
+
+
+def to_tensors(d: dict[str, np.ndarray], idx: np.ndarray) -> dict[str, torch.Tensor]:
+    rgb = torch.from_numpy(d["rgb"][idx]).float().permute(0, 3, 1, 2) / 255.0
+    scale = torch.from_numpy(d["scale"][idx]).long()
+    norm = torch.tensor(DEPTH_NORM)[scale]
+    return {
+        "rgb": rgb,
+        "task": torch.from_numpy(d["task"][idx]).long(),
+        "scale": scale,
+        "trav": torch.from_numpy(d["trav"][idx]).float()[:, None],
+        "attn": torch.from_numpy(d["attn"][idx]).float()[:, None],
+        "traj": (torch.from_numpy(d["traj_px"][idx]).float() - PX_CENTER) / PX_SCALE,
+        "depth": torch.from_numpy(d["wp_depth"][idx]).float() / norm[:, None],
+    }
+
+
+def losses(net: PlannerNet, sched: Schedule, b: dict, use_gt_attn: bool) -> dict[str, torch.Tensor]:
+    enc = net.encode(b["rgb"], b["task"], b["scale"], b["attn"] if use_gt_attn else None)
+    x0 = b["traj"]
+    t = torch.randint(0, sched.steps, (x0.shape[0],))
+    eps = torch.randn_like(x0)
+    pred = net.denoiser(sched.add_noise(x0, t, eps), t, enc["cond"])
+    out = {"diff": F.mse_loss(pred, eps)}
+    out["depth"] = F.l1_loss(net.depth(enc, x0[:, :-2]), b["depth"])
+    out["trav"] = F.binary_cross_entropy_with_logits(enc["trav_logits"], b["trav"])
+    out["attn"] = F.mse_loss(torch.sigmoid(enc["attn_logits"]), b["attn"])
+    out["total"] = out["diff"] + sum(LAMBDA[k] * out[k] for k in LAMBDA)
+    return out
+
+
+def train(data_dir: Path, out_path: Path, cfg: TrainConfig, init_checkpoint: Path | None = None,
+          tasks: tuple[str, ...] | None = None) -> dict:
+    from tqdm import tqdm
+
+    torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    d = load_dir(data_dir)
+    if tasks:
+        keep = np.isin(d["task"], [TASKS.index(t) for t in tasks])
+        d = {k: v[keep] for k, v in d.items()}
+    n = len(d["task"])
+    if init_checkpoint is not None:
+        net, _ = load_checkpoint(init_checkpoint, ema=False)
+    else:
+        net = PlannerNet(cfg.model)
+    ema = copy.deepcopy(net).requires_grad_(False)
+    sched = Schedule(net.cfg.diffusion_steps)
+    opt = torch.optim.AdamW([p for p in net.parameters() if p.requires_grad], lr=cfg.lr, weight_decay=1e-4)
+    warm = max(1, cfg.steps // 20)
+    lr_sched = torch.optim.lr_scheduler.LambdaLR(  # linear warm-up, then cosine decay
+        opt, lambda k: min(1.0, (k + 1) / warm) * 0.5 * (1 + np.cos(np.pi * min(k, cfg.steps) / max(cfg.steps, 1))))
+    history = []
+    t0 = time.time()
+    bar = tqdm(range(cfg.steps), desc="train planner", unit="step")
+    for step in bar:
+        idx = rng.integers(0, n, cfg.batch)
+        b = to_tensors(d, idx)
+        ls = losses(net, sched, b, use_gt_attn=rng.uniform() < cfg.teacher_forcing)
+        opt.zero_grad()
+        ls["total"].backward()
+        torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
+        opt.step()
+        lr_sched.step()
+        with torch.no_grad():
+            for pe, p in zip(ema.parameters(), net.parameters()):
+                pe.lerp_(p, 1 - cfg.ema)
+        if step % 10 == 0:
+            history.append({"step": step, **{k: float(v) for k, v in ls.items()}})
+            bar.set_postfix(loss=f"{float(ls['total']):.3f}")
+    train_s = time.time() - t0
+    meta = {"train_steps": cfg.steps, "batch": cfg.batch, "samples": n, "train_time_s": round(train_s, 1),
+            "tasks": list(tasks or TASKS), "data_dir": str(data_dir)}
+    save_checkpoint(out_path, ema, meta, history)
+    _plot_losses(history, out_path.with_suffix(".losses.png"))
+    return meta
+
+
+def save_checkpoint(path: Path, net: PlannerNet, meta: dict, history: list[dict]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    state = {k: v.half() if v.is_floating_point() else v for k, v in net.state_dict().items()}
+    torch.save({"config": net.cfg.to_dict(), "state_dict": state, "meta": meta,
+                "normalisation": {"px_center": PX_CENTER, "px_scale": PX_SCALE, "depth_norm": list(DEPTH_NORM),
+                                  "depth_units_m": [1.0, 0.01], "rgb": "uint8 / 255"},
+                "history": history[-2000:]}, path)
+    (path.with_suffix(".json")).write_text(json.dumps(meta, indent=2))
+
+
+def load_checkpoint(path: Path, ema: bool = True) -> tuple[PlannerNet, dict]:
+    ck = torch.load(path, map_location="cpu", weights_only=False)
+    net = PlannerNet(PlannerConfig(**ck["config"]))
+    net.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in ck["state_dict"].items()})
+    net.eval()
+    return net, ck
+
+
+def _plot_losses(history: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not history:
+        return
+    steps = [h["step"] for h in history]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for k in ("total", "diff", "depth", "trav", "attn"):
+        v = np.array([h[k] for h in history])
+        sm = np.convolve(v, np.ones(10) / 10, mode="valid") if len(v) > 20 else v
+        ax.plot(steps[len(steps) - len(sm):], sm, label=k)
+    ax.set(xlabel="step", ylabel="loss", yscale="log", title="planner training losses (10-point mean)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
