@@ -12,6 +12,18 @@ from pathlib import Path
 import numpy as np
 
 
+def peak_rss_mb() -> float:
+    """This process's peak resident memory [MB]: VmHWM, which starts afresh at exec (ru_maxrss
+    of a child can carry its parent's peak)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 def bench(checkpoint: Path, n: int = 50, threads: int = 2, n_samples: int = 8, steps: int = 10) -> dict:
     from .policy import DiffusionPlanner
 
@@ -31,7 +43,7 @@ def bench(checkpoint: Path, n: int = 50, threads: int = 2, n_samples: int = 8, s
         ts.append(time.perf_counter() - t0)
     return {"plan_hz": float(1.0 / np.mean(ts)), "plan_ms_median": float(np.median(ts) * 1e3),
             "plan_ms_p99": float(np.percentile(ts, 99) * 1e3), "threads": threads, "samples": n_samples,
-            "sampler": f"ddim {steps} steps", "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+            "sampler": f"ddim {steps} steps", "peak_rss_mb": peak_rss_mb(),
             "checkpoint": str(checkpoint)}
 
 

@@ -33,7 +33,7 @@ from .geometry import Occupancy, project  # noqa: E402
 
 ROBOT_RADIUS_M = 0.3
 GOAL_STANDOFF_M = 0.45  # goal point this far from the goal object's footprint
-PREGRASP_APPROACH_BACK_M = 0.15
+PREGRASP_APPROACH_BACK_M = 0.10
 
 
 @dataclass
@@ -220,11 +220,16 @@ def _pregrasp_sample(r: SceneRenderer, rng, seed: int, view: int) -> Sample | No
     attn = np.isin(seg, ids)
     if attn.sum() < 4:
         return None
-    tgt = pregrasp_target(r.scene, PregraspConfig())
-    p_start = tgt.p_world - PREGRASP_APPROACH_BACK_M * tgt.approach_world + np.array([0, 0, 0.05])
-    wp3 = resample(np.stack([p_start, tgt.p_world]), K_WAYPOINTS)
+    cfg = PregraspConfig()
+    tgt = pregrasp_target(r.scene, cfg)
+    # The image-space trajectory ends on the object's surface where the palm's approach axis meets
+    # it (in view, unlike the palm pose itself, which is beside the object and often past the
+    # frame's edge); the pre-grasp palm pose is that point backed off by the stand-off.
+    p_surface = tgt.p_world + cfg.standoff_m * tgt.approach_world
+    p_start = p_surface - PREGRASP_APPROACH_BACK_M * tgt.approach_world + np.array([0, 0, 0.05])
+    wp3 = resample(np.stack([p_start, p_surface]), K_WAYPOINTS)
     px, d = project(wp3, T, r.cam.intrinsics.K)
-    if not _in_image(px, margin=-24.0):  # the palm goes beside the object, which may be past the frame's edge
+    if not _in_image(px, margin=-12.0):  # the approach starts beside the object, possibly past the frame's edge
         return None
     traj = np.concatenate([px, px[:1], px[-1:]], axis=0).astype(np.float32)
     floor = seg == r.world.floor_geom
@@ -236,8 +241,8 @@ def _pregrasp_sample(r: SceneRenderer, rng, seed: int, view: int) -> Sample | No
 def scene_for(task: str, seed: int):
     from g1_stack.sim.scene import RoomParams, TableParams, generate_scene
 
-    if task == "pregrasp":
-        return generate_scene("table", TableParams(), seed)
+    if task == "pregrasp":  # one object on the table: the target is the object the camera sees
+        return generate_scene("table", TableParams(n_distractors=(0, 0)), seed)
     return generate_scene("room", RoomParams(), seed)
 
 

@@ -29,6 +29,21 @@ PREGRASP_SUCCESS_M = 0.03
 OFF_FLOOR_M = 0.25
 
 
+def pregrasp_palm(p_surface: np.ndarray, T_world_cam: np.ndarray, standoff_m: float | None = None) -> np.ndarray:
+    """Pre-grasp palm position from the planned approach point on the object's surface: backed
+    off by the stand-off along the approach axis, which is lateral in the robot's frame (the
+    right hand approaches objects on the robot's right from their right, and vice versa)."""
+    from g1_stack.scenario import PregraspConfig
+
+    standoff = PregraspConfig().standoff_m if standoff_m is None else standoff_m
+    right_in_image = T_world_cam[:3, 0].copy()  # the camera's x axis points to the robot's right
+    right_in_image[2] = 0.0
+    left = -right_in_image / np.linalg.norm(right_in_image)
+    lateral = (p_surface - T_world_cam[:3, 3]) @ left
+    approach = left if lateral < 0 else -left  # right hand (object on the right) moves toward +left
+    return p_surface - standoff * approach
+
+
 def _reference_crop(r: SceneRenderer, item, rng, size: int = 32) -> np.ndarray | None:
     """The target seen once from another viewpoint, cropped around it (what a user would show)."""
     import cv2
@@ -113,7 +128,7 @@ def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, 
                     plan_times.append(time.perf_counter() - t0)
                     m = _common(plan, s, K, pts)
                     if task == "pregrasp":
-                        m["goal_error_m"] = float(np.linalg.norm(pts[-1] - s.goal_world))
+                        m["goal_error_m"] = float(np.linalg.norm(pregrasp_palm(pts[-1], s.T_world_cam) - s.goal_world))
                         m["success"] = m["goal_error_m"] <= PREGRASP_SUCCESS_M
                     else:
                         m.update(_nav_metrics(occ, pts, s.goal_world))
@@ -136,7 +151,7 @@ def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, 
                         p2 = planner.plan(s.rgb, task, attention=s.attn.astype(np.float32), seed=v)
                         pts2 = p2.lift(s.T_world_cam, K).points_world
                         if task == "pregrasp":
-                            e = float(np.linalg.norm(pts2[-1] - s.goal_world))
+                            e = float(np.linalg.norm(pregrasp_palm(pts2[-1], s.T_world_cam) - s.goal_world))
                             base_rows["gt_attention"][name].append({"goal_error_m": e, "success": e <= PREGRASP_SUCCESS_M})
                         else:
                             mm = _nav_metrics(occ, pts2, s.goal_world)

@@ -98,21 +98,31 @@ class DiffusionPlanner:
         return on_floor + consensus
 
     @torch.no_grad()
-    def attention_from_reference(self, rgb: np.ndarray, ref_rgb: np.ndarray, sharpness: float = 12.0) -> np.ndarray:
-        """Attention map (64, 64) for the object shown in ``ref_rgb`` (any size, object-centred),
-        by cosine similarity of features (colour + the encoder's first scales) between the
-        reference's centre and every location of the scene image."""
+    def attention_from_reference(self, rgb: np.ndarray, ref_rgb: np.ndarray) -> np.ndarray:
+        """Attention map (64, 64) for the object shown once in ``ref_rgb`` (object-centred crop).
+
+        Feature matching between the reference's centre and every scene location: colour
+        (chromaticity and brightness) and the planner's own first-scale encoder features, by
+        cosine similarity; locations the planner predicts as floor are suppressed (a goal object
+        is not floor). The result is normalised to its maximum and sharpened.
+        """
         def feats(img):
             x = torch.from_numpy(np.ascontiguousarray(img)).float().permute(2, 0, 1)[None] / 255.0
             x = F.interpolate(x, size=(64, 64), mode="bilinear", align_corners=False)
-            f0 = self.net.enc[0](x)
-            f1 = F.interpolate(self.net.enc[1](f0), size=(64, 64), mode="bilinear", align_corners=False)
-            rgbn = (x - x.mean(dim=1, keepdim=True)) * 4.0  # chroma
-            f = torch.cat([rgbn, x, f0, f1], 1)
-            return F.normalize(f, dim=1)[0]  # (C, 64, 64)
+            chroma = x / (x.sum(1, keepdim=True) + 1e-3)
+            learned = F.normalize(self.net.enc[0](x), dim=1)
+            return x, chroma, learned
 
-        fs, fr = feats(rgb), feats(ref_rgb)
-        centre = fr[:, 24:40, 24:40].flatten(1).mean(1)
-        sim = torch.einsum("chw,c->hw", fs, F.normalize(centre, dim=0))
-        att = torch.sigmoid(sharpness * (sim - sim.max() + 0.15))
-        return att.numpy().astype(np.float32)
+        xs, cs, ls = feats(rgb)
+        xr, cr, lr = feats(ref_rgb)
+        c_ref = cr[..., 24:40, 24:40].mean((2, 3), keepdim=True)  # the crop is centred on the object
+        b_ref = xr[..., 24:40, 24:40].mean((1, 2, 3))[:, None, None]
+        l_ref = F.normalize(lr[..., 24:40, 24:40].mean((2, 3), keepdim=True), dim=1)
+        colour = torch.exp(-((cs - c_ref) ** 2).sum(1) / 0.004) * torch.exp(-((xs.mean(1) - b_ref) ** 2) / 0.15)
+        learned = (ls * l_ref).sum(1).clamp(min=0)
+        score = colour * (0.5 + 0.5 * learned)
+        ti = torch.tensor([TASKS.index("goal_nav")])
+        enc = self.net.encode(xs, ti, torch.tensor([TASK_SCALE["goal_nav"]]), torch.zeros(1, 1, 64, 64))
+        score = score * (1.0 - torch.sigmoid(enc["trav_logits"])[:, 0])
+        score = score / score.max().clamp(min=1e-6)
+        return torch.clamp((score[0] - 0.3) / 0.4, 0.0, 1.0).numpy().astype(np.float32)

@@ -1,0 +1,170 @@
+"""The planner: labels against scene geometry, FiLM, lifting, a tiny overfit, the shipped checkpoint."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from planner import K_WAYPOINTS, TASKS
+from planner.dataset import ROBOT_RADIUS_M, samples_from_scene, scene_for, write_shard
+from planner.geometry import Occupancy, lift, project
+from planner.model import PlannerConfig, PlannerNet, SpatialFiLM
+from planner.policy import DEFAULT_CHECKPOINT, DiffusionPlanner
+
+K = np.array([[57.73, 0.0, 31.5], [0.0, 57.73, 31.5], [0.0, 0.0, 1.0]])
+
+
+def _all_pixels():
+    v, u = np.mgrid[0:64, 0:64]
+    return np.stack([u.ravel(), v.ravel()], 1).astype(float)
+
+
+@pytest.fixture(scope="module")
+def explore_samples():
+    return samples_from_scene("explore", 3, 3)
+
+
+@pytest.fixture(scope="module")
+def pregrasp_samples():
+    return samples_from_scene("pregrasp", 3, 3)
+
+
+def test_traversability_is_the_floor_plane(explore_samples):
+    """Independent check: traversable pixels lifted with their metric depth lie on z = 0."""
+    s = explore_samples[0]
+    px = _all_pixels()
+    pts = lift(px, s.depth.astype(float).ravel(), s.T_world_cam, K)
+    trav = s.trav.ravel().astype(bool)
+    assert trav.sum() > 500
+    assert np.mean(np.abs(pts[trav, 2]) < 0.02) > 0.97
+    assert np.mean(np.abs(pts[~trav, 2]) < 0.02) < 0.2  # little floor is left unlabelled
+
+
+def test_pregrasp_attention_is_the_target_object(pregrasp_samples):
+    s = pregrasp_samples[0]
+    scene = scene_for("pregrasp", 3)
+    obj = scene.item(scene.target)
+    att = s.attn.ravel().astype(bool)
+    pts = lift(_all_pixels()[att], s.depth.astype(float).ravel()[att], s.T_world_cam, K)
+    r = obj.half_extent_xy_m() + 0.01
+    assert att.sum() >= 4
+    assert np.all(np.abs(pts[:, :2] - np.array(obj.pos[:2])) <= r + 0.02)
+    assert np.all(np.abs(pts[:, 2] - obj.pos[2]) <= obj.half_height_m() + 0.02)
+
+
+def test_ground_truth_paths_are_on_the_floor_and_clear(explore_samples):
+    occ = Occupancy(scene_for("explore", 3))
+    for s in explore_samples:
+        wp = lift(s.traj_px[:K_WAYPOINTS], s.wp_depth, s.T_world_cam, K)
+        assert np.all(np.abs(wp[:, 2]) < 1e-3)
+        assert np.all(occ.clearance(wp[:, :2]) >= ROBOT_RADIUS_M - occ.res)
+        np.testing.assert_allclose(s.traj_px[K_WAYPOINTS], s.traj_px[0])  # start channel
+        np.testing.assert_allclose(s.traj_px[K_WAYPOINTS + 1], s.traj_px[K_WAYPOINTS - 1])  # goal channel
+
+
+def test_samples_are_deterministic_by_seed():
+    a, b = samples_from_scene("goal_nav", 5, 2), samples_from_scene("goal_nav", 5, 2)
+    assert len(a) == len(b) > 0
+    np.testing.assert_array_equal(a[0].rgb, b[0].rgb)
+    np.testing.assert_array_equal(a[0].traj_px, b[0].traj_px)
+
+
+def test_lift_and_project_round_trip():
+    rng = np.random.default_rng(0)
+    T = np.eye(4)
+    T[:3, :3] = np.linalg.qr(rng.normal(size=(3, 3)))[0] * np.array([1, 1, 1])
+    if np.linalg.det(T[:3, :3]) < 0:
+        T[:3, 0] *= -1
+    T[:3, 3] = rng.normal(size=3)
+    px = rng.uniform(0, 63, (50, 2))
+    d = rng.uniform(0.3, 5.0, 50)
+    px2, d2 = project(lift(px, d, T, K), T, K)
+    np.testing.assert_allclose(px2, px, atol=1e-9)
+    np.testing.assert_allclose(d2, d, atol=1e-9)
+
+
+def test_spatial_film_shapes_and_identity_cases():
+    film = SpatialFiLM(cond_dim=12, channels=8)
+    f = torch.randn(2, 8, 16, 16)
+    c = torch.randn(2, 12)
+    A = torch.rand(2, 1, 64, 64)
+    assert film(f, c, A).shape == f.shape
+    torch.testing.assert_close(film(f, c, torch.zeros_like(A)), f)  # at init, no attention: identity
+    with torch.no_grad():
+        film.gamma.weight.normal_()
+        film.beta.weight.normal_()
+    g = 1.0 + film.gamma(c)[:, :, None, None]
+    torch.testing.assert_close(film(f, c, torch.zeros_like(A)), g * f)  # zero mask: global FiLM
+    assert not torch.allclose(film(f, c, A), g * f)  # a mask changes it, spatially
+
+
+def test_scale_weights_initialised_as_in_the_paper():
+    W = PlannerNet(PlannerConfig()).scale_weights.detach()
+    assert W[TASKS.index("pregrasp")].tolist() == [1.0, 1.0, 0.5, 0.5]
+    assert W[TASKS.index("explore")].tolist() == [0.5, 0.5, 1.0, 1.0]
+
+
+@pytest.mark.slow
+def test_tiny_overfit_loss_falls(tmp_path, pregrasp_samples, explore_samples):
+    from planner.train import TrainConfig, train
+
+    write_shard(tmp_path / "pregrasp_0000.npz", pregrasp_samples + explore_samples)
+    meta = train(tmp_path, tmp_path / "ck.pt", TrainConfig(steps=80, batch=6, lr=2e-3, threads=2))
+    import torch as T
+
+    hist = T.load(tmp_path / "ck.pt", weights_only=False)["history"]
+    first, last = np.mean([h["total"] for h in hist[:2]]), np.mean([h["total"] for h in hist[-2:]])
+    assert last < 0.7 * first, (first, last)
+    assert meta["samples"] == 6
+    net = DiffusionPlanner(tmp_path / "ck.pt")
+    p = net.plan(pregrasp_samples[0].rgb, "pregrasp")
+    assert p.waypoints_px.shape == (K_WAYPOINTS, 2) and np.all(np.isfinite(p.depths_m))
+
+
+def test_shipped_checkpoint_loads_and_plans(explore_samples):
+    assert DEFAULT_CHECKPOINT.is_file() and DEFAULT_CHECKPOINT.stat().st_size < 20e6
+    planner = DiffusionPlanner()
+    s = explore_samples[0]
+    p = planner.plan(s.rgb, "explore", n_samples=4)
+    assert p.samples_px.shape == (4, K_WAYPOINTS + 2, 2)
+    path = p.lift(s.T_world_cam, K)
+    assert path.points_world.shape == (K_WAYPOINTS, 3) and np.all(np.isfinite(path.points_world))
+    assert np.all(np.diff(path.t_s) >= 0)
+    with pytest.raises(ValueError, match="uint8"):
+        planner.plan(s.rgb.astype(float), "explore")
+    with pytest.raises(ValueError, match="task 'fly'"):
+        planner.plan(s.rgb, "fly")
+
+
+@pytest.mark.slow
+def test_reference_image_attention_finds_the_target_in_most_scenes():
+    """Over 8 scenes, the map matched from a reference image (the target seen once from another
+    viewpoint) overlaps the target's true mask (mean IoU > 0.4). Tables match worse than the
+    single-coloured obstacles (see the README)."""
+    from planner.dataset import SceneRenderer, _nav_sample
+    from planner.evaluate import _reference_crop
+
+    planner = DiffusionPlanner()
+    ious = []
+    for seed in range(20, 28):
+        scene = scene_for("goal_nav", seed)
+        r = SceneRenderer(scene)
+        occ = Occupancy(scene)
+        rng = np.random.default_rng(0)
+        for v in range(10):
+            s = _nav_sample(r, occ, "goal_nav", rng, seed, v)
+            if s is None:
+                continue
+            item = next(it for it in scene.items
+                        if any((r.model.geom(g).name or "").startswith(it.name + "/") for g in s.target_geom_ids))
+            ref = _reference_crop(r, item, rng)
+            if ref is None:
+                continue
+            att = planner.attention_from_reference(s.rgb, ref) > 0.5
+            m = s.attn.astype(bool)
+            ious.append((att & m).sum() / max((att | m).sum(), 1))
+            break
+        r.close()
+    assert len(ious) >= 6
+    assert np.mean(ious) > 0.4, ious
