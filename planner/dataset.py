@@ -301,8 +301,10 @@ def generate(out_dir: Path, seeds_per_task: dict[str, range], views_per_scene: d
             continue
         with np.load(p) as z:
             counts[p.stem.rsplit("_", 1)[0]] = counts.get(p.stem.rsplit("_", 1)[0], 0) + int(z["task"].shape[0])
-    manifest = {"counts": counts, "seeds": {t: [min(s), max(s) + 1] for t, s in seeds_per_task.items()},
-                "views_per_scene": views_per_scene, "k_waypoints": K_WAYPOINTS}
+    old = json.loads((out_dir / "manifest.json").read_text()) if (out_dir / "manifest.json").is_file() else {}
+    manifest = {"counts": counts,
+                "seeds": {**old.get("seeds", {}), **{t: [min(s), max(s) + 1] for t, s in seeds_per_task.items()}},
+                "views_per_scene": {**old.get("views_per_scene", {}), **views_per_scene}, "k_waypoints": K_WAYPOINTS}
     (out_dir / "manifest.json").write_text(json.dumps(manifest, indent=2))
     return manifest
 

@@ -1,6 +1,5 @@
 """The planner: labels against scene geometry, FiLM, lifting, a tiny overfit, the shipped checkpoint."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
