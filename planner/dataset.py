@@ -51,6 +51,7 @@ class Sample:
     scene_seed: int
     view: int
     target_geom_ids: tuple = ()
+    target_item: str = ""  # scene item the attention marks (goal_nav, pregrasp)
 
 
 class SceneRenderer:
@@ -103,7 +104,7 @@ def _free_line(occ: Occupancy, a: np.ndarray, b: np.ndarray, clearance: float) -
     return bool(np.all(occ.clearance(pts) >= clearance))
 
 
-def plan_floor_path(occ: Occupancy, start: np.ndarray, goal: np.ndarray, rng) -> np.ndarray | None:
+def plan_floor_path(occ: Occupancy, start: np.ndarray, goal: np.ndarray) -> np.ndarray | None:
     """Free 2D path start -> goal: the straight line, else the shortest one-detour path.
 
     Detours are sampled perpendicular to the straight line; each leg must keep the robot's
@@ -148,7 +149,6 @@ def _nav_sample(r: SceneRenderer, occ: Occupancy, task: str, rng, seed: int, vie
         yaw = np.arctan2(it.pos[1] - xy[1], it.pos[0] - xy[0]) + rng.uniform(-0.35, 0.35)
     T = r.set_view(xy[0], xy[1], yaw, rng)
     rgb, depth, seg = r.render()
-    m = r.model
     floor = seg == r.world.floor_geom
     fwd = np.array([np.cos(yaw), np.sin(yaw)])
     start = xy + 0.5 * fwd
@@ -169,20 +169,22 @@ def _nav_sample(r: SceneRenderer, occ: Occupancy, task: str, rng, seed: int, vie
         goal = start + min(best[0] - 0.2, 2.8) * best[1]
         attn = floor
         target_ids: tuple = ()
+        target_item = ""
     else:
         vis = []
         for it in scene.items:
             if it.kind not in ("table", "obstacle"):
                 continue
-            ids = [g for g in range(m.ngeom) if (m.geom(g).name or "").startswith(it.name + "/")]
+            ids = r.world.item_geoms[it.name]
             mask = np.isin(seg, ids)
             if mask.sum() >= 15:
-                vis.append((it, mask, tuple(ids)))
+                vis.append((it, mask, ids))
         if not vis:
             return None
         tables = [v for v in vis if v[0].kind == "table"]
         pick = tables[0] if tables and rng.uniform() < 0.5 else vis[rng.integers(len(vis))]
         it, attn, target_ids = pick
+        target_item = it.name
         # goal: GOAL_STANDOFF_M from the footprint, on the robot's side of the object
         to_robot = xy - np.array(it.pos[:2])
         to_robot /= max(np.linalg.norm(to_robot), 1e-9)
@@ -194,7 +196,7 @@ def _nav_sample(r: SceneRenderer, occ: Occupancy, task: str, rng, seed: int, vie
                 break
         if goal is None or np.linalg.norm(goal - xy) < 0.9:
             return None
-    poly = plan_floor_path(occ, start, goal, rng)
+    poly = plan_floor_path(occ, start, goal)
     if poly is None:
         return None
     wp = resample(poly, K_WAYPOINTS)
@@ -204,7 +206,8 @@ def _nav_sample(r: SceneRenderer, occ: Occupancy, task: str, rng, seed: int, vie
         return None
     traj = np.concatenate([px, px[:1], px[-1:]], axis=0).astype(np.float32)
     return Sample(rgb, floor.astype(np.uint8), attn.astype(np.uint8), depth.astype(np.float16), traj,
-                  d.astype(np.float32), TASKS.index(task), TASK_SCALE[task], T, wp3[-1], seed, view, target_ids)
+                  d.astype(np.float32), TASKS.index(task), TASK_SCALE[task], T, wp3[-1], seed, view, target_ids,
+                  target_item)
 
 
 def _pregrasp_sample(r: SceneRenderer, rng, seed: int, view: int) -> Sample | None:
@@ -215,8 +218,7 @@ def _pregrasp_sample(r: SceneRenderer, rng, seed: int, view: int) -> Sample | No
     r.scene.robot_start_xy_yaw = (x, y, yaw)
     T = r.set_view(x, y, yaw, rng)
     rgb, depth, seg = r.render()
-    m = r.model
-    ids = tuple(g for g in range(m.ngeom) if (m.geom(g).name or "").startswith(r.scene.target + "/"))
+    ids = r.world.item_geoms[r.scene.target]
     attn = np.isin(seg, ids)
     if attn.sum() < 4:
         return None
@@ -235,7 +237,7 @@ def _pregrasp_sample(r: SceneRenderer, rng, seed: int, view: int) -> Sample | No
     floor = seg == r.world.floor_geom
     return Sample(rgb, floor.astype(np.uint8), attn.astype(np.uint8), depth.astype(np.float16), traj,
                   (d * 100.0).astype(np.float32), TASKS.index("pregrasp"), TASK_SCALE["pregrasp"], T, tgt.p_world,
-                  seed, view, ids)
+                  seed, view, ids, r.scene.target)
 
 
 def scene_for(task: str, seed: int):

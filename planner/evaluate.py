@@ -48,7 +48,7 @@ def _reference_crop(r: SceneRenderer, item, rng, size: int = 32) -> np.ndarray |
     """The target seen once from another viewpoint, cropped around it (what a user would show)."""
     import cv2
 
-    ids = [g for g in range(r.model.ngeom) if (r.model.geom(g).name or "").startswith(item.name + "/")]
+    ids = r.world.item_geoms[item.name]
     for _ in range(10):
         a = rng.uniform(-np.pi, np.pi)
         dist = rng.uniform(1.2, 2.0)
@@ -116,9 +116,7 @@ def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, 
                 got += 1
                 variants = [(task, None)]
                 if task == "goal_nav":
-                    item = next((it for it in scene.items if set(s.target_geom_ids) <=
-                                 {g for g in range(r.model.ngeom) if (r.model.geom(g).name or "").startswith(it.name + "/")}), None)
-                    ref = _reference_crop(r, item, rng) if item is not None else None
+                    ref = _reference_crop(r, scene.item(s.target_item), rng)
                     if ref is not None:
                         variants.append(("ref_goal", planner.attention_from_reference(s.rgb, ref)))
                 for name, att in variants:

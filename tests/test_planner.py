@@ -155,9 +155,7 @@ def test_reference_image_attention_finds_the_target_in_most_scenes():
             s = _nav_sample(r, occ, "goal_nav", rng, seed, v)
             if s is None:
                 continue
-            item = next(it for it in scene.items
-                        if any((r.model.geom(g).name or "").startswith(it.name + "/") for g in s.target_geom_ids))
-            ref = _reference_crop(r, item, rng)
+            ref = _reference_crop(r, scene.item(s.target_item), rng)
             if ref is None:
                 continue
             att = planner.attention_from_reference(s.rgb, ref) > 0.5

@@ -29,6 +29,7 @@ class World:
     arm_geoms: dict[str, np.ndarray] = field(default_factory=dict)  # per side: forearm..hand colliders
     scene_geoms: dict[str, np.ndarray] = field(default_factory=dict)  # per item kind
     floor_geom: int = -1
+    item_geoms: dict[str, tuple[int, ...]] = field(default_factory=dict)  # per scene item name
 
 
 def build_world(scene: Scene, static_objects: bool = False) -> World:
@@ -57,12 +58,13 @@ def build_world(scene: Scene, static_objects: bool = False) -> World:
         bodies = {model.body(f"{side}_{p}_link").id for p in ARM_LINK_PREFIXES}
         arm_geoms[side] = np.array([g for g in robot_geoms if model.geom_bodyid[g] in bodies])
         assert model.geom(HAND_GEOM[side]).id in arm_geoms[side]
+    names = [model.geom(g).name or "" for g in range(model.ngeom)]
+    item_geoms = {it.name: tuple(g for g, n in enumerate(names) if n.startswith(it.name + "/")) for it in scene.items}
     kinds: dict[str, list[int]] = {}
     for it in scene.items:
-        ids = [g for g in range(model.ngeom) if (model.geom(g).name or "").startswith(it.name + "/")]
-        kinds.setdefault(it.kind, []).extend(ids)
+        kinds.setdefault(it.kind, []).extend(item_geoms[it.name])
     return World(model, scene, joints, robot_geoms, foot_geoms, arm_geoms,
-                 {k: np.array(v, dtype=int) for k, v in kinds.items()}, model.geom("floor").id)
+                 {k: np.array(v, dtype=int) for k, v in kinds.items()}, model.geom("floor").id, item_geoms)
 
 
 def place_robot(world: World, data: mujoco.MjData, qpos_robot: np.ndarray | None = None) -> None:
