@@ -1,0 +1,195 @@
+"""Byte layouts of ``unitree_hg`` LowCmd_/LowState_: CDR (what DDS carries) and the packed C
+struct (what Unitree's CRC runs over), both computed from one field list, and vectorised
+encode/decode between those bytes and the stack's struct-of-arrays ``LowCmd``/``LowState``.
+
+Why not cyclonedds' own (de)serialiser: it walks 35 nested Python objects per message and
+costs about 0.35 ms per LowState here; at 500 Hz in both directions that is a third of the
+control period. These codecs gather/scatter precomputed byte offsets with numpy. They are
+checked against cyclonedds' serialiser and Unitree's CRC pack formats in tests/test_bridge_wire.py.
+
+Layout rules (no 8-byte members in these types, so XCDR1 and XCDR2 agree):
+- CDR: each primitive aligned to its size, relative to the start of the body; structs add
+  no padding of their own.
+- C (Unitree's ``struct.pack`` formats): each struct aligned to its largest member, and its
+  size rounded up to that alignment.
+"""
+
+from __future__ import annotations
+
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..robot.messages import LowCmd, LowState
+
+# (name, dtype, element shape) or (name, [sub-fields], count)
+MOTOR_CMD = [("mode", "u1", ()), ("q", "f4", ()), ("dq", "f4", ()), ("tau", "f4", ()), ("kp", "f4", ()),
+             ("kd", "f4", ()), ("reserve", "u4", ())]
+LOW_CMD = [("mode_pr", "u1", ()), ("mode_machine", "u1", ()), ("motor_cmd", MOTOR_CMD, 35),
+           ("reserve", "u4", (4,)), ("crc", "u4", ())]
+IMU_STATE = [("quaternion", "f4", (4,)), ("gyroscope", "f4", (3,)), ("accelerometer", "f4", (3,)),
+             ("rpy", "f4", (3,)), ("temperature", "i2", ())]
+MOTOR_STATE = [("mode", "u1", ()), ("q", "f4", ()), ("dq", "f4", ()), ("ddq", "f4", ()), ("tau_est", "f4", ()),
+               ("temperature", "i2", (2,)), ("vol", "f4", ()), ("sensor", "u4", (2,)), ("motorstate", "u4", ()),
+               ("reserve", "u4", (4,))]
+LOW_STATE = [("version", "u4", (2,)), ("mode_pr", "u1", ()), ("mode_machine", "u1", ()), ("tick", "u4", ()),
+             ("imu_state", IMU_STATE, None), ("motor_state", MOTOR_STATE, 35), ("wireless_remote", "u1", (40,)),
+             ("reserve", "u4", (4,)), ("crc", "u4", ())]
+
+CDR_LE = b"\x00\x01\x00\x00"  # encapsulation header: XCDR1, little endian
+CDR_ACCEPTED = (b"\x00\x01", b"\x00\x07", b"\x00\x09")  # XCDR1 LE, XCDR2 LE (final/delimited): same layout here
+
+
+class WireError(ValueError):
+    """Bytes that are not a valid message of the expected type."""
+
+
+def _align(off: int, a: int) -> int:
+    return (off + a - 1) // a * a
+
+
+def _max_align(spec) -> int:
+    return max(np.dtype(t).itemsize if isinstance(t, str) else _max_align(t) for _, t, _ in spec)
+
+
+def _layout(spec, c_rules: bool, off: int, prefix: str, out: dict) -> int:
+    """Walk ``spec`` from byte ``off``; fill ``out[path] = (dtype, offsets)`` with each scalar's
+    byte offset, shaped (count..., *element shape). Returns the end offset."""
+    for name, t, shape in spec:
+        path = prefix + name
+        if isinstance(t, str):
+            dt = np.dtype("<" + t)
+            off = _align(off, dt.itemsize)
+            n = int(np.prod(shape)) if shape else 1
+            out[path] = (dt, (off + dt.itemsize * np.arange(n)).reshape(shape))
+            off += n * dt.itemsize
+        else:
+            count = shape
+            a = _max_align(t)
+            elems = []
+            for _ in range(1 if count is None else count):
+                if c_rules:
+                    off = _align(off, a)
+                sub: dict = {}
+                off = _layout(t, c_rules, off, "", sub)
+                if c_rules:
+                    off = _align(off, a)
+                elems.append(sub)
+            for k in elems[0]:
+                dt = elems[0][k][0]
+                offs = np.stack([e[k][1] for e in elems])
+                out[f"{path}.{k}"] = (dt, offs[0] if count is None else offs)
+    return off
+
+
+@dataclass
+class Layout:
+    size: int
+    fields: dict  # path -> (dtype, flat byte index array, shape)
+
+    @classmethod
+    def of(cls, spec, c_rules: bool) -> "Layout":
+        raw: dict = {}
+        size = _layout(spec, c_rules, 0, "", raw)
+        if c_rules:
+            size = _align(size, _max_align(spec))
+        fields = {}
+        for path, (dt, offs) in raw.items():
+            idx = (offs.reshape(-1)[:, None] + np.arange(dt.itemsize)).reshape(-1)
+            fields[path] = (dt, idx, offs.shape)
+        return cls(size, fields)
+
+    def pack(self, msg) -> np.ndarray:
+        buf = np.zeros(self.size, dtype=np.uint8)
+        for path, (dt, idx, shape) in self.fields.items():
+            buf[idx] = np.ascontiguousarray(_get(msg, path), dtype=dt).reshape(-1).view(np.uint8)
+        return buf
+
+    def unpack_into(self, buf: np.ndarray, msg) -> None:
+        for path, (dt, idx, shape) in self.fields.items():
+            val = buf[idx].view(dt).reshape(shape)
+            _set(msg, path, val)
+
+
+def _get(msg, path: str):
+    for p in path.split("."):
+        msg = getattr(msg, p)
+    return msg
+
+
+def _set(msg, path: str, val: np.ndarray) -> None:
+    *parents, leaf = path.split(".")
+    for p in parents:
+        msg = getattr(msg, p)
+    cur = getattr(msg, leaf)
+    if isinstance(cur, np.ndarray):
+        cur[...] = val
+    else:
+        setattr(msg, leaf, val.item())
+
+
+CMD_CDR, CMD_C = Layout.of(LOW_CMD, c_rules=False), Layout.of(LOW_CMD, c_rules=True)
+STATE_CDR, STATE_C = Layout.of(LOW_STATE, c_rules=False), Layout.of(LOW_STATE, c_rules=True)
+assert CMD_C.size == 1004 and STATE_C.size == 2092, (CMD_C.size, STATE_C.size)
+
+# -- Unitree's CRC ----------------------------------------------------------------------------
+
+_REV8 = np.array([int(f"{i:08b}"[::-1], 2) for i in range(256)], dtype=np.uint8)
+
+
+def crc32_words(words: np.ndarray) -> int:
+    """Unitree's crc32 over uint32 words: polynomial 0x04C11DB7, init 0xFFFFFFFF, each word fed
+    MSB first, no reflection, no final xor (CRC-32/MPEG-2 of the words written big-endian).
+
+    Computed with zlib's reflected CRC-32 on bit-reversed bytes: with an all-ones initial
+    value, reflecting input and register turns one into the other; zlib's final xor is undone
+    and the register bit-reversed back.
+    """
+    be = np.ascontiguousarray(words, dtype=">u4").view(np.uint8)
+    r = zlib.crc32(_REV8[be].tobytes()) ^ 0xFFFFFFFF
+    return int(f"{r:032b}"[::-1], 2)
+
+
+def _crc_of(layout: Layout, msg) -> int:
+    buf = layout.pack(msg)
+    return crc32_words(buf[:-4].view("<u4"))  # all words but the crc itself
+
+
+def lowcmd_crc(cmd: LowCmd) -> int:
+    return _crc_of(CMD_C, cmd)
+
+
+def lowstate_crc(state: LowState) -> int:
+    return _crc_of(STATE_C, state)
+
+
+# -- CDR encode / decode ---------------------------------------------------------------------
+
+
+def encode_lowcmd(cmd: LowCmd) -> bytes:
+    return CDR_LE + CMD_CDR.pack(cmd).tobytes()
+
+
+def encode_lowstate(state: LowState) -> bytes:
+    return CDR_LE + STATE_CDR.pack(state).tobytes()
+
+
+def _body(data: bytes, layout: Layout, what: str) -> np.ndarray:
+    if len(data) < 4 + layout.size:
+        raise WireError(f"{what}: {len(data)} bytes, expected at least {4 + layout.size}")
+    if bytes(data[:2]) not in CDR_ACCEPTED:
+        raise WireError(f"{what}: unsupported CDR encapsulation {bytes(data[:2]).hex()} (little-endian XCDR expected)")
+    return np.frombuffer(data, dtype=np.uint8, count=layout.size, offset=4)
+
+
+def decode_lowcmd(data: bytes) -> LowCmd:
+    cmd = LowCmd()
+    CMD_CDR.unpack_into(_body(data, CMD_CDR, "LowCmd_"), cmd)
+    return cmd
+
+
+def decode_lowstate(data: bytes) -> LowState:
+    st = LowState()
+    STATE_CDR.unpack_into(_body(data, STATE_CDR, "LowState_"), st)
+    return st

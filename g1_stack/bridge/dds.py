@@ -1,0 +1,109 @@
+"""DDS plumbing: one participant per process on a chosen domain and network interface,
+Unitree's topic names, and byte-level readers/writers for the 500 Hz messages.
+
+QoS are cyclonedds' defaults on both sides, as Unitree's SDK uses them (its ChannelFactory
+passes no QoS), so the stack's endpoints match Unitree's clients and the robot's.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+
+from cyclonedds._clayer import ddspy_take, ddspy_write  # the byte-level calls cyclonedds' own read/write use
+from cyclonedds.core import InstanceState, SampleState, ViewState
+from cyclonedds.domain import Domain, DomainParticipant
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+
+TOPIC_LOWCMD = "rt/lowcmd"
+TOPIC_ARM_SDK = "rt/arm_sdk"
+TOPIC_LOWSTATE = "rt/lowstate"
+TOPIC_ODOM = "rt/odommodestate"  # the G1's odometry service publishes here at 500 Hz (rt/lf/... at 20 Hz)
+TOPIC_SIM_TRUTH = "sim/truth"  # the DDS sim server only: ground truth for metrics
+ARM_SDK_WEIGHT_SLOT = 29  # rt/arm_sdk: motor_cmd[29].q is the blend weight
+
+
+def rpc_topics(service: str) -> tuple[str, str]:
+    """Unitree's RPC channel names: (request, response)."""
+    return f"rt/api/{service}/request", f"rt/api/{service}/response"
+
+
+class DdsSetupError(RuntimeError):
+    pass
+
+
+def interfaces() -> list[str]:
+    return [name for _, name in socket.if_nameindex()]
+
+
+def config_xml(iface: str | None) -> str:
+    """The CycloneDDS configuration Unitree's SDK builds: pin to one interface, or autodetermine."""
+    nic = (f'<NetworkInterface name="{iface}" priority="default" multicast="default"/>' if iface
+           else '<NetworkInterface autodetermine="true" priority="default" multicast="default"/>')
+    return (f'<?xml version="1.0" encoding="UTF-8" ?><CycloneDDS><Domain Id="any"><General><Interfaces>{nic}'
+            f'</Interfaces></General></Domain></CycloneDDS>')
+
+
+_DOMAINS: dict[int, tuple[Domain, DomainParticipant, str | None]] = {}
+
+
+def participant(domain: int, iface: str | None) -> DomainParticipant:
+    """The process's participant on ``domain`` (created once; a second interface is refused)."""
+    if not 0 <= domain <= 232:
+        raise DdsSetupError(f"--domain {domain}: DDS domain ids are 0..232 (Unitree: 0 = robot, 1 = simulator)")
+    if iface is not None and iface not in interfaces():
+        raise DdsSetupError(f"--iface {iface!r}: no such network interface; this machine has "
+                            f"{', '.join(interfaces())}. On the robot's network use the NIC wired to the G1 "
+                            f"(often enp... or eth0, address 192.168.123.x); for the sim server use lo.")
+    if domain in _DOMAINS:
+        dom, dp, have = _DOMAINS[domain]
+        if have != iface:
+            raise DdsSetupError(f"domain {domain} already opened on interface {have!r} in this process")
+        return dp
+    if os.environ.get("CYCLONEDDS_URI") and iface is None:
+        dom = None  # the user's own configuration wins
+    else:
+        dom = Domain(domain, config_xml(iface))
+    dp = DomainParticipant(domain)
+    _DOMAINS[domain] = (dom, dp, iface)
+    return dp
+
+
+class BytesWriter:
+    """A DataWriter of ``idl_type`` fed pre-encoded CDR bytes (see codec.py)."""
+
+    def __init__(self, dp: DomainParticipant, name: str, idl_type):
+        self.topic = Topic(dp, name, idl_type)
+        self.writer = DataWriter(dp, self.topic)
+        self.sent = 0
+
+    def write(self, cdr: bytes) -> None:
+        ret = ddspy_write(self.writer._ref, cdr)
+        if ret < 0:
+            raise DdsSetupError(f"write on {self.topic.name} failed (DDS return code {ret})")
+        self.sent += 1
+
+    def matched(self) -> int:
+        return len(self.writer.get_matched_subscriptions())
+
+
+_ANY = SampleState.Any | ViewState.Any | InstanceState.Any
+
+
+class BytesReader:
+    """A DataReader of ``idl_type`` that hands back the CDR bytes of each new sample."""
+
+    def __init__(self, dp: DomainParticipant, name: str, idl_type):
+        self.topic = Topic(dp, name, idl_type)
+        self.reader = DataReader(dp, self.topic)
+
+    def take(self, n: int = 64) -> list[bytes]:
+        ret = ddspy_take(self.reader._ref, _ANY, n)
+        if isinstance(ret, int):
+            raise DdsSetupError(f"take on {self.topic.name} failed (DDS return code {ret})")
+        return [data for data, info in ret if info.valid_data]
+
+    def publishers(self) -> int:
+        return len(self.reader.get_matched_publications())

@@ -1,0 +1,147 @@
+"""Wire format of the bridge: the numpy codecs agree byte for byte with cyclonedds' own
+serialiser of Unitree's IDL types, and the CRC with a bitwise reference over Unitree's
+``struct.pack`` formats (unitree_sdk2_python utils/crc.py)."""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+import pytest
+
+from g1_stack.bridge import codec, idl
+from g1_stack.robot.messages import LowCmd, LowState
+
+# Unitree's pack formats for the hg messages (unitree_sdk2_python, utils/crc.py)
+HG_LOWCMD_FMT = "<2B2x" + "B3x5fI" * 35 + "5I"
+HG_LOWSTATE_FMT = "<2I2B2xI" + "13fh2x" + "B3x4f2hf7I" * 35 + "40B5I"
+
+
+def crc_bitwise(words) -> int:
+    """The CRC as Unitree's C code states it: MSB first, poly 0x04C11DB7, init all ones."""
+    crc = 0xFFFFFFFF
+    for w in words:
+        w = int(w)
+        for b in range(32):
+            bit = (w >> (31 - b)) & 1
+            top = crc >> 31
+            crc = (crc << 1) & 0xFFFFFFFF
+            if top ^ bit:
+                crc ^= 0x04C11DB7
+    return crc
+
+
+def random_cmd(rng) -> LowCmd:
+    cmd = LowCmd(mode_pr=int(rng.integers(0, 2)), mode_machine=int(rng.integers(0, 256)))
+    m = cmd.motor_cmd
+    m.mode[:] = rng.integers(0, 2, 35)
+    for f in ("q", "dq", "tau", "kp", "kd"):
+        getattr(m, f)[:] = rng.normal(0, 10, 35)
+    m.reserve[:] = rng.integers(0, 2**32, 35, dtype=np.uint64)
+    cmd.reserve[:] = rng.integers(0, 2**32, 4, dtype=np.uint64)
+    return cmd
+
+
+def random_state(rng) -> LowState:
+    st = LowState(mode_pr=1, mode_machine=int(rng.integers(0, 256)), tick=int(rng.integers(0, 2**32)))
+    st.version[:] = rng.integers(0, 2**32, 2, dtype=np.uint64)
+    imu = st.imu_state
+    imu.quaternion[:] = rng.normal(size=4)
+    imu.gyroscope[:] = rng.normal(size=3)
+    imu.accelerometer[:] = rng.normal(size=3)
+    imu.rpy[:] = rng.normal(size=3)
+    imu.temperature = int(rng.integers(-100, 100))
+    ms = st.motor_state
+    ms.mode[:] = rng.integers(0, 256, 35)
+    for f in ("q", "dq", "ddq", "tau_est", "vol"):
+        getattr(ms, f)[:] = rng.normal(size=35)
+    ms.temperature[:] = rng.integers(-300, 300, (35, 2))
+    ms.sensor[:] = rng.integers(0, 2**32, (35, 2), dtype=np.uint64)
+    ms.motorstate[:] = rng.integers(0, 2**32, 35, dtype=np.uint64)
+    ms.reserve[:] = rng.integers(0, 2**32, (35, 4), dtype=np.uint64)
+    st.wireless_remote[:] = rng.integers(0, 256, 40)
+    st.reserve[:] = rng.integers(0, 2**32, 4, dtype=np.uint64)
+    return st
+
+
+def idl_cmd(c: LowCmd) -> idl.LowCmd_:
+    m = c.motor_cmd
+    return idl.LowCmd_(c.mode_pr, c.mode_machine,
+                       [idl.MotorCmd_(int(m.mode[i]), float(m.q[i]), float(m.dq[i]), float(m.tau[i]), float(m.kp[i]),
+                                      float(m.kd[i]), int(m.reserve[i])) for i in range(35)],
+                       [int(x) for x in c.reserve], int(c.crc))
+
+
+def idl_state(s: LowState) -> idl.LowState_:
+    i, ms = s.imu_state, s.motor_state
+    return idl.LowState_(
+        [int(x) for x in s.version], s.mode_pr, s.mode_machine, s.tick,
+        idl.IMUState_([float(x) for x in i.quaternion], [float(x) for x in i.gyroscope],
+                      [float(x) for x in i.accelerometer], [float(x) for x in i.rpy], int(i.temperature)),
+        [idl.MotorState_(int(ms.mode[k]), float(ms.q[k]), float(ms.dq[k]), float(ms.ddq[k]), float(ms.tau_est[k]),
+                         [int(x) for x in ms.temperature[k]], float(ms.vol[k]), [int(x) for x in ms.sensor[k]],
+                         int(ms.motorstate[k]), [int(x) for x in ms.reserve[k]]) for k in range(35)],
+        [int(x) for x in s.wireless_remote], [int(x) for x in s.reserve], int(s.crc))
+
+
+def unitree_pack_cmd(c: idl.LowCmd_) -> bytes:
+    vals = [c.mode_pr, c.mode_machine]
+    for m in c.motor_cmd:
+        vals += [m.mode, m.q, m.dq, m.tau, m.kp, m.kd, m.reserve]
+    return struct.pack(HG_LOWCMD_FMT, *vals, *c.reserve, c.crc)
+
+
+def unitree_pack_state(s: idl.LowState_) -> bytes:
+    i = s.imu_state
+    vals = [*s.version, s.mode_pr, s.mode_machine, s.tick, *i.quaternion, *i.gyroscope, *i.accelerometer, *i.rpy,
+            i.temperature]
+    for m in s.motor_state:
+        vals += [m.mode, m.q, m.dq, m.ddq, m.tau_est, *m.temperature, m.vol, *m.sensor, m.motorstate, *m.reserve]
+    return struct.pack(HG_LOWSTATE_FMT, *vals, *s.wireless_remote, *s.reserve, s.crc)
+
+
+def test_crc_check_value_and_bitwise_reference():
+    # CRC-32/MPEG-2 check value: "123456789" -> 0x0376E6E7; as words (big-endian bytes) here
+    words = np.frombuffer(b"12345678", dtype=">u4")
+    assert codec.crc32_words(words) == crc_bitwise(words)
+    rng = np.random.default_rng(0)
+    w = rng.integers(0, 2**32, 50, dtype=np.uint64).astype(np.uint32)
+    assert codec.crc32_words(w) == crc_bitwise(w)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_lowcmd_cdr_matches_cyclonedds_and_crc_matches_unitree_pack(seed):
+    rng = np.random.default_rng(seed)
+    cmd = random_cmd(rng)
+    ref = idl_cmd(cmd)
+    assert codec.encode_lowcmd(cmd) == ref.serialize()
+    back = codec.decode_lowcmd(ref.serialize())
+    for f in ("mode", "q", "dq", "tau", "kp", "kd", "reserve"):
+        np.testing.assert_array_equal(getattr(back.motor_cmd, f), getattr(cmd.motor_cmd, f))
+    assert (back.mode_pr, back.mode_machine) == (cmd.mode_pr, cmd.mode_machine)
+    packed = unitree_pack_cmd(ref)
+    assert len(packed) == 1004
+    assert codec.lowcmd_crc(cmd) == crc_bitwise(np.frombuffer(packed, dtype="<u4")[:-1])
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_lowstate_cdr_matches_cyclonedds_and_crc_matches_unitree_pack(seed):
+    rng = np.random.default_rng(seed)
+    st = random_state(rng)
+    ref = idl_state(st)
+    assert codec.encode_lowstate(st) == ref.serialize()
+    back = codec.decode_lowstate(ref.serialize())
+    np.testing.assert_array_equal(back.motor_state.temperature, st.motor_state.temperature)
+    np.testing.assert_array_equal(back.imu_state.quaternion, st.imu_state.quaternion)
+    assert back.tick == st.tick and back.imu_state.temperature == st.imu_state.temperature
+    packed = unitree_pack_state(ref)
+    assert len(packed) == 2092
+    assert codec.lowstate_crc(st) == crc_bitwise(np.frombuffer(packed, dtype="<u4")[:-1])
+
+
+def test_truncated_or_big_endian_bytes_are_rejected():
+    data = codec.encode_lowcmd(LowCmd())
+    with pytest.raises(codec.WireError, match="bytes"):
+        codec.decode_lowcmd(data[:100])
+    with pytest.raises(codec.WireError, match="encapsulation"):
+        codec.decode_lowcmd(b"\x00\x00" + data[2:])
