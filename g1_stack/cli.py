@@ -11,10 +11,24 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 
+def _robot_opts(a):
+    from .robot.factory import RobotOptions
+
+    return RobotOptions(backend=a.robot, domain=a.domain, iface=a.iface or None, safety=not a.no_safety)
+
+
+def _add_robot_args(p, default_backend: str = "sim", default_domain: int = 1, default_iface: str = "lo") -> None:
+    p.add_argument("--robot", default=default_backend, choices=("sim", "dds"),
+                   help="sim: in-process MuJoCo; dds: a robot over DDS (the sim server or the G1)")
+    p.add_argument("--domain", type=int, default=default_domain, help="DDS domain (robot 0, sim server 1)")
+    p.add_argument("--iface", default=default_iface, help="network interface for DDS (lo for the sim server)")
+    p.add_argument("--no-safety", action="store_true", help="bypass the safety layer (debugging only)")
+
+
 def _cmd_run(a) -> int:
     from .runner import run_one
 
-    m = run_one(a.scenario, a.seed, a.out, a.set, video=a.video, viewer=a.viewer)
+    m = run_one(a.scenario, a.seed, a.out, a.set, video=a.video, viewer=a.viewer, robot_opts=_robot_opts(a))
     keys = ["success", "fell", "collisions", "min_clearance_m", "hand_pos_error_m", "hand_ori_error_rad",
             "real_time_factor", "wall_time_s", "ik_reason"]
     print(json.dumps({k: m[k] for k in keys if k in m}, indent=2))
@@ -46,6 +60,13 @@ def _cmd_sweep(a) -> int:
 
 
 def _cmd_bench(a) -> int:
+    if a.what == "bridge":
+        from .bridge.bench import format_bridge_bench, run_bridge_bench
+
+        res = run_bridge_bench(Path(a.out), a.seconds)
+        print(format_bridge_bench(res))
+        print(f"wrote {Path(a.out) / 'bridge_bench.json'}")
+        return 0
     from .bench import format_bench, run_bench
 
     res = run_bench(Path(a.out), a.scenario, a.seeds)
@@ -138,6 +159,24 @@ def _cmd_planner_bench(a) -> int:
     return 0
 
 
+def _cmd_sim_server(a) -> int:
+    from .bridge.server_cli import serve
+
+    return serve(a)
+
+
+def _cmd_doctor(a) -> int:
+    from .bridge.doctor import doctor
+
+    return doctor(a.domain, a.iface, a.timeout)
+
+
+def _cmd_deploy(a) -> int:
+    from .bridge.deploy import deploy
+
+    return deploy(a)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="g1-stack", description="Whole-body execution stack for the Unitree G1")
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -149,6 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--video", action="store_true", help="write OUT/video.mp4 and OUT/reach.png")
     r.add_argument("--viewer", action="store_true", help="open MuJoCo's interactive viewer (needs a display)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario field")
+    _add_robot_args(r)
     r.set_defaults(fn=_cmd_run)
 
     v = sub.add_parser("validate", help="run many seeds; writes OUT/seed_<N>/ and OUT/summary.json")
@@ -168,11 +208,39 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--jobs", type=int, default=None)
     s.set_defaults(fn=_cmd_sweep)
 
-    b = sub.add_parser("bench", help="timings and real-time factors; writes OUT/bench.json")
+    b = sub.add_parser("bench", help="timings and real-time factors: the stack (default) or the DDS bridge")
+    b.add_argument("what", nargs="?", default="stack", choices=("stack", "bridge"))
     b.add_argument("--out", default="runs/bench")
+    b.add_argument("--seconds", type=float, default=5.0, help="bridge: seconds of traffic per measurement")
     b.add_argument("--scenario", default="scenarios/pregrasp_table.yaml")
     b.add_argument("--seeds", type=int, default=3, help="reach runs for the real-time factor")
     b.set_defaults(fn=_cmd_bench)
+    ss = sub.add_parser("sim-server", help="the MuJoCo G1 over DDS, answering like the robot")
+    ss.add_argument("--scenario", default="", help="build this scenario's scene (default: flat floor)")
+    ss.add_argument("--seed", type=int, default=0)
+    ss.add_argument("--domain", type=int, default=1)
+    ss.add_argument("--iface", default="lo")
+    ss.add_argument("--duration", type=float, default=None, help="stop after this many wall seconds")
+    ss.add_argument("--start-fsm", type=int, default=4, help="loco FSM at start: 4 stand (default), 1 damp, 0 zero torque")
+    ss.add_argument("--watchdog-s", type=float, default=0.1)
+    ss.add_argument("--stats", default="", help="write loop and counter statistics to this JSON on exit")
+    ss.add_argument("--quiet", action="store_true")
+    ss.set_defaults(fn=_cmd_sim_server)
+    dr = sub.add_parser("doctor", help="preflight: interface, domain, publishers, mode_machine, FSM")
+    dr.add_argument("--domain", type=int, default=0)
+    dr.add_argument("--iface", required=True)
+    dr.add_argument("--timeout", type=float, default=3.0)
+    dr.set_defaults(fn=_cmd_doctor)
+    de = sub.add_parser("deploy", help="run a scenario's controller on a robot over DDS (dry run by default)")
+    de.add_argument("scenario")
+    de.add_argument("--seed", type=int, default=0)
+    de.add_argument("--out", default="runs/deploy")
+    de.add_argument("--live", action="store_true", help="actually send commands (asks for confirmation)")
+    de.add_argument("--yes", action="store_true", help="with --live: skip the interactive confirmation")
+    de.add_argument("--gain-ramp-s", type=float, default=1.0)
+    de.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    _add_robot_args(de, default_backend="dds", default_domain=0, default_iface="")
+    de.set_defaults(fn=_cmd_deploy)
     t = sub.add_parser("tune", help="gain tools: derived PD gains, joint step response")
     tsub = t.add_subparsers(dest="tune_cmd", required=True)
     tg = tsub.add_parser("gains", help="print kp/kd derived from joint inertia, natural frequency and damping")
@@ -230,7 +298,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         return args.fn(args)
-    except (ConfigError, ValueError, FileNotFoundError) as e:
+    except (ConfigError, ValueError, FileNotFoundError, ConnectionError) as e:
         print(f"g1-stack {args.cmd}: error: {e}", file=sys.stderr)
         return 2
 

@@ -34,9 +34,10 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def run_one(scenario_path: str, seed: int, out_dir: str | None, overrides: list[str] | None = None,
-            video: bool = False, viewer: bool = False) -> dict:
+            video: bool = False, viewer: bool = False, robot_opts=None) -> dict:
     scn = load_scenario(scenario_path, overrides)
-    return TASK_RUNNERS[scn.task](scn, seed, Path(out_dir) if out_dir else None, video=video, viewer=viewer)
+    return TASK_RUNNERS[scn.task](scn, seed, Path(out_dir) if out_dir else None, video=video, viewer=viewer,
+                                  robot_opts=robot_opts)
 
 
 def _run_star(args):

@@ -13,6 +13,7 @@ from control.balance import BalanceConfig
 from control.ik import IkConfig
 from control.smoothing import SmoothingConfig
 
+from .robot.safety import SafetyConfig
 from .config import ConfigError, apply_overrides, from_dict
 from .sim.scene import GENERATORS
 
@@ -84,6 +85,7 @@ class Scenario:
     smoothing: SmoothingConfig = field(default_factory=SmoothingConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     success: SuccessConfig = field(default_factory=SuccessConfig)
+    safety: SafetyConfig = field(default_factory=lambda: SafetyConfig(gain_ramp_s=0.0))
     name: str = ""
 
     def validate(self, path: str) -> None:

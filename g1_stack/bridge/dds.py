@@ -30,7 +30,7 @@ def rpc_topics(service: str) -> tuple[str, str]:
     return f"rt/api/{service}/request", f"rt/api/{service}/response"
 
 
-class DdsSetupError(RuntimeError):
+class DdsSetupError(ConnectionError):
     pass
 
 

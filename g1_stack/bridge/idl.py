@@ -220,6 +220,11 @@ class SimTruth_(idl.IdlStruct, typename="g1_stack.sim.SimTruth_"):
     time_s: types.float64
     qpos: types.sequence[types.float64]
     qvel: types.sequence[types.float64]
+    cmds_obeyed: types.uint32  # rt/lowcmd + rt/arm_sdk messages with a valid CRC
+    cmds_dropped: types.uint32  # wrong CRC, wrong mode_machine, malformed
+    cmds_rejected: types.uint32  # valid CRC but NaN/negative gains: the drivers held the previous command
+    watchdog_trips: types.uint32
+    torque_clamp_steps: types.uint32
 
 
 def zero_lowcmd() -> LowCmd_:

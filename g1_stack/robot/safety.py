@@ -89,6 +89,11 @@ class SafetyLayer:
         self._damping = False
         self._state: LowState | None = None
 
+    def __getattr__(self, name):  # everything else (data, rejected_cmds, ...) is the wrapped robot's
+        if name == "robot":
+            raise AttributeError(name)
+        return getattr(self.robot, name)
+
     # -- Robot interface --------------------------------------------------------------------
 
     @property
@@ -110,15 +115,15 @@ class SafetyLayer:
         if self.estopped or self.fallen:
             self._send_damping("estop_damping" if self.estopped else "fall_damping", count=False)
             return
+        recovering = self._damping
+        if recovering:  # back from damping: the gains ramp in again
+            self._ramp_t0 = t
         safe = self._sanitize(cmd, t)
         if safe is None:
-            if self._last_q is not None:  # hold the last safe targets
-                return
-            self._send_damping("rejected_nonfinite", count=False)
-            return
-        if self._damping:  # recovering from damping: ramp the gains in again
-            self._damping = False
-            self._ramp_t0 = t
+            if self._last_q is None or recovering:
+                self._send_damping("rejected_nonfinite", count=False)
+            return  # else the robot holds the last safe command
+        self._damping = False
         self.robot.write(safe)
         self._last_sent_t = t
 

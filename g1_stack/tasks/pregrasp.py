@@ -21,7 +21,7 @@ from control.kinematics import build_pin_model
 from control.reach import ReachController
 from models.g1 import constants as C
 
-from ..robot.mujoco_backend import MujocoRobot
+from ..robot.factory import RobotOptions, make_robot
 from ..scenario import PregraspConfig, Scenario
 from ..sim.monitors import ClearanceMonitor, ContactMonitor
 from ..sim.scene import Scene, generate_scene
@@ -60,14 +60,14 @@ def pregrasp_target(scene: Scene, cfg: PregraspConfig) -> PreGraspTarget:
 
 
 def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: bool = False,
-                 viewer: bool = False) -> dict:
+                 viewer: bool = False, robot_opts: RobotOptions | None = None) -> dict:
     """One closed-loop pre-grasp episode. Returns the metrics dict (also written to out_dir)."""
     wall0 = time.perf_counter()
     scene = generate_scene(scn.scene.kind, scn.scene.params_obj, seed)
     world = build_world(scene)
     plan_world = build_world(scene, static_objects=True)
     obstacles = [int(g) for k in ("table", "object") for g in plan_world.scene_geoms.get(k, [])]
-    robot = MujocoRobot(world)
+    robot = make_robot(world, robot_opts, scn.safety)
     target = pregrasp_target(scene, scn.pregrasp)
     ctrl = ReachController(build_pin_model(), world.joints, plan_world.model, obstacles, scn.sim.control_dt_s,
                            scn.ik, scn.balance, scn.smoothing)
@@ -156,6 +156,8 @@ def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
         "max_tilt_rad": round(contacts.max_tilt_rad, 4),
         "rejected_cmds": robot.rejected_cmds,
         "torque_clamp_steps": robot.clamp_steps,
+        "robot_backend": (robot_opts or RobotOptions()).backend,
+        "safety": robot.report() if hasattr(robot, "report") else None,
         "smoother_errors": ctrl.smoother.errors,
         "collision_events": [e.as_dict() for e in contacts.events[:20]],
         "final_qpos": [float(x) for x in robot.data.qpos[:36]],

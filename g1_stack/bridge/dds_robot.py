@@ -1,0 +1,147 @@
+"""DDS backend of the Robot interface: the same controller code drives the in-process
+simulator, the DDS sim server (``--domain 1 --iface lo``) or the real G1 (``--domain 0``).
+
+- ``read``: the newest ``rt/lowstate`` with a valid CRC (others dropped and counted);
+- ``write``: publishes ``rt/lowcmd`` (or ``rt/arm_sdk`` with ``arm_sdk=True``; the caller
+  puts the blend weight in ``motor_cmd[29].q``), ``mode_machine`` copied from LowState and
+  Unitree's CRC set;
+- ``advance(dt)``: waits on the robot's clock (LowState ``tick``, ms) until ``dt`` has passed;
+  a robot that stops answering raises ``RobotNotAnswering``;
+- against the sim server, ``data`` mirrors the simulator's ground truth (``sim/truth``) in
+  a local MjData for metrics only; a real robot has no truth and ``data`` is None.
+"""
+
+from __future__ import annotations
+
+import time
+
+import mujoco
+import numpy as np
+from cyclonedds.core import ReadCondition, WaitSet
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+
+from ..robot.messages import LowCmd, LowState
+from . import codec, idl
+from .dds import _ANY, TOPIC_ARM_SDK, TOPIC_LOWCMD, TOPIC_LOWSTATE, TOPIC_SIM_TRUTH, BytesReader, BytesWriter, participant
+
+
+class RobotNotAnswering(ConnectionError):
+    pass
+
+
+def no_robot_hint(domain: int, iface: str | None) -> str:
+    return (f"no rt/lowstate on DDS domain {domain}, interface {iface or 'auto'}. Check: the robot (or "
+            f"`g1-stack sim-server --domain {domain} --iface {iface or 'lo'}`) is running; the domain matches "
+            f"(robot 0, sim 1); the interface is the one wired to the robot; then `g1-stack doctor --domain "
+            f"{domain} --iface {iface or '<nic>'}`.")
+
+
+class DdsRobot:
+    def __init__(self, domain: int, iface: str | None, arm_sdk: bool = False, world=None,
+                 connect_timeout_s: float = 3.0, stale_after_s: float = 0.5):
+        self.domain, self.iface = domain, iface
+        dp = participant(domain, iface)
+        self._state_r = BytesReader(dp, TOPIC_LOWSTATE, idl.LowState_)
+        self._cmd_w = BytesWriter(dp, TOPIC_ARM_SDK if arm_sdk else TOPIC_LOWCMD, idl.LowCmd_)
+        self._ws = WaitSet(dp)
+        self._cond = ReadCondition(self._state_r.reader, _ANY)
+        self._ws.attach(self._cond)
+        self.world = world
+        self._truth_r = DataReader(dp, Topic(dp, TOPIC_SIM_TRUTH, idl.SimTruth_)) if world is not None else None
+        self._data = mujoco.MjData(world.model) if world is not None else None
+        self._truth: idl.SimTruth_ | None = None
+        self._truth_dirty = False
+        self.stale_after_s = stale_after_s
+        self.states = 0
+        self.bad_crc_states = 0
+        self.malformed_states = 0
+        self.cmds_sent = 0
+        self._latest: LowState | None = None
+        self._tick0: int | None = None
+        self._ticks = 0  # unwrapped ms since the first state
+        self._last_tick = 0
+        self._last_rx = time.monotonic()
+        self._wait_first(connect_timeout_s)
+
+    # -- Robot interface ------------------------------------------------------------------
+
+    @property
+    def time_s(self) -> float:
+        return self._ticks / 1000.0
+
+    def read(self) -> LowState:
+        self._pump()
+        return self._latest
+
+    def write(self, cmd: LowCmd) -> None:
+        cmd.mode_machine = self._latest.mode_machine
+        cmd.crc = codec.lowcmd_crc(cmd)
+        self._cmd_w.write(codec.encode_lowcmd(cmd))
+        self.cmds_sent += 1
+
+    def advance(self, dt_s: float) -> None:
+        target = self.time_s + dt_s - 1e-6
+        while True:
+            self._pump()
+            if self.time_s >= target:
+                return
+            if time.monotonic() - self._last_rx > self.stale_after_s:
+                raise RobotNotAnswering(f"rt/lowstate stopped for {self.stale_after_s} s; " +
+                                        no_robot_hint(self.domain, self.iface))
+            self._ws.wait(duration(milliseconds=20))
+
+    # -- ground truth (sim server only) -----------------------------------------------------
+
+    @property
+    def data(self) -> mujoco.MjData | None:
+        if self._truth_r is None:
+            return None
+        for s in self._truth_r.take(64):
+            self._truth, self._truth_dirty = s, True
+        if self._truth_dirty and self._truth is not None:
+            d = self._data
+            d.qpos[:] = self._truth.qpos
+            d.qvel[:] = self._truth.qvel
+            d.time = self._truth.time_s
+            mujoco.mj_forward(self.world.model, d)
+            self._truth_dirty = False
+        return self._data
+
+    @property
+    def rejected_cmds(self) -> int:
+        return int(self._truth.cmds_rejected + self._truth.cmds_dropped) if self._truth else 0
+
+    @property
+    def clamp_steps(self) -> int:
+        return int(self._truth.torque_clamp_steps) if self._truth else 0
+
+    # -- internals ---------------------------------------------------------------------------
+
+    def _wait_first(self, timeout_s: float) -> None:
+        t_end = time.monotonic() + timeout_s
+        while self._latest is None:
+            if time.monotonic() > t_end:
+                raise RobotNotAnswering(no_robot_hint(self.domain, self.iface))
+            self._ws.wait(duration(milliseconds=50))
+            self._pump()
+        self._last_rx = time.monotonic()
+
+    def _pump(self) -> None:
+        for data in self._state_r.take():
+            try:
+                st = codec.decode_lowstate(data)
+            except codec.WireError:
+                self.malformed_states += 1
+                continue
+            if st.crc != codec.lowstate_crc(st):
+                self.bad_crc_states += 1
+                continue
+            self.states += 1
+            self._last_rx = time.monotonic()
+            if self._tick0 is None:
+                self._tick0 = self._last_tick = st.tick
+            self._ticks += (st.tick - self._last_tick) & 0xFFFFFFFF
+            self._last_tick = st.tick
+            self._latest = st

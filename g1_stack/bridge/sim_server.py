@@ -1,0 +1,318 @@
+"""The DDS sim server: the MuJoCo G1 answering over DDS exactly like the robot.
+
+- ``rt/lowstate`` at 500 Hz of wall-clock time, with Unitree's CRC;
+- ``rt/lowcmd`` obeyed only with a valid CRC and the robot's ``mode_machine``; anything else
+  is dropped and counted (``cmds_dropped``), never applied;
+- ``rt/arm_sdk``: the same checks; ``motor_cmd[29].q`` (clipped to [0, 1]) blends its waist
+  and arm commands (motors 12..28) over the internal controller's; a stream that stops for
+  ``watchdog_s`` fades out over ``arm_fade_s``;
+- a firmware-like watchdog: a ``rt/lowcmd`` stream that stops for ``watchdog_s`` leaves the
+  motors in damping (kp 0, kd ``damping_kd``) until commands come back or the FSM changes;
+- the loco RPC service ``sport`` (GetFsmId, SetFsmId, SetVelocity) backed by the project's
+  own controllers: FSM 4/500 stand with the standing balance controller; SetVelocity needs
+  a walking controller (see ``LocoService``);
+- ``rt/odommodestate`` (unitree_go SportModeState_) from the internal leg odometry, and
+  ``sim/truth`` (simulator ground truth for metrics, never read by controllers).
+
+Physics steps at 2 ms; the loop is paced to the wall clock and reports its rate and jitter.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from control.kinematics import build_pin_model
+from control.reach import ReachController
+from models.g1 import constants as C
+
+from ..robot.messages import MOTOR_MODE_ENABLED, LowCmd, LowState
+from ..robot.mujoco_backend import MujocoRobot
+from ..sim.world import World
+from . import codec, idl
+from .dds import (ARM_SDK_WEIGHT_SLOT, TOPIC_ARM_SDK, TOPIC_LOWCMD, TOPIC_LOWSTATE, TOPIC_ODOM, TOPIC_SIM_TRUTH,
+                  BytesReader, BytesWriter, participant)
+from .loco_rpc import (ERR_NOT_IMPL, ERR_PARAMETER, FSM_DAMP, FSM_START, FSM_STAND_UP, FSM_ZERO_TORQUE,
+                       GET_FSM_ID, GET_FSM_MODE, LOCO_API_VERSION, LOCO_SERVICE, OK, SET_FSM_ID, SET_VELOCITY,
+                       RpcServer)
+from .timing import LoopTimer, Pacer
+
+ARM_SLOTS = np.arange(12, 29)  # waist + arms: what rt/arm_sdk drives
+
+
+@dataclass
+class ServerConfig:
+    rate_hz: float = 500.0
+    watchdog_s: float = 0.1
+    damping_kd: float = 3.0
+    arm_fade_s: float = 0.5
+    odom_hz: float = 50.0  # the robot's rt/odommodestate runs at 500 Hz; here 50 Hz (Python serialiser cost)
+    truth_hz: float = 500.0
+    start_fsm: int = FSM_STAND_UP
+    log_every_s: float = 5.0
+
+
+@dataclass
+class Counters:
+    lowcmd_ok: int = 0
+    arm_sdk_ok: int = 0
+    bad_crc: int = 0
+    wrong_mode_machine: int = 0
+    malformed: int = 0
+    watchdog_trips: int = 0
+    rpc_requests: int = 0
+
+    @property
+    def dropped(self) -> int:
+        return self.bad_crc + self.wrong_mode_machine + self.malformed
+
+
+class LocoService:
+    """The ``sport`` service's state machine, run by the sim server's own controllers.
+
+    FSM 0 zero torque, 1 damp, 4 stand up, 500 start (balance, ready to walk). SetVelocity
+    is accepted in FSM 500 and held for its ``duration``; it needs ``walker`` (an object with
+    ``reset(state, xy_yaw)``, ``set_velocity(vx, vy, wz)``, ``step(state, t) -> LowCmd``) and
+    answers 3203 (not implemented) without one.
+    """
+
+    def __init__(self, stand: ReachController, start_xy_yaw, start_fsm: int, walker=None):
+        self.stand = stand
+        self.walker = walker
+        self.fsm = start_fsm
+        self.xy_yaw = start_xy_yaw
+        self.velocity = (0.0, 0.0, 0.0)
+        self.velocity_until = 0.0
+        self._needs_reset = True
+
+    def handle(self, api_id: int, p: dict, now_s: float) -> tuple[int, object]:
+        if api_id == GET_FSM_ID:
+            return OK, {"data": self.fsm}
+        if api_id == GET_FSM_MODE:
+            return OK, {"data": 0 if self.fsm == FSM_START and not any(self.velocity) else 1}
+        if api_id == SET_FSM_ID:
+            fsm = p.get("data")
+            if fsm not in (FSM_ZERO_TORQUE, FSM_DAMP, FSM_STAND_UP, FSM_START):
+                return ERR_PARAMETER, {"error": f"fsm id {fsm!r}: the sim supports 0 (zero torque), 1 (damp), "
+                                                f"4 (stand up), 500 (start)"}
+            if fsm != self.fsm:
+                self.fsm = int(fsm)
+                self._needs_reset = True
+            return OK, {}
+        if api_id == SET_VELOCITY:
+            v = p.get("velocity")
+            d = float(p.get("duration", 1.0))
+            if not (isinstance(v, list) and len(v) == 3 and all(isinstance(x, (int, float)) for x in v)) \
+                    or not np.all(np.isfinite(v)) or not np.isfinite(d) or d < 0:
+                return ERR_PARAMETER, {"error": "expected {\"velocity\": [vx, vy, wz], \"duration\": s>=0}, finite"}
+            if self.fsm != FSM_START:
+                return ERR_PARAMETER, {"error": f"SetVelocity needs FSM 500 (start); FSM is {self.fsm}"}
+            if self.walker is None:
+                return ERR_NOT_IMPL, {"error": "this build has no walking controller; SetVelocity is not available"}
+            self.velocity = tuple(float(x) for x in v)
+            self.velocity_until = now_s + d
+            return OK, {}
+        return ERR_NOT_IMPL, {"error": f"api {api_id} not implemented by the sim"}
+
+    def command(self, state: LowState, t_s: float, damping_kd: float) -> LowCmd:
+        if self.fsm in (FSM_ZERO_TORQUE, FSM_DAMP):
+            self._needs_reset = True
+            return damping_cmd(state, 0.0 if self.fsm == FSM_ZERO_TORQUE else damping_kd,
+                               enabled=self.fsm == FSM_DAMP)
+        if self._needs_reset:
+            est = self.stand.estimate
+            if est is not None:
+                yaw = pin.rpy.matrixToRpy(pin.Quaternion(est.q[6], *est.q[3:6]).toRotationMatrix())[2]
+                self.xy_yaw = (float(est.q[0]), float(est.q[1]), float(yaw))
+            self.stand.reset(state, self.xy_yaw)
+            if self.walker is not None:
+                self.walker.reset(state, self.xy_yaw)
+            self._needs_reset = False
+        if self.walker is not None and self.fsm == FSM_START:
+            v = self.velocity if t_s < self.velocity_until else (0.0, 0.0, 0.0)
+            self.walker.set_velocity(*v)
+            return self.walker.step(state, t_s)
+        return self.stand.step(state, t_s)
+
+
+def damping_cmd(state: LowState, kd: float, enabled: bool = True) -> LowCmd:
+    cmd = LowCmd(mode_pr=C.MODE_PR_PITCH_ROLL, mode_machine=state.mode_machine)
+    m = cmd.motor_cmd
+    m.mode[: C.NUM_MOTORS] = MOTOR_MODE_ENABLED if enabled else 0
+    m.q[: C.NUM_MOTORS] = state.motor_state.q[: C.NUM_MOTORS]
+    m.kd[: C.NUM_MOTORS] = kd
+    return cmd
+
+
+def blend_arm_sdk(base: LowCmd, arm: LowCmd, w: float) -> LowCmd:
+    """Unitree's arm_sdk: ``w`` of the SDK's waist/arm command over the base command."""
+    out = LowCmd(mode_pr=base.mode_pr, mode_machine=base.mode_machine)
+    for f in ("mode", "q", "dq", "tau", "kp", "kd"):
+        getattr(out.motor_cmd, f)[:] = getattr(base.motor_cmd, f)
+    s = ARM_SLOTS
+    for f in ("q", "dq", "tau", "kp", "kd"):
+        b, a = getattr(base.motor_cmd, f)[s], getattr(arm.motor_cmd, f)[s]
+        getattr(out.motor_cmd, f)[s] = (1 - w) * b + w * a
+    out.motor_cmd.mode[s] = np.where(w > 0, np.maximum(base.motor_cmd.mode[s], arm.motor_cmd.mode[s]),
+                                     base.motor_cmd.mode[s])
+    return out
+
+
+class SimServer:
+    def __init__(self, world: World, domain: int, iface: str | None, start_xy_yaw, config: ServerConfig | None = None,
+                 walker=None):
+        self.cfg = config or ServerConfig()
+        self.world = world
+        self.robot = MujocoRobot(world)
+        dp = participant(domain, iface)
+        self.dp = dp
+        self._state_w = BytesWriter(dp, TOPIC_LOWSTATE, idl.LowState_)
+        self._cmd_r = BytesReader(dp, TOPIC_LOWCMD, idl.LowCmd_)
+        self._arm_r = BytesReader(dp, TOPIC_ARM_SDK, idl.LowCmd_)
+        from cyclonedds.pub import DataWriter
+        from cyclonedds.topic import Topic
+        self._truth_w = DataWriter(dp, Topic(dp, TOPIC_SIM_TRUTH, idl.SimTruth_))
+        self._odom_w = DataWriter(dp, Topic(dp, TOPIC_ODOM, idl.SportModeState_))
+        stand = ReachController(build_pin_model(), world.joints, world.model, [], 1.0 / self.cfg.rate_hz)
+        self.loco = LocoService(stand, start_xy_yaw, self.cfg.start_fsm, walker)
+        self.rpc = RpcServer(dp, LOCO_SERVICE, lambda a, p: self.loco.handle(a, p, self.robot.time_s),
+                             LOCO_API_VERSION)
+        self.n = Counters()
+        self.timer = LoopTimer("sim-server", self.cfg.rate_hz)
+        self._lowcmd: LowCmd | None = None
+        self._lowcmd_t = -1e9
+        self._arm: LowCmd | None = None
+        self._arm_t = -1e9
+        self._damped_by_watchdog = False
+        self._state = self.robot.read()
+        stand.reset(self._state, start_xy_yaw)  # anchor the odometry at the start pose
+
+    # -- incoming commands ----------------------------------------------------------------
+
+    def _valid(self, data: bytes) -> LowCmd | None:
+        try:
+            cmd = codec.decode_lowcmd(data)
+        except codec.WireError:
+            self.n.malformed += 1
+            return None
+        if cmd.crc != codec.lowcmd_crc(cmd):
+            self.n.bad_crc += 1
+            return None
+        if cmd.mode_machine != self.robot.mode_machine:
+            self.n.wrong_mode_machine += 1
+            return None
+        return cmd
+
+    def _receive(self, t: float) -> None:
+        for data in self._cmd_r.take():
+            cmd = self._valid(data)
+            if cmd is not None:
+                self._lowcmd, self._lowcmd_t = cmd, t
+                self.n.lowcmd_ok += 1
+                self._damped_by_watchdog = False
+        for data in self._arm_r.take():
+            cmd = self._valid(data)
+            if cmd is not None:
+                self._arm, self._arm_t = cmd, t
+                self.n.arm_sdk_ok += 1
+
+    def _command(self, t: float) -> LowCmd:
+        st = self._state
+        if self._lowcmd is not None:  # a low-level client owns the motors; the odometry keeps running
+            self.loco.stand.estimate = self.loco.stand.odometry.update(st)
+            if t - self._lowcmd_t <= self.cfg.watchdog_s:
+                return self._lowcmd
+            if not self._damped_by_watchdog:
+                self.n.watchdog_trips += 1
+                self._damped_by_watchdog = True
+                print(f"[sim-server] t={t:.3f}s: no valid rt/lowcmd for {t - self._lowcmd_t:.3f} s "
+                      f"(watchdog {self.cfg.watchdog_s} s): damping", flush=True)
+            return damping_cmd(st, self.cfg.damping_kd)
+        base = self.loco.command(st, t, self.cfg.damping_kd)
+        if self._arm is not None:
+            w = float(np.clip(np.nan_to_num(self._arm.motor_cmd.q[ARM_SDK_WEIGHT_SLOT]), 0.0, 1.0))
+            stale = t - self._arm_t - self.cfg.watchdog_s
+            if stale > 0:
+                w *= max(0.0, 1.0 - stale / self.cfg.arm_fade_s)
+            if w > 0:
+                return blend_arm_sdk(base, self._arm, w)
+        return base
+
+    # -- outgoing state -------------------------------------------------------------------
+
+    def _publish(self, k: int) -> None:
+        st = self._state
+        st.crc = codec.lowstate_crc(st)
+        self._state_w.write(codec.encode_lowstate(st))
+        d = self.robot.data
+        if k % max(1, int(round(self.cfg.rate_hz / self.cfg.truth_hz))) == 0:
+            self._truth_w.write(idl.SimTruth_(float(d.time), d.qpos.tolist(), d.qvel.tolist(),
+                                              self.n.lowcmd_ok + self.n.arm_sdk_ok, self.n.dropped,
+                                              self.robot.rejected_cmds, self.n.watchdog_trips,
+                                              self.robot.clamp_steps))
+        if k % max(1, int(round(self.cfg.rate_hz / self.cfg.odom_hz))) == 0:
+            self._odom_w.write(self._odometry(st, d.time))
+
+    def _odometry(self, st: LowState, t: float) -> idl.SportModeState_:
+        est = self.loco.stand.estimate
+        q = est.q if est is not None else np.r_[np.zeros(3), 0, 0, 0, 1, np.zeros(29)]
+        R = pin.Quaternion(q[6], *q[3:6]).toRotationMatrix()
+        v = R @ est.v[0:3] if est is not None else np.zeros(3)
+        imu = st.imu_state
+        sec = int(t)
+        return idl.SportModeState_(
+            idl.TimeSpec_(sec, int((t - sec) * 1e9)), 0,
+            idl.GoIMUState_(imu.quaternion.tolist(), imu.gyroscope.tolist(), imu.accelerometer.tolist(),
+                            imu.rpy.tolist(), 0),
+            int(self.loco.fsm != FSM_DAMP), 0.0, 0, 0.0, [float(x) for x in q[0:3]], float(q[2]),
+            [float(x) for x in v], float(imu.gyroscope[2]), [0.0] * 4, [0] * 4, [0.0] * 12, [0.0] * 12,
+            [idl.PathPoint_(0, 0, 0, 0, 0, 0, 0) for _ in range(10)])
+
+    # -- loop ------------------------------------------------------------------------------
+
+    def stats(self) -> dict:
+        return {"sim_time_s": round(self.robot.time_s, 3), "fsm": self.loco.fsm,
+                "base_height_m": round(float(self.robot.data.qpos[2]), 4),
+                "counters": {**self.n.__dict__, "dropped": self.n.dropped,
+                             "rejected_by_drivers": self.robot.rejected_cmds},
+                "lowstate_sent": self._state_w.sent, "rpc_handled": self.rpc.handled,
+                "loop": self.timer.summary(), "late_restarts": self._pacer.late if hasattr(self, "_pacer") else 0}
+
+    def run(self, duration_s: float | None = None, stats_path: Path | None = None, quiet: bool = False) -> dict:
+        self._pacer = Pacer(self.cfg.rate_hz)
+        k = 0
+        next_log = time.perf_counter() + self.cfg.log_every_s
+        wall0 = time.perf_counter()
+        try:
+            while duration_s is None or time.perf_counter() - wall0 < duration_s:
+                t = self.robot.time_s
+                self._receive(t)
+                self.rpc.poll()
+                cmd = self._command(t)
+                self.robot.write(cmd)
+                self.robot.step()
+                self._state = self.robot.read()
+                self._publish(k)
+                k += 1
+                self.timer.tick()
+                if not quiet and time.perf_counter() > next_log:
+                    next_log += self.cfg.log_every_s
+                    s = self.timer.summary()
+                    warn = self.timer.warning()
+                    print(f"[sim-server] t={self.robot.time_s:.1f}s {s['rate_hz']:.0f} Hz (p99 {s['period_ms_p99']} ms) "
+                          f"fsm={self.loco.fsm} lowcmd={self.n.lowcmd_ok} arm_sdk={self.n.arm_sdk_ok} "
+                          f"dropped={self.n.dropped} (crc {self.n.bad_crc}) watchdog={self.n.watchdog_trips}"
+                          + (f"  WARNING {warn}" if warn else ""), flush=True)
+                self._pacer.wait()
+        except KeyboardInterrupt:
+            pass
+        out = self.stats()
+        if stats_path is not None:
+            stats_path.parent.mkdir(parents=True, exist_ok=True)
+            stats_path.write_text(json.dumps(out, indent=2))
+        return out

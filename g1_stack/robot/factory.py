@@ -1,0 +1,35 @@
+"""Choose the robot a scenario runs on: the in-process simulator or a robot over DDS (the
+DDS sim server or the real G1), always behind the safety layer unless told otherwise."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .safety import SafetyConfig, SafetyLayer
+
+BACKENDS = ("sim", "dds")
+
+
+@dataclass
+class RobotOptions:
+    backend: str = "sim"  # sim: in process; dds: over DDS (sim server or robot)
+    domain: int = 1  # DDS domain: Unitree uses 0 for the robot, 1 for the simulator
+    iface: str | None = "lo"
+    arm_sdk: bool = False  # publish rt/arm_sdk (arms and waist only) instead of rt/lowcmd
+    safety: bool = True
+
+    def __post_init__(self):
+        if self.backend not in BACKENDS:
+            raise ValueError(f"--robot {self.backend!r}: allowed {', '.join(BACKENDS)}")
+
+
+def make_robot(world, opts: RobotOptions | None = None, safety: SafetyConfig | None = None):
+    """The robot for ``world``: ``MujocoRobot`` or ``DdsRobot``, wrapped in ``SafetyLayer``."""
+    opts = opts or RobotOptions()
+    if opts.backend == "sim":
+        from .mujoco_backend import MujocoRobot
+        robot = MujocoRobot(world)
+    else:
+        from ..bridge.dds_robot import DdsRobot
+        robot = DdsRobot(opts.domain, opts.iface, arm_sdk=opts.arm_sdk, world=world)
+    return SafetyLayer(robot, safety) if opts.safety else robot
