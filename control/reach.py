@@ -34,7 +34,6 @@ class ReachController:
         self.pin_data = pin_model.createData()
         self.table = table
         self.plan_model = plan_model
-        self.plan_data = mujoco.MjData(plan_model)
         self.obstacles = list(obstacle_geoms)
         self.dt = control_dt_s
         self.ik_cfg = ik_cfg or IkConfig()
@@ -69,22 +68,34 @@ class ReachController:
     def plan_reach(self, p_target_world: np.ndarray, R_target_world: np.ndarray, hand: str,
                    t_now_s: float) -> IkResult:
         """Plan the whole-body path from the current estimate; execution starts now."""
+        plan = self.solve_reach(p_target_world, R_target_world, hand)
+        self.start_path(plan, t_now_s)
+        return plan[0]
+
+    def solve_reach(self, p_target_world: np.ndarray, R_target_world: np.ndarray, hand: str):
+        """The whole-body IK path from the current estimate, and the CoM along it. Touches no
+        control state, so it can run in a thread while ``step`` keeps the robot balanced."""
         if self.estimate is None:
             raise RuntimeError("ReachController.reset() first")
         qpos0 = pin_to_mj_qpos(self.table, self.estimate.q, self.plan_model.nq)
         ik = PreGraspIK(self.plan_model, hand, self.ik_cfg, self.obstacles)
         res = ik.solve(qpos0, p_target_world, R_target_world)
         joints = res.path[:, self.table.mj_qpos]  # (T, 29) motor order
+        data = mujoco.MjData(self.plan_model)
         coms = np.zeros((len(res.path), 3))
         for i, qpos in enumerate(res.path):
-            self.plan_data.qpos[:] = qpos
-            mujoco.mj_kinematics(self.plan_model, self.plan_data)
-            mujoco.mj_comPos(self.plan_model, self.plan_data)
-            coms[i] = self.plan_data.subtree_com[1]
+            data.qpos[:] = qpos
+            mujoco.mj_kinematics(self.plan_model, data)
+            mujoco.mj_comPos(self.plan_model, data)
+            coms[i] = data.subtree_com[1]
+        return res, joints, coms
+
+    def start_path(self, plan, t_now_s: float) -> None:
+        """Execute a ``solve_reach`` result from ``t_now_s`` on."""
+        res, joints, coms = plan
         self._path_q, self._path_com, self._path_t0 = joints, coms, t_now_s
         self._path_dt = res.dt_s
         self.last_ik = res
-        return res
 
     # -- control tick --------------------------------------------------------------------
 

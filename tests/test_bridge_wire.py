@@ -4,32 +4,13 @@ serialiser of Unitree's IDL types, and the CRC with a bitwise reference over Uni
 
 from __future__ import annotations
 
-import struct
-
 import numpy as np
 import pytest
 
 from g1_stack.bridge import codec, idl
 from g1_stack.robot.messages import LowCmd, LowState
 
-# Unitree's pack formats for the hg messages (unitree_sdk2_python, utils/crc.py)
-HG_LOWCMD_FMT = "<2B2x" + "B3x5fI" * 35 + "5I"
-HG_LOWSTATE_FMT = "<2I2B2xI" + "13fh2x" + "B3x4f2hf7I" * 35 + "40B5I"
-
-
-def crc_bitwise(words) -> int:
-    """The CRC as Unitree's C code states it: MSB first, poly 0x04C11DB7, init all ones."""
-    crc = 0xFFFFFFFF
-    for w in words:
-        w = int(w)
-        for b in range(32):
-            bit = (w >> (31 - b)) & 1
-            top = crc >> 31
-            crc = (crc << 1) & 0xFFFFFFFF
-            if top ^ bit:
-                crc ^= 0x04C11DB7
-    return crc
-
+from .bridge_helpers import crc_bitwise, unitree_pack_cmd, unitree_pack_state
 
 def random_cmd(rng) -> LowCmd:
     cmd = LowCmd(mode_pr=int(rng.integers(0, 2)), mode_machine=int(rng.integers(0, 256)))
@@ -82,22 +63,6 @@ def idl_state(s: LowState) -> idl.LowState_:
                          [int(x) for x in ms.temperature[k]], float(ms.vol[k]), [int(x) for x in ms.sensor[k]],
                          int(ms.motorstate[k]), [int(x) for x in ms.reserve[k]]) for k in range(35)],
         [int(x) for x in s.wireless_remote], [int(x) for x in s.reserve], int(s.crc))
-
-
-def unitree_pack_cmd(c: idl.LowCmd_) -> bytes:
-    vals = [c.mode_pr, c.mode_machine]
-    for m in c.motor_cmd:
-        vals += [m.mode, m.q, m.dq, m.tau, m.kp, m.kd, m.reserve]
-    return struct.pack(HG_LOWCMD_FMT, *vals, *c.reserve, c.crc)
-
-
-def unitree_pack_state(s: idl.LowState_) -> bytes:
-    i = s.imu_state
-    vals = [*s.version, s.mode_pr, s.mode_machine, s.tick, *i.quaternion, *i.gyroscope, *i.accelerometer, *i.rpy,
-            i.temperature]
-    for m in s.motor_state:
-        vals += [m.mode, m.q, m.dq, m.ddq, m.tau_est, *m.temperature, m.vol, *m.sensor, m.motorstate, *m.reserve]
-    return struct.pack(HG_LOWSTATE_FMT, *vals, *s.wireless_remote, *s.reserve, s.crc)
 
 
 def test_crc_check_value_and_bitwise_reference():

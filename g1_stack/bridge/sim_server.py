@@ -43,6 +43,7 @@ from .loco_rpc import (ERR_NOT_IMPL, ERR_PARAMETER, FSM_DAMP, FSM_START, FSM_STA
 from .timing import LoopTimer, Pacer
 
 ARM_SLOTS = np.arange(12, 29)  # waist + arms: what rt/arm_sdk drives
+SIM_SERVICE, SIM_RESET = "sim", 1001  # simulator-only RPC: put the robot back at its start pose
 
 
 @dataclass
@@ -182,6 +183,9 @@ class SimServer:
         self.loco = LocoService(stand, start_xy_yaw, self.cfg.start_fsm, walker)
         self.rpc = RpcServer(dp, LOCO_SERVICE, lambda a, p: self.loco.handle(a, p, self.robot.time_s),
                              LOCO_API_VERSION)
+        # simulator-only service (no such thing on a robot): reset the episode without a restart
+        self.sim_rpc = RpcServer(dp, SIM_SERVICE, self._sim_handle, "sim-1")
+        self._start_xy_yaw = start_xy_yaw
         self.n = Counters()
         self.timer = LoopTimer("sim-server", self.cfg.rate_hz)
         self._lowcmd: LowCmd | None = None
@@ -191,6 +195,20 @@ class SimServer:
         self._damped_by_watchdog = False
         self._state = self.robot.read()
         stand.reset(self._state, start_xy_yaw)  # anchor the odometry at the start pose
+
+    def _sim_handle(self, api_id: int, p: dict) -> tuple[int, object]:
+        if api_id != SIM_RESET:
+            return ERR_NOT_IMPL, {"error": f"sim service: api {api_id} unknown; {SIM_RESET} = reset"}
+        tick = self.robot.tick
+        self.robot.reset()
+        self.robot.tick = tick  # the robot's clock never jumps back
+        self._state = self.robot.read()
+        self._lowcmd, self._arm, self._damped_by_watchdog = None, None, False
+        self.loco.fsm = self.cfg.start_fsm
+        self.loco.xy_yaw = self._start_xy_yaw
+        self.loco.stand.reset(self._state, self._start_xy_yaw)
+        self.loco._needs_reset = True
+        return OK, {"time_s": self.robot.time_s}
 
     # -- incoming commands ----------------------------------------------------------------
 
@@ -293,6 +311,7 @@ class SimServer:
                 t = self.robot.time_s
                 self._receive(t)
                 self.rpc.poll()
+                self.sim_rpc.poll()
                 cmd = self._command(t)
                 self.robot.write(cmd)
                 self.robot.step()

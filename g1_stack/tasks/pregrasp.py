@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -81,6 +82,9 @@ def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
 
     state = robot.read()
     ctrl.reset(state, scene.robot_start_xy_yaw)
+    wall_clock = (robot_opts or RobotOptions()).backend != "sim"
+    pool = ThreadPoolExecutor(max_workers=1) if wall_clock else None
+    planning = None
     n_metrics = max(1, int(round(scn.sim.metrics_dt_s / scn.sim.control_dt_s)))
     ik_res = None
     settled_since = None
@@ -93,7 +97,14 @@ def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
         state = robot.read()
         t = robot.time_s
         if ik_res is None and t >= scn.sim.stand_before_s:
-            ik_res = ctrl.plan_reach(target.p_world, target.R_world, target.hand, t)
+            if not wall_clock:  # simulated time waits for the planner: plan in line, deterministic
+                ik_res = ctrl.plan_reach(target.p_world, target.R_world, target.hand, t)
+            elif planning is None:  # a real-time robot must keep getting commands while the IK plans
+                planning = pool.submit(ctrl.solve_reach, target.p_world, target.R_world, target.hand)
+            elif planning.done():
+                plan = planning.result()
+                ctrl.start_path(plan, t)
+                ik_res = plan[0]
         cmd = ctrl.step(state, t)
         robot.write(cmd)
         robot.advance(scn.sim.control_dt_s)
@@ -119,6 +130,8 @@ def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
                     break
             else:
                 settled_since = None
+    if pool is not None:
+        pool.shutdown(wait=True)
     if rec is not None:
         rec.close()
     if view is not None:

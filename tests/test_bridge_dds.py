@@ -1,0 +1,252 @@
+"""The DDS sim server over loopback, seen by a client written the way Unitree's SDK is
+(cyclonedds' own serialiser, Unitree's IDL, Unitree's CRC), and fault injection through the
+stack's DDS backend and safety layer. One server process serves the module; ``reset`` (the
+sim-only service) puts the robot back between tests."""
+
+from __future__ import annotations
+
+import time
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from cyclonedds.core import Listener
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+
+from control.kinematics import build_pin_model
+from control.reach import ReachController
+from g1_stack.bridge import codec, idl
+from g1_stack.bridge.dds import TOPIC_ARM_SDK, TOPIC_LOWCMD, TOPIC_LOWSTATE, TOPIC_SIM_TRUTH, participant
+from g1_stack.bridge.dds_robot import DdsRobot, RobotNotAnswering
+from g1_stack.bridge.loco_rpc import ERR_NOT_IMPL, ERR_PARAMETER, OK, LocoClient
+from g1_stack.bridge.sim_server import SIM_RESET, SIM_SERVICE
+from g1_stack.robot.safety import SafetyConfig, SafetyLayer
+from g1_stack.sim.scene import FlatParams, generate_scene
+from g1_stack.sim.world import build_world
+from models.g1 import constants as C
+
+from .bridge_helpers import private_domain, start_server, unitree_crc, wait_for_truth
+
+
+LEFT_SHOULDER_PITCH = 15
+
+
+@pytest.fixture(scope="module")
+def srv():
+    dom = private_domain()
+    proc = start_server(dom)
+    dp = participant(dom, "lo")
+    truth = DataReader(dp, Topic(dp, TOPIC_SIM_TRUTH, idl.SimTruth_))
+    try:
+        wait_for_truth(truth)
+    except TimeoutError:
+        proc.kill()
+        raise RuntimeError(f"sim server did not start: {proc.communicate()[0][-2000:]}")
+    ns = SimpleNamespace(domain=dom, dp=dp, truth=truth, proc=proc, sim=LocoClient(dp, SIM_SERVICE),
+                         loco=LocoClient(dp), world=build_world(generate_scene("flat", FlatParams(), 0)))
+    yield ns
+    proc.terminate()
+    proc.wait(timeout=10)
+
+
+def latest_truth(srv) -> idl.SimTruth_:
+    return wait_for_truth(srv.truth, 5.0)
+
+
+def reset(srv) -> None:
+    assert srv.sim.call(SIM_RESET)[0] == OK
+    time.sleep(0.3)
+    srv.truth.take(256)
+
+
+def unitree_cmd(q: np.ndarray, kp: float, kd: float, mode_machine: int, weight: float | None = None) -> idl.LowCmd_:
+    cmd = idl.zero_lowcmd()
+    cmd.mode_machine = mode_machine
+    for i in range(29):
+        m = cmd.motor_cmd[i]
+        m.mode, m.q, m.kp, m.kd = 1, float(q[i]), kp, kd
+    if weight is not None:
+        cmd.motor_cmd[29].q = float(weight)
+    return cmd
+
+
+def test_unitree_style_client_reads_lowstate_at_400hz_with_valid_crc(srv):
+    got = []
+    on = {"record": False}
+
+    def on_data(reader):  # as Unitree's ChannelSubscriber does: take(1) in the listener
+        s = reader.take(1)
+        if s and on["record"]:
+            got.append(s[0])
+
+    r = DataReader(srv.dp, Topic(srv.dp, TOPIC_LOWSTATE, idl.LowState_), listener=Listener(on_data_available=on_data))
+    time.sleep(0.5)
+    on["record"] = True
+    t0 = time.monotonic()
+    time.sleep(1.0)
+    on["record"] = False
+    rate = len(got) / (time.monotonic() - t0)
+    del r
+    assert rate >= 400, f"rt/lowstate at {rate:.0f} Hz"
+    for s in got[:: max(1, len(got) // 10)]:
+        assert s.crc == unitree_crc(s), "every LowState carries Unitree's CRC"
+    ticks = np.array([s.tick for s in got])
+    assert np.all(np.diff(ticks) > 0), "ticks increase"
+    assert got[-1].mode_machine == C.MODE_MACHINE_G1_29DOF
+
+
+def test_wrong_crc_is_ignored_and_counted(srv):
+    reset(srv)
+    w = DataWriter(srv.dp, Topic(srv.dp, TOPIC_LOWCMD, idl.LowCmd_))
+    time.sleep(0.3)
+    before = latest_truth(srv)
+    q0 = np.array(before.qpos[7:36])
+    for _ in range(100):  # zero gains: would drop the robot if obeyed
+        cmd = unitree_cmd(q0, 0.0, 0.0, C.MODE_MACHINE_G1_29DOF)
+        cmd.crc = unitree_crc(cmd) ^ 0x1
+        w.write(cmd)
+        time.sleep(0.004)
+    time.sleep(0.3)
+    after = latest_truth(srv)
+    assert after.cmds_dropped - before.cmds_dropped >= 90
+    assert after.cmds_obeyed == before.cmds_obeyed
+    assert after.qpos[2] > 0.7, "the robot still stands: the bad commands were not applied"
+
+
+def test_arm_sdk_moves_an_arm_with_weight_blending(srv):
+    reset(srv)
+    w = DataWriter(srv.dp, Topic(srv.dp, TOPIC_ARM_SDK, idl.LowCmd_))
+    time.sleep(0.3)
+    q0 = np.array(latest_truth(srv).qpos[7:36])
+    target = q0.copy()
+    target[LEFT_SHOULDER_PITCH] -= 0.6
+    t0 = time.monotonic()
+    first = True
+    while (t := time.monotonic() - t0) < 2.5:
+        cmd = unitree_cmd(target, 60.0, 1.5, C.MODE_MACHINE_G1_29DOF, weight=min(1.0, t / 0.5))
+        cmd.crc = unitree_crc(cmd) if first else codec.lowcmd_crc(_as_stack(cmd))
+        first = False
+        w.write(cmd)
+        time.sleep(0.01)
+    q = np.array(latest_truth(srv).qpos[7:36])
+    assert abs(q[LEFT_SHOULDER_PITCH] - target[LEFT_SHOULDER_PITCH]) < 0.1, q[LEFT_SHOULDER_PITCH]
+    assert latest_truth(srv).qpos[2] > 0.7
+
+
+def _as_stack(cmd: idl.LowCmd_):
+    from g1_stack.robot.messages import LowCmd
+
+    out = LowCmd(mode_pr=cmd.mode_pr, mode_machine=cmd.mode_machine)
+    for i, m in enumerate(cmd.motor_cmd):
+        for f in ("mode", "q", "dq", "tau", "kp", "kd", "reserve"):
+            getattr(out.motor_cmd, f)[i] = getattr(m, f)
+    return out
+
+
+def test_loco_rpc_fsm_and_velocity(srv):
+    reset(srv)
+    assert srv.loco.get_fsm_id() == (OK, 4)
+    assert srv.loco.set_fsm_id(99) == ERR_PARAMETER
+    assert srv.loco.start() == OK
+    assert srv.loco.get_fsm_id() == (OK, 500)
+    assert srv.loco.call(7105, {"velocity": [0.1, "x", 0.0]})[0] == ERR_PARAMETER
+    code = srv.loco.set_velocity(0.2, 0.0, 0.0, 1.0)
+    assert code in (OK, ERR_NOT_IMPL)  # 3203 until a walking controller backs the service
+    time.sleep(0.5)
+    assert latest_truth(srv).qpos[2] > 0.7, "FSM 500 balances the robot"
+
+
+def _stand_loop(robot, ctrl, seconds, faults=None):
+    k = 0
+    t_end = robot.time_s + seconds
+    while robot.time_s < t_end:
+        st = robot.read()
+        cmd = ctrl.step(st, robot.time_s)
+        if faults:
+            cmd = faults(k, cmd)
+        if cmd is not None:
+            robot.write(cmd)
+        robot.advance(0.002)
+        k += 1
+
+
+def test_faults_drops_nan_out_of_range_then_stale_stream_to_damping(srv):
+    reset(srv)
+    raw = DdsRobot(srv.domain, "lo")
+    safe = SafetyLayer(raw, SafetyConfig(gain_ramp_s=0.0, watchdog_s=0.1))
+    ctrl = ReachController(build_pin_model(), srv.world.joints, srv.world.model, [], 0.002)
+    ctrl.reset(safe.read(), (0.0, 0.0, 0.0))
+    rng = np.random.default_rng(0)
+
+    def faults(k, cmd):
+        if rng.random() < 0.2:
+            return None  # dropped
+        if rng.random() < 0.03:
+            time.sleep(0.02)  # delayed
+        if k == 300:
+            bad = _copy(cmd)
+            bad.motor_cmd.q[3] = np.nan
+            return bad
+        if k == 400:
+            bad = _copy(cmd)
+            bad.motor_cmd.q[0] = 10.0
+            bad.motor_cmd.tau[0] = 1e4
+            return bad
+        return cmd
+
+    before = latest_truth(srv)
+    _stand_loop(safe, ctrl, 2.0, faults)
+    after = latest_truth(srv)
+    assert after.qpos[2] > 0.7, "still standing through drops, delays and bad commands"
+    assert after.cmds_rejected == before.cmds_rejected, "no NaN command reached the robot"
+    c = safe.counts
+    assert c["rejected_nonfinite"] == 1 and c["q_clipped"] >= 1 and c["tau_clipped"] >= 1
+    # the stack stops sending: the robot's own watchdog puts it in damping within its time
+    trips0 = after.watchdog_trips
+    t_stop = after.time_s
+    t_end = time.monotonic() + 2.0
+    while time.monotonic() < t_end:
+        tr = latest_truth(srv)
+        if tr.watchdog_trips > trips0:
+            break
+    assert tr.watchdog_trips == trips0 + 1
+    assert tr.time_s - t_stop <= 0.1 + 0.03, f"damping after {tr.time_s - t_stop:.3f} s"
+
+
+def _copy(cmd):
+    from g1_stack.robot.messages import LowCmd
+
+    out = LowCmd(mode_pr=cmd.mode_pr, mode_machine=cmd.mode_machine)
+    for f in ("mode", "q", "dq", "tau", "kp", "kd"):
+        getattr(out.motor_cmd, f)[:] = getattr(cmd.motor_cmd, f)
+    return out
+
+
+def test_server_restart_is_a_clear_error_then_reconnects(srv):
+    dom = srv.domain + 1
+    proc = start_server(dom, "--duration", "60")
+    robot = DdsRobot(dom, "lo", connect_timeout_s=30.0, stale_after_s=0.5)
+    robot.advance(0.1)
+    proc.kill()
+    proc.wait()
+    with pytest.raises(RobotNotAnswering, match="rt/lowstate stopped"):
+        for _ in range(1000):
+            robot.advance(0.01)
+    proc = start_server(dom, "--duration", "60")
+    try:
+        robot2 = DdsRobot(dom, "lo", connect_timeout_s=30.0)
+        robot2.advance(0.05)
+        assert robot2.read().crc == codec.lowstate_crc(robot2.read())
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+
+
+def test_no_robot_gives_a_clear_error():
+    with pytest.raises(RobotNotAnswering, match="sim-server"):
+        DdsRobot(231, "lo", connect_timeout_s=0.5)
+    from g1_stack.bridge.dds import DdsSetupError
+    with pytest.raises(DdsSetupError, match="no such network interface"):
+        participant(230, "nonexistent0")
