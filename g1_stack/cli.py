@@ -237,7 +237,9 @@ def build_parser() -> argparse.ArgumentParser:
     de.add_argument("--out", default="runs/deploy")
     de.add_argument("--live", action="store_true", help="actually send commands (asks for confirmation)")
     de.add_argument("--yes", action="store_true", help="with --live: skip the interactive confirmation")
-    de.add_argument("--gain-ramp-s", type=float, default=1.0)
+    de.add_argument("--gain-ramp-s", type=float, default=None, help="gain ramp from damping (default 1 s; 0 with --takeover)")
+    de.add_argument("--takeover", action="store_true",
+                    help="with --live: override an active loco controller (gantry or sim server only)")
     de.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     _add_robot_args(de, default_backend="dds", default_domain=0, default_iface="")
     de.set_defaults(fn=_cmd_deploy)

@@ -65,7 +65,7 @@ def start_server(domain: int, *extra: str, duration_s: float = 240.0) -> subproc
 def wait_for_truth(reader, timeout_s: float = 30.0):
     t_end = time.monotonic() + timeout_s
     while time.monotonic() < t_end:
-        got = reader.take(64)
+        got = [s for s in reader.take(64) if hasattr(s, "qpos")]  # skip InvalidSample (disposals)
         if got:
             return got[-1]
         time.sleep(0.02)

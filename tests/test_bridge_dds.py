@@ -23,20 +23,21 @@ from g1_stack.bridge.dds_robot import DdsRobot, RobotNotAnswering
 from g1_stack.bridge.loco_rpc import ERR_NOT_IMPL, ERR_PARAMETER, OK, LocoClient
 from g1_stack.bridge.sim_server import SIM_RESET, SIM_SERVICE
 from g1_stack.robot.safety import SafetyConfig, SafetyLayer
-from g1_stack.sim.scene import FlatParams, generate_scene
+from g1_stack.bridge.server_cli import scenario_scene
 from g1_stack.sim.world import build_world
 from models.g1 import constants as C
 
 from .bridge_helpers import private_domain, start_server, unitree_crc, wait_for_truth
 
 
-LEFT_SHOULDER_PITCH = 15
+LEFT_SHOULDER_ROLL = 16  # outward is +: away from the body and the table
+SCENARIO = "scenarios/pregrasp_table.yaml"
 
 
 @pytest.fixture(scope="module")
 def srv():
     dom = private_domain()
-    proc = start_server(dom)
+    proc = start_server(dom, "--scenario", SCENARIO, "--seed", "0")
     dp = participant(dom, "lo")
     truth = DataReader(dp, Topic(dp, TOPIC_SIM_TRUTH, idl.SimTruth_))
     try:
@@ -45,7 +46,7 @@ def srv():
         proc.kill()
         raise RuntimeError(f"sim server did not start: {proc.communicate()[0][-2000:]}")
     ns = SimpleNamespace(domain=dom, dp=dp, truth=truth, proc=proc, sim=LocoClient(dp, SIM_SERVICE),
-                         loco=LocoClient(dp), world=build_world(generate_scene("flat", FlatParams(), 0)))
+                         loco=LocoClient(dp), world=build_world(scenario_scene(SCENARIO, 0)))
     yield ns
     proc.terminate()
     proc.wait(timeout=10)
@@ -121,7 +122,7 @@ def test_arm_sdk_moves_an_arm_with_weight_blending(srv):
     time.sleep(0.3)
     q0 = np.array(latest_truth(srv).qpos[7:36])
     target = q0.copy()
-    target[LEFT_SHOULDER_PITCH] -= 0.6
+    target[LEFT_SHOULDER_ROLL] += 0.4
     t0 = time.monotonic()
     first = True
     while (t := time.monotonic() - t0) < 2.5:
@@ -131,7 +132,7 @@ def test_arm_sdk_moves_an_arm_with_weight_blending(srv):
         w.write(cmd)
         time.sleep(0.01)
     q = np.array(latest_truth(srv).qpos[7:36])
-    assert abs(q[LEFT_SHOULDER_PITCH] - target[LEFT_SHOULDER_PITCH]) < 0.1, q[LEFT_SHOULDER_PITCH]
+    assert abs(q[LEFT_SHOULDER_ROLL] - target[LEFT_SHOULDER_ROLL]) < 0.1, q[LEFT_SHOULDER_ROLL]
     assert latest_truth(srv).qpos[2] > 0.7
 
 
@@ -250,3 +251,42 @@ def test_no_robot_gives_a_clear_error():
     from g1_stack.bridge.dds import DdsSetupError
     with pytest.raises(DdsSetupError, match="no such network interface"):
         participant(230, "nonexistent0")
+
+
+def _deploy(srv, *extra):
+    import subprocess
+    import sys
+    return subprocess.Popen([sys.executable, "-m", "g1_stack.cli", "deploy", "scenarios/pregrasp_table.yaml",
+                             "--domain", str(srv.domain), "--iface", "lo", "--set", "sim.max_duration_s=3.0", *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def test_deploy_dry_run_sends_nothing(srv, tmp_path):
+    reset(srv)
+    before = latest_truth(srv)
+    p = _deploy(srv, "--out", str(tmp_path))
+    out, _ = p.communicate(timeout=90)
+    assert p.returncode == 0, out[-2000:]
+    assert "DRY RUN: nothing was sent" in out
+    after = latest_truth(srv)
+    assert after.cmds_obeyed == before.cmds_obeyed and after.cmds_dropped == before.cmds_dropped
+    import json
+    rep = json.loads((tmp_path / "deploy.json").read_text())
+    assert rep["would_send"]["n"] > 100 and rep["cmds_sent"] == 0
+
+
+def test_deploy_live_estop_on_ctrl_c_goes_to_damping(srv, tmp_path):
+    import json
+    import signal
+    reset(srv)
+    before = latest_truth(srv)
+    p = _deploy(srv, "--out", str(tmp_path), "--live", "--yes", "--takeover")
+    t_end = time.monotonic() + 60
+    while latest_truth(srv).cmds_obeyed < before.cmds_obeyed + 200:  # it is driving the robot
+        assert time.monotonic() < t_end and p.poll() is None, p.communicate()[0][-2000:]
+        time.sleep(0.05)
+    p.send_signal(signal.SIGINT)
+    out, _ = p.communicate(timeout=30)
+    assert p.returncode == 130, out[-2000:]
+    rep = json.loads((tmp_path / "deploy.json").read_text())
+    assert rep["estop"] and rep["safety"]["counts"]["estop_damping"] == 1

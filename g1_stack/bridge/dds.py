@@ -14,6 +14,7 @@ from cyclonedds._clayer import ddspy_take, ddspy_write  # the byte-level calls c
 from cyclonedds.core import InstanceState, SampleState, ViewState
 from cyclonedds.domain import Domain, DomainParticipant
 from cyclonedds.pub import DataWriter
+from cyclonedds.qos import Policy, Qos
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
@@ -95,9 +96,11 @@ _ANY = SampleState.Any | ViewState.Any | InstanceState.Any
 class BytesReader:
     """A DataReader of ``idl_type`` that hands back the CDR bytes of each new sample."""
 
-    def __init__(self, dp: DomainParticipant, name: str, idl_type):
+    def __init__(self, dp: DomainParticipant, name: str, idl_type, depth: int = 64):
+        # keep-last ``depth``: every sample since the last take() is seen (history is not
+        # a request-offered QoS, so this still matches any writer)
         self.topic = Topic(dp, name, idl_type)
-        self.reader = DataReader(dp, self.topic)
+        self.reader = DataReader(dp, self.topic, qos=Qos(Policy.History.KeepLast(depth)))
 
     def take(self, n: int = 64) -> list[bytes]:
         ret = ddspy_take(self.reader._ref, _ANY, n)

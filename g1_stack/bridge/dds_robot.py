@@ -18,6 +18,7 @@ import time
 import mujoco
 import numpy as np
 from cyclonedds.core import ReadCondition, WaitSet
+from cyclonedds.internal import InvalidSample
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
@@ -31,6 +32,10 @@ class RobotNotAnswering(ConnectionError):
     pass
 
 
+class SceneMismatch(ValueError):
+    pass
+
+
 def no_robot_hint(domain: int, iface: str | None) -> str:
     return (f"no rt/lowstate on DDS domain {domain}, interface {iface or 'auto'}. Check: the robot (or "
             f"`g1-stack sim-server --domain {domain} --iface {iface or 'lo'}`) is running; the domain matches "
@@ -40,11 +45,15 @@ def no_robot_hint(domain: int, iface: str | None) -> str:
 
 class DdsRobot:
     def __init__(self, domain: int, iface: str | None, arm_sdk: bool = False, world=None,
-                 connect_timeout_s: float = 3.0, stale_after_s: float = 0.5):
+                 connect_timeout_s: float = 3.0, stale_after_s: float = 0.5, dry_run: bool = False):
         self.domain, self.iface = domain, iface
         dp = participant(domain, iface)
         self._state_r = BytesReader(dp, TOPIC_LOWSTATE, idl.LowState_)
-        self._cmd_w = BytesWriter(dp, TOPIC_ARM_SDK if arm_sdk else TOPIC_LOWCMD, idl.LowCmd_)
+        # a dry run creates no writer at all: nothing can reach the robot
+        self.dry_run = dry_run
+        self.topic = TOPIC_ARM_SDK if arm_sdk else TOPIC_LOWCMD
+        self._cmd_w = None if dry_run else BytesWriter(dp, self.topic, idl.LowCmd_)
+        self.would_send: dict = {"n": 0}
         self._ws = WaitSet(dp)
         self._cond = ReadCondition(self._state_r.reader, _ANY)
         self._ws.attach(self._cond)
@@ -78,8 +87,23 @@ class DdsRobot:
     def write(self, cmd: LowCmd) -> None:
         cmd.mode_machine = self._latest.mode_machine
         cmd.crc = codec.lowcmd_crc(cmd)
-        self._cmd_w.write(codec.encode_lowcmd(cmd))
+        data = codec.encode_lowcmd(cmd)
+        if self._cmd_w is None:
+            self._record_dry(cmd)
+            return
+        self._cmd_w.write(data)
         self.cmds_sent += 1
+
+    def _record_dry(self, cmd: LowCmd) -> None:
+        m, w = cmd.motor_cmd, self.would_send
+        en = m.mode[:29] == 1
+        w["n"] += 1
+        w["enabled_motors"] = int(en.sum())
+        for f in ("kp", "kd", "tau", "q"):
+            v = np.abs(getattr(m, f)[:29])
+            w[f"max_abs_{f}"] = round(max(w.get(f"max_abs_{f}", 0.0), float(v.max())), 3)
+        if w["n"] == 1:
+            w["first"] = {f: [round(float(x), 3) for x in getattr(m, f)[:29]] for f in ("q", "kp", "kd", "tau")}
 
     def advance(self, dt_s: float) -> None:
         target = self.time_s + dt_s - 1e-6
@@ -99,9 +123,16 @@ class DdsRobot:
         if self._truth_r is None:
             return None
         for s in self._truth_r.take(64):
-            self._truth, self._truth_dirty = s, True
+            if not isinstance(s, InvalidSample):
+                self._truth, self._truth_dirty = s, True
+        if self._truth is None:
+            return None  # no sim/truth on this domain: a real robot
         if self._truth_dirty and self._truth is not None:
             d = self._data
+            if len(self._truth.qpos) != self.world.model.nq:
+                raise SceneMismatch(f"the sim server's scene has nq={len(self._truth.qpos)}, this scenario's "
+                                    f"{self.world.model.nq}: start it with the same scenario and seed "
+                                    f"(`g1-stack sim-server --scenario SCENARIO --seed N`)")
             d.qpos[:] = self._truth.qpos
             d.qvel[:] = self._truth.qvel
             d.time = self._truth.time_s

@@ -14,12 +14,13 @@ import threading
 import time
 from typing import Callable
 
-from . import idl
-from .dds import rpc_topics
-
+from cyclonedds.internal import InvalidSample
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
+
+from . import idl
+from .dds import rpc_topics
 
 LOCO_SERVICE = "sport"  # renamed from "loco" by firmware (unitree_sdk2_python #91)
 LOCO_API_VERSION = "1.0.0.0"
@@ -46,11 +47,17 @@ class LocoClient:
         rid = time.monotonic_ns()
         hdr = idl.RequestHeader_(idl.RequestIdentity_(rid, api_id), idl.RequestLease_(0), idl.RequestPolicy_(0, False))
         with self._lock:
+            t_match = time.monotonic() + self.timeout_s
+            while not self._w.get_matched_subscriptions() and time.monotonic() < t_match:
+                time.sleep(0.01)  # as Unitree's Write: wait until the service's reader is matched
+            if not self._w.get_matched_subscriptions():
+                return ERR_TIMEOUT, ""
             self._w.write(idl.Request_(hdr, json.dumps(parameter or {}), []))
             deadline = time.monotonic() + self.timeout_s
             while time.monotonic() < deadline:
                 for s in self._r.take(16):
-                    self._pending[s.header.identity.id] = s
+                    if not isinstance(s, InvalidSample):
+                        self._pending[s.header.identity.id] = s
                 if rid in self._pending:
                     r = self._pending.pop(rid)
                     if r.header.identity.api_id != api_id:
@@ -133,6 +140,8 @@ class RpcServer:
     def poll(self) -> int:
         n = 0
         for req in self._r.take(16):
+            if isinstance(req, InvalidSample):  # a client went away (instance disposed): nothing to answer
+                continue
             n += 1
             ident = req.header.identity
             if ident.api_id == API_VERSION:

@@ -66,7 +66,7 @@ class Counters:
     wrong_mode_machine: int = 0
     malformed: int = 0
     watchdog_trips: int = 0
-    rpc_requests: int = 0
+    rpc_errors: int = 0
 
     @property
     def dropped(self) -> int:
@@ -291,6 +291,16 @@ class SimServer:
             [float(x) for x in v], float(imu.gyroscope[2]), [0.0] * 4, [0] * 4, [0.0] * 12, [0.0] * 12,
             [idl.PathPoint_(0, 0, 0, 0, 0, 0, 0) for _ in range(10)])
 
+    def _serve_rpc(self) -> None:
+        """RPC never stops the physics: a request that breaks the handler is counted and logged."""
+        for srv in (self.rpc, self.sim_rpc):
+            try:
+                srv.poll()
+            except Exception as e:  # noqa: BLE001 - the loop must go on; the error is reported
+                self.n.rpc_errors += 1
+                if self.n.rpc_errors <= 5:
+                    print(f"[sim-server] RPC error ({type(e).__name__}: {e}); physics continues", flush=True)
+
     # -- loop ------------------------------------------------------------------------------
 
     def stats(self) -> dict:
@@ -310,8 +320,7 @@ class SimServer:
             while duration_s is None or time.perf_counter() - wall0 < duration_s:
                 t = self.robot.time_s
                 self._receive(t)
-                self.rpc.poll()
-                self.sim_rpc.poll()
+                self._serve_rpc()
                 cmd = self._command(t)
                 self.robot.write(cmd)
                 self.robot.step()

@@ -17,6 +17,8 @@ class RobotOptions:
     iface: str | None = "lo"
     arm_sdk: bool = False  # publish rt/arm_sdk (arms and waist only) instead of rt/lowcmd
     safety: bool = True
+    dry_run: bool = False  # dds: subscribe only, record what would be sent
+    on_create: object = None  # called with the robot once made (deploy uses it for its start order and e-stop)
 
     def __post_init__(self):
         if self.backend not in BACKENDS:
@@ -31,5 +33,8 @@ def make_robot(world, opts: RobotOptions | None = None, safety: SafetyConfig | N
         robot = MujocoRobot(world)
     else:
         from ..bridge.dds_robot import DdsRobot
-        robot = DdsRobot(opts.domain, opts.iface, arm_sdk=opts.arm_sdk, world=world)
-    return SafetyLayer(robot, safety) if opts.safety else robot
+        robot = DdsRobot(opts.domain, opts.iface, arm_sdk=opts.arm_sdk, world=world, dry_run=opts.dry_run)
+    robot = SafetyLayer(robot, safety) if opts.safety else robot
+    if opts.on_create is not None:
+        opts.on_create(robot)
+    return robot

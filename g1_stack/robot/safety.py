@@ -87,6 +87,7 @@ class SafetyLayer:
         self._last_sent_t: float | None = None
         self._ramp_t0: float | None = None
         self._damping = False
+        self._last_safe: LowCmd | None = None
         self._state: LowState | None = None
 
     def __getattr__(self, name):  # everything else (data, rejected_cmds, ...) is the wrapped robot's
@@ -125,6 +126,7 @@ class SafetyLayer:
             return  # else the robot holds the last safe command
         self._damping = False
         self.robot.write(safe)
+        self._last_safe = safe
         self._last_sent_t = t
 
     def advance(self, dt_s: float) -> None:
@@ -140,6 +142,31 @@ class SafetyLayer:
         """Latch damping now. Only ``clear_estop`` (an operator decision) releases it."""
         self.estopped = True
         self._send_damping("estop_damping", count=True, detail=f"e-stop: {reason}")
+
+    def hold_damping(self, seconds: float, dt_s: float = 0.002) -> None:
+        """Send damping for ``seconds`` (a steady stream the robot's watchdog accepts)."""
+        t_end = self.time_s + seconds
+        while self.time_s < t_end:
+            self.read()
+            self._send_damping("estop_damping", count=False)
+            self.robot.advance(dt_s)
+
+    def ramp_out(self, seconds: float, dt_s: float = 0.002) -> None:
+        """Hold the last targets while the gains fade to damping over ``seconds``, then damp."""
+        last = self._last_safe
+        t0 = self.time_s
+        while last is not None and (a := (self.time_s - t0) / seconds) < 1.0:
+            self.read()
+            cmd = LowCmd(mode_pr=last.mode_pr, mode_machine=last.mode_machine)
+            for f in ("mode", "q", "dq", "tau", "kp", "kd"):
+                getattr(cmd.motor_cmd, f)[:] = getattr(last.motor_cmd, f)
+            m, s = cmd.motor_cmd, self.slots
+            m.kp[s] *= 1 - a
+            m.tau[s] *= 1 - a
+            m.kd[s] = (1 - a) * m.kd[s] + a * self.cfg.damping_kd
+            self.robot.write(cmd)
+            self.robot.advance(dt_s)
+        self._send_damping("estop_damping", count=False)
 
     def clear_estop(self) -> None:
         self.estopped = False

@@ -108,14 +108,17 @@ def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
         cmd = ctrl.step(state, t)
         robot.write(cmd)
         robot.advance(scn.sim.control_dt_s)
-        contacts.update(robot.data)
+        truth = robot.data  # simulator ground truth, for metrics only; None on a real robot
+        if truth is not None:
+            contacts.update(truth)
         if k % n_metrics == 0:
-            clearance.update(robot.data)
-            palm = _palm_truth(world.model, robot.data, target.hand)
+            palm = _palm_truth(world.model, truth, target.hand) if truth is not None else ctrl.palm_estimate(target.hand)
+            if truth is not None:
+                clearance.update(truth)
             trace.append((t, *palm[0], *ctrl.last_balance.cop_world, *ctrl.last_balance.dcm_world))
         loop_wall += time.perf_counter() - t_loop
-        if rec is not None:
-            rec.maybe_capture(robot.data, robot.data.xpos[world.model.body("pelvis").id] + np.array([0.15, 0, -0.15]))
+        if rec is not None and truth is not None:
+            rec.maybe_capture(truth, truth.xpos[world.model.body("pelvis").id] + np.array([0.15, 0, -0.15]))
         if view is not None:
             view.sync()
         k += 1
@@ -137,7 +140,10 @@ def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
     if view is not None:
         view.close()
 
-    p_palm, R_palm = _palm_truth(world.model, robot.data, target.hand)
+    truth = robot.data
+    has_truth = truth is not None
+    p_palm, R_palm = (_palm_truth(world.model, truth, target.hand) if has_truth
+                      else ctrl.palm_estimate(target.hand)[:2])
     pos_err = float(np.linalg.norm(p_palm - target.p_world))
     ori_err = rotation_error_rad(target.R_world, R_palm)
     fell = bool(contacts.fell)
@@ -173,7 +179,8 @@ def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
         "safety": robot.report() if hasattr(robot, "report") else None,
         "smoother_errors": ctrl.smoother.errors,
         "collision_events": [e.as_dict() for e in contacts.events[:20]],
-        "final_qpos": [float(x) for x in robot.data.qpos[:36]],
+        "ground_truth": has_truth,  # False: errors are the controller's own estimates (a real robot)
+        "final_qpos": [float(x) for x in truth.qpos[:36]] if has_truth else None,
         "hand_frame": {"body": hand_body, "site": C.PALM_SITES[target.hand],
                        "pos_in_body_m": list(C.PALM_POS_IN_HAND_M[target.hand]),
                        "quat_in_body_wxyz": list(C.PALM_QUAT_IN_HAND_WXYZ[target.hand])},
