@@ -1,0 +1,153 @@
+"""``g1-stack bench bridge``: what the DDS bridge costs and achieves on this machine.
+
+- codec: encode / decode / CRC per message, the numpy codecs beside cyclonedds' own
+  serialiser (ratio from the same run);
+- round trip: a LowCmd_ sent to an echo process on loopback and back, at 500 Hz;
+- closed loop: the sim server (subprocess) and the stack's standing controller over DDS
+  (DdsRobot + safety layer) for ``seconds``: achieved LowState and LowCmd rates, the
+  server's loop rate and jitter, the client's control loop period.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..bench import _timeit
+from ..robot.messages import LowCmd, LowState
+from . import codec, idl
+from .dds import BytesReader, BytesWriter, participant
+
+PING, PONG = "bench/ping", "bench/pong"
+
+
+def echo_main(domain: int, seconds: float) -> None:
+    """The echo end of the round-trip measurement (run as a subprocess)."""
+    dp = participant(domain, "lo")
+    r = BytesReader(dp, PING, idl.LowCmd_)
+    w = BytesWriter(dp, PONG, idl.LowCmd_)
+    t_end = time.monotonic() + seconds
+    while time.monotonic() < t_end:
+        for data in r.take():
+            w.write(data)
+        time.sleep(0.0001)
+
+
+def _codec_costs() -> dict:
+    cmd, st = LowCmd(), LowState()
+    ref_cmd, ref_st = idl.zero_lowcmd(), idl.zero_lowstate()
+    b_cmd, b_st = codec.encode_lowcmd(cmd), codec.encode_lowstate(st)
+    res = {
+        "encode_lowcmd_us": _timeit(lambda: codec.encode_lowcmd(cmd), 2000)["median_us"],
+        "decode_lowstate_us": _timeit(lambda: codec.decode_lowstate(b_st), 2000)["median_us"],
+        "encode_lowstate_us": _timeit(lambda: codec.encode_lowstate(st), 2000)["median_us"],
+        "decode_lowcmd_us": _timeit(lambda: codec.decode_lowcmd(b_cmd), 2000)["median_us"],
+        "crc_lowcmd_us": _timeit(lambda: codec.lowcmd_crc(cmd), 2000)["median_us"],
+        "crc_lowstate_us": _timeit(lambda: codec.lowstate_crc(st), 2000)["median_us"],
+        "cyclonedds_serialize_lowstate_us": _timeit(ref_st.serialize, 300)["median_us"],
+        "cyclonedds_deserialize_lowstate_us": _timeit(lambda: idl.LowState_.deserialize(b_st), 300)["median_us"],
+        "cyclonedds_serialize_lowcmd_us": _timeit(ref_cmd.serialize, 300)["median_us"],
+    }
+    res["speedup_lowstate_decode"] = res["cyclonedds_deserialize_lowstate_us"] / res["decode_lowstate_us"]
+    return {k: round(v, 2) for k, v in res.items()}
+
+
+def _round_trip(domain: int, n: int = 1000) -> dict:
+    proc = subprocess.Popen([sys.executable, "-c", f"from g1_stack.bridge.bench import echo_main; "
+                             f"echo_main({domain}, 60.0)"])
+    try:
+        dp = participant(domain, "lo")
+        w = BytesWriter(dp, PING, idl.LowCmd_)
+        r = BytesReader(dp, PONG, idl.LowCmd_)
+        t_end = time.monotonic() + 30
+        while (w.matched() == 0 or r.publishers() == 0) and time.monotonic() < t_end:
+            time.sleep(0.05)
+        cmd = LowCmd()
+        rtt = []
+        for i in range(n):
+            cmd.reserve[0] = i
+            cmd.crc = codec.lowcmd_crc(cmd)
+            t0 = time.perf_counter()
+            w.write(codec.encode_lowcmd(cmd))
+            got = False
+            while not got and time.perf_counter() - t0 < 0.05:
+                for data in r.take():
+                    got = got or codec.decode_lowcmd(data).reserve[0] == i
+            if got:
+                rtt.append(time.perf_counter() - t0)
+            time.sleep(max(0.0, 0.002 - (time.perf_counter() - t0)))
+        a = np.array(rtt) * 1e6
+        return {"n": n, "received": len(rtt), "rtt_us_p50": round(float(np.median(a)), 1),
+                "rtt_us_p99": round(float(np.percentile(a, 99)), 1), "rtt_us_max": round(float(a.max()), 1)}
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def _closed_loop(domain: int, seconds: float, out_dir: Path) -> dict:
+    from control.kinematics import build_pin_model
+    from control.reach import ReachController
+    from ..robot.safety import SafetyConfig, SafetyLayer
+    from ..sim.scene import FlatParams, generate_scene
+    from ..sim.world import build_world
+    from .dds_robot import DdsRobot
+    from .timing import LoopTimer
+
+    stats = out_dir / "sim_server_stats.json"
+    proc = subprocess.Popen([sys.executable, "-m", "g1_stack.cli", "sim-server", "--domain", str(domain), "--iface",
+                             "lo", "--duration", str(seconds + 8), "--quiet", "--stats", str(stats)],
+                            stdout=subprocess.DEVNULL)
+    try:
+        world = build_world(generate_scene("flat", FlatParams(), 0))
+        raw = DdsRobot(domain, "lo", world=world, connect_timeout_s=30.0)
+        robot = SafetyLayer(raw, SafetyConfig(gain_ramp_s=0.0))
+        ctrl = ReachController(build_pin_model(), world.joints, world.model, [], 0.002)
+        ctrl.reset(robot.read(), (0.0, 0.0, 0.0))
+        timer = LoopTimer("client", 500.0)
+        s0, t0 = raw.states, time.monotonic()
+        t_end = robot.time_s + seconds
+        while robot.time_s < t_end:
+            st = robot.read()
+            robot.write(ctrl.step(st, robot.time_s))
+            robot.advance(0.002)
+            timer.tick()
+        wall = time.monotonic() - t0
+        standing = raw.data is not None and float(raw.data.qpos[2]) > 0.6  # ground truth, at the end of the loop
+        client = {"lowstate_rx_hz": round((raw.states - s0) / wall, 1), "lowcmd_tx_hz": round(raw.cmds_sent / wall, 1),
+                  "bad_crc_states": raw.bad_crc_states, "loop": timer.summary()}
+    finally:
+        proc.wait(timeout=seconds + 30)
+    server = json.loads(stats.read_text())
+    return {"seconds": seconds, "client": client, "server_loop": server["loop"], "server_counters": server["counters"],
+            "robot_standing": standing}
+
+
+def run_bridge_bench(out_dir: Path, seconds: float = 5.0) -> dict:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    base = 150 + os.getpid() % 60
+    res = {"codec": _codec_costs(), "round_trip": _round_trip(base), "closed_loop": _closed_loop(base + 1, seconds, out_dir)}
+    (out_dir / "bridge_bench.json").write_text(json.dumps(res, indent=2))
+    return res
+
+
+def format_bridge_bench(r: dict) -> str:
+    c, rt, cl = r["codec"], r["round_trip"], r["closed_loop"]
+    sl, cli = cl["server_loop"], cl["client"]
+    return "\n".join([
+        "DDS bridge on this machine (loopback)",
+        f"  codec  LowState decode {c['decode_lowstate_us']:.0f} us (cyclonedds {c['cyclonedds_deserialize_lowstate_us']:.0f} us, "
+        f"{c['speedup_lowstate_decode']:.0f}x), encode {c['encode_lowstate_us']:.0f} us; LowCmd encode "
+        f"{c['encode_lowcmd_us']:.0f} us; CRC LowCmd {c['crc_lowcmd_us']:.0f} us, LowState {c['crc_lowstate_us']:.0f} us",
+        f"  round trip LowCmd at 500 Hz: p50 {rt['rtt_us_p50']:.0f} us, p99 {rt['rtt_us_p99']:.0f} us, max "
+        f"{rt['rtt_us_max']:.0f} us ({rt['received']}/{rt['n']} returned)",
+        f"  closed loop {cl['seconds']:.0f} s: server {sl['rate_hz']:.0f} Hz (p99 period {sl['period_ms_p99']} ms, "
+        f"{sl['overruns']} overruns); client rx LowState {cli['lowstate_rx_hz']:.0f} Hz, tx LowCmd "
+        f"{cli['lowcmd_tx_hz']:.0f} Hz, loop p99 {cli['loop'].get('period_ms_p99')} ms; dropped "
+        f"{cl['server_counters']['dropped']}, standing {cl['robot_standing']}",
+    ])
