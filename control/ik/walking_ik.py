@@ -1,12 +1,13 @@
-"""Whole-body IK for walking (mink + daqp), one QP per control tick from the measured state.
+"""Whole-body IK for walking (mink + daqp): a kinematic reference robot, integrated one QP
+step per control tick (FrJoCo's scheme), that follows the planned CoM and feet.
 
-Starting each tick from the estimated configuration, one QP gives the joint correction that
-keeps the stance sole(s) where they are (hard constraints), brings the swing sole to its
-trajectory point, the pelvis to its height and orientation, the torso upright, and the arms
-and waist to their posture. q_des = q_measured + dq goes to the motor PD. The pelvis has no
-horizontal goal (its horizontal target is where it is now): the CoM's horizontal motion is
-left to the centre-of-pressure control (DCM), so the joint PD does not fight the
-inverted-pendulum dynamics.
+The reference configuration q_ref is *not* reset to the measured state: it is the
+kinematic plan (CoM over the LIPM trajectory, stance feet planted on their footsteps, swing
+foot on its trajectory, pelvis and torso upright at the walking heading, arms and waist at
+their posture). Its joint angles and rates go to the motor PD as targets; balance feedback
+on the measured state acts through the feed-forward torques' centre of pressure and the
+footstep plan (``control.locomotion.walking``). Each tick is one linearised step, so the
+reference lags its targets by at most second-order terms.
 """
 
 from __future__ import annotations
@@ -22,18 +23,18 @@ from models.g1 import constants as C
 
 @dataclass
 class WalkingIkConfig:
-    swing_position_cost: float = 10.0
-    swing_orientation_cost: float = 3.0
-    pelvis_height_cost: float = 5.0
-    pelvis_xy_cost: float = 1.0  # holds the pelvis where it is horizontally (target = measured)
-    pelvis_orientation_cost: float = 3.0
-    torso_orientation_cost: float = 1.0
-    posture_cost: float = 0.05
-    damping: float = 1e-3
+    com_cost: float = 200.0
+    foot_position_cost: float = 100.0
+    foot_orientation_cost: float = 30.0
+    pelvis_orientation_cost: float = 100.0
+    torso_orientation_cost: float = 50.0
+    posture_cost: float = 1.0  # waist and arms
+    leg_posture_cost: float = 0.01  # a weak pull toward the standing legs (knee bend)
+    damping: float = 1e-6
     solver: str = "daqp"
 
 
-def _yaw_quat(yaw: float) -> mink.SO3:
+def _yaw_so3(yaw: float) -> mink.SO3:
     return mink.SO3.from_rpy_radians(0.0, 0.0, yaw)
 
 
@@ -42,48 +43,50 @@ class WalkingIK:
         self.cfg = cfg = cfg or WalkingIkConfig()
         self.model = model
         self.conf = mink.Configuration(model)
-        self.foot = {s: mink.FrameTask(C.FOOT_SITES[s], "site", 1.0, 1.0) for s in ("left", "right")}
-        self.swing = {s: mink.FrameTask(C.FOOT_SITES[s], "site", cfg.swing_position_cost, cfg.swing_orientation_cost)
-                      for s in ("left", "right")}
-        self.pelvis = mink.FrameTask("pelvis", "body", [cfg.pelvis_xy_cost, cfg.pelvis_xy_cost, cfg.pelvis_height_cost],
-                                     cfg.pelvis_orientation_cost)
+        self.com = mink.ComTask(cost=cfg.com_cost)
+        self.foot = {s: mink.FrameTask(C.FOOT_SITES[s], "site", cfg.foot_position_cost, cfg.foot_orientation_cost)
+                     for s in ("left", "right")}
+        self.pelvis = mink.FrameTask("pelvis", "body", 0.0, cfg.pelvis_orientation_cost)
         self.torso = mink.FrameTask("torso_link", "body", 0.0, cfg.torso_orientation_cost)
         cost = np.full(model.nv, cfg.posture_cost)
-        cost[:6] = 0.0  # the base is not a posture
-        for name in C.LEG_JOINTS:  # the legs follow the feet and the pelvis, not a posture
-            cost[model.joint(name).dofadr[0]] = 0.0
+        cost[:6] = 0.0
+        for name in C.LEG_JOINTS:
+            cost[model.joint(name).dofadr[0]] = cfg.leg_posture_cost
         self.posture = mink.PostureTask(model, cost=cost)
         self.limits = [mink.ConfigurationLimit(model)]
         self._sole_offset = np.array(C.SOLE_CENTER_M)
+        self.v = np.zeros(model.nv)
+
+    def reset(self, qpos: np.ndarray, posture: np.ndarray | None = None) -> None:
+        self.conf.update(np.asarray(qpos, float))
+        self.posture.set_target(np.asarray(qpos if posture is None else posture, float))
+        self.v = np.zeros(self.model.nv)
 
     def set_posture(self, qpos: np.ndarray) -> None:
         self.posture.set_target(np.asarray(qpos, float))
 
     def ankle_target(self, sole_pos: np.ndarray, yaw: float) -> mink.SE3:
-        """Ankle-roll site pose for a flat sole with centre ``sole_pos`` and heading ``yaw``."""
-        R = _yaw_quat(yaw)
-        p = np.asarray(sole_pos) - R.as_matrix() @ self._sole_offset
+        """Ankle-roll site pose for a flat sole with centre ``sole_pos`` (3,) and heading ``yaw``."""
+        R = _yaw_so3(yaw)
+        p = np.asarray(sole_pos, float) - R.as_matrix() @ self._sole_offset
         return mink.SE3.from_rotation_and_translation(R, p)
 
-    def solve(self, qpos: np.ndarray, stance: tuple[str, ...], swing_side: str | None,
-              swing_sole_pos: np.ndarray | None, swing_yaw: float, pelvis_z: float, pelvis_yaw: float) -> np.ndarray:
-        """Joint targets (MuJoCo qpos) for this tick."""
-        conf = self.conf
-        conf.update(np.asarray(qpos, float))
-        constraints = []
-        for s in stance:
-            self.foot[s].set_target_from_configuration(conf)
-            constraints.append(self.foot[s])
-        xy = conf.get_transform_frame_to_world("pelvis", "body").translation()[:2]
-        up = mink.SE3.from_rotation_and_translation(_yaw_quat(pelvis_yaw), np.array([xy[0], xy[1], pelvis_z]))
+    def com(self) -> np.ndarray:
+        return self.conf.data.subtree_com[1].copy()
+
+    def site_pos(self, side: str) -> np.ndarray:
+        return self.conf.data.site(C.FOOT_SITES[side]).xpos.copy()
+
+    def step(self, dt: float, com_target: np.ndarray, soles: dict, heading: float) -> tuple[np.ndarray, np.ndarray]:
+        """One IK step. ``soles``: side -> (sole centre (3,), yaw). Returns (q_ref, v_ref) MuJoCo order."""
+        self.com.set_target(np.asarray(com_target, float))
+        for s, (p, yaw) in soles.items():
+            self.foot[s].set_target(self.ankle_target(p, yaw))
+        up = mink.SE3.from_rotation_and_translation(_yaw_so3(heading), np.zeros(3))
         self.pelvis.set_target(up)
         self.torso.set_target(up)
-        tasks = [self.pelvis, self.torso, self.posture]
-        if swing_side is not None:
-            self.swing[swing_side].set_target(self.ankle_target(swing_sole_pos, swing_yaw))
-            tasks.append(self.swing[swing_side])
-        v = mink.solve_ik(conf, tasks, 1.0, self.cfg.solver, damping=self.cfg.damping, limits=self.limits,
-                          constraints=constraints)
-        q = conf.q.copy()
-        mujoco.mj_integratePos(self.model, q, v, 1.0)
-        return q
+        tasks = [self.com, self.foot["left"], self.foot["right"], self.pelvis, self.torso, self.posture]
+        v = mink.solve_ik(self.conf, tasks, dt, self.cfg.solver, damping=self.cfg.damping, limits=self.limits)
+        self.conf.integrate_inplace(v, dt)
+        self.v = v
+        return self.conf.q.copy(), v.copy()

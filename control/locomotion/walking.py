@@ -1,23 +1,26 @@
-"""Model-based walking controller for the torque-motor G1: DCM stepping, swing trajectories,
-whole-body IK from the measured state, and contact-consistent inverse-dynamics torques.
+"""Model-based walking controller for the torque-motor G1 (LowState in, LowCmd out).
 
-Per control tick (LowState in, LowCmd out; no simulator ground truth):
+Per control tick (no simulator ground truth anywhere):
 
-1. leg odometry with the controller's own contact schedule -> base state, CoM, DCM xi;
-2. gait phase: stand | shift (weight onto the first stance foot) | single support | double support;
-3. footstep: the swing sole aims where the DCM will be at touchdown minus the periodic-gait
-   offset for the commanded velocity (``dcm.periodic_dcm_offset``), clamped to the legs'
-   reach; re-aimed every tick until ``adjust_until`` of the swing, which is what recovers
-   pushes;
-4. CoP: at the stance sole (single support), moving from the old to the new stance sole
-   (double support), DCM feedback toward the feet's centre (standing);
-5. whole-body IK (mink) for the joint targets, and tau = ID - J^T w for the feed-forward.
+1. leg odometry (IMU + encoders + this controller's contact schedule) -> base state, CoM, DCM;
+2. gait schedule (``gait``): footsteps from the velocity command, phases stand/ds/ss, and the
+   ZMP reference over the next 1.6 s;
+3. LIPM preview control (``preview``) -> the CoM reference (every 10 ms, interpolated);
+4. a kinematic reference robot (``control.ik.walking_ik``, mink) follows the CoM reference,
+   the planted feet and the swing trajectory (``swing``) -> joint targets q*, dq*;
+5. feed-forward torques tau = g(q) - J^T w (``control.balance.contact_torques``) for the
+   planned ground wrench: vertical m g, horizontal m c_ddot_ref, at the reference ZMP moved by
+   DCM feedback (the ankle strategy), split between the soles in double support;
+6. balance feedback on the footsteps: the measured DCM error (relative to the stance foot)
+   shifts the swing target (step adjustment), which is what recovers pushes;
+7. LowCmd = q*, dq*, tau, with moderate leg gains (``WalkingConfig.leg_kp/kd``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import mujoco
 import numpy as np
 import pinocchio as pin
 
@@ -29,82 +32,68 @@ from ..balance import GRAVITY, contact_torques
 from ..estimation import LegOdometry
 from ..ik.walking_ik import WalkingIK, WalkingIkConfig
 from ..kinematics import SOLE_FRAMES, pin_to_mj_qpos
-from . import dcm
+from . import gait as G
+from .preview import LipmPreview, preview_gains
 from .swing import swing_point
-
-OTHER = {"left": "right", "right": "left"}
 
 
 @dataclass
 class WalkingConfig:
-    """Gait and gains; every field tunable with ``--set walking.<field>=...``."""
+    """Gait, feedback and gains; every field tunable with ``--set walking.<field>=...``."""
 
-    step_time_s: float = 0.35  # single support
-    double_support_s: float = 0.1
-    shift_time_s: float = 0.4  # standing -> first lift-off
-    step_width_m: float = 0.22  # nominal lateral distance between the soles
+    com_height_m: float = 0.66
+    com_height_rate_m_s: float = 0.05
     step_height_m: float = 0.06
-    pelvis_height_m: float = 0.76
-    pelvis_height_rate_m_s: float = 0.05  # the reference height moves at most this fast
-    max_step_forward_m: float = 0.35
-    max_step_backward_m: float = 0.2
-    min_width_m: float = 0.17
-    max_width_m: float = 0.40
-    max_step_yaw_rad: float = 0.35
-    adjust_until: float = 0.8  # fraction of the swing after which its target freezes
-    swing_lead_s: float = 0.0  # the swing PD chases the trajectory this far ahead (its lag at these gains)
-    landing_depth_m: float = 0.01  # the swing trajectory ends this far below the floor: a firm landing
-    k_dcm_stand: float = 1.5
-    stop_speed_m_s: float = 0.02  # commands below this (and |wz| below 0.05) mean stop
-    kp_scale: float = 1.0
-    kd_scale: float = 1.0
+    preview_dt_s: float = 0.01
+    preview_horizon_s: float = 1.6
+    preview_r: float = 1e-6
+    k_cop: float = 2.5  # CoP offset = k_cop * (DCM error) [m/m]
+    dcm_filter_hz: float = 20.0  # first-order low-pass on the measured CoM velocity
+    torso_kp: float = 300.0  # stance-hip torque per rad of pelvis roll/pitch error [N m/rad]
+    torso_kd: float = 30.0  # ... per rad/s of pelvis angular rate (IMU gyro) [N m s/rad]
+    swing_tilt_comp: bool = True  # swing hip counter-rotates the measured pelvis tilt (foot stays level)
+    k_step: float = 0.0  # swing target offset = k_step * (DCM error) [m/m]
+    step_adjust_until: float = 0.6  # fraction of the swing after which the target freezes
+    max_step_adjust_m: float = 0.08
+    leg_kp: tuple = (200.0, 200.0, 100.0, 250.0, 80.0, 60.0)  # hip p/r/y, knee, ankle p/r
+    leg_kd: tuple = (15.0, 15.0, 5.0, 8.0, 2.0, 1.5)
+    gait: G.GaitParams = field(default_factory=G.GaitParams)
     ik: WalkingIkConfig = field(default_factory=WalkingIkConfig)
-
-
-@dataclass
-class GaitState:
-    phase: str = "stand"  # stand | shift | single | double
-    t_phase_s: float = 0.0
-    stance: str = "left"  # stance sole in single support (the new one in double support)
-    liftoff_xy: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    liftoff_yaw: float = 0.0
-    target_xy: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    target_yaw: float = 0.0
-    heading: float = 0.0  # commanded heading [rad]
-    pelvis_z: float = 0.0  # pelvis height reference, ramped toward the configured height [m]
-    steps: int = 0
-
-
-def _rot(yaw: float) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[c, -s], [s, c]])
 
 
 def _yaw(R: np.ndarray) -> float:
     return float(np.arctan2(R[1, 0], R[0, 0]))
 
 
+def build_ik_model() -> mujoco.MjModel:
+    from models.g1.model import build_g1_spec
+
+    return build_g1_spec().compile()
+
+
 class WalkingController:
-    def __init__(self, pin_model: pin.Model, table: JointTable, ik_model, control_dt_s: float,
-                 cfg: WalkingConfig | None = None):
+    def __init__(self, pin_model: pin.Model, table: JointTable, control_dt_s: float,
+                 cfg: WalkingConfig | None = None, ik_model: mujoco.MjModel | None = None):
         self.cfg = cfg = cfg or WalkingConfig()
         self.m = pin_model
         self.d = pin_model.createData()
         self.table = table
         self.dt = control_dt_s
         self.odometry = LegOdometry(pin_model, table)
-        self.ik = WalkingIK(ik_model, cfg.ik)
-        self.ik_model = ik_model
+        self.ik_model = ik_model if ik_model is not None else build_ik_model()
+        self.ik = WalkingIK(self.ik_model, cfg.ik)
         self.mass = float(pin.computeTotalMass(pin_model))
         self.sole = {s: pin_model.getFrameId(SOLE_FRAMES[s]) for s in ("left", "right")}
-        self._leg_motors = {"left": np.arange(0, 6), "right": np.arange(6, 12)}
-        self.kp = np.array(C.default_kp()) * cfg.kp_scale
-        self.kd = np.array(C.default_kd()) * cfg.kd_scale
+        kp = np.array(C.default_kp(), float)
+        kd = np.array(C.default_kd(), float)
+        kp[0:6] = kp[6:12] = cfg.leg_kp
+        kd[0:6] = kd[6:12] = cfg.leg_kd
+        self.kp, self.kd = kp, kd
         self.cmd = LowCmd(mode_pr=C.MODE_PR_PITCH_ROLL, mode_machine=C.MODE_MACHINE_G1_29DOF)
         self.cmd.motor_cmd.mode[table.motor] = MOTOR_MODE_ENABLED
-        self.command = np.zeros(3)  # vx, vy [m/s] in the heading frame, wz [rad/s]
-        self.gait = GaitState()
-        self.w = dcm.omega(0.68)
+        self.command = np.zeros(3)
+        self.gains = preview_gains(cfg.preview_dt_s, cfg.com_height_m, cfg.preview_horizon_s, r=cfg.preview_r)
+        self.n_sub = max(1, int(round(cfg.preview_dt_s / control_dt_s)))
         self.diag: dict = {}
 
     # -- interface ----------------------------------------------------------------------
@@ -112,176 +101,192 @@ class WalkingController:
     def reset(self, state: LowState, start_xy_yaw: tuple[float, float, float]) -> None:
         self.odometry.reset(state, start_xy_yaw)
         est = self.odometry.update(state)
-        pin.centerOfMass(self.m, self.d, est.q)
-        self.w = dcm.omega(float(self.d.com[0][2]))
-        self.gait = GaitState(heading=float(start_xy_yaw[2]), pelvis_z=float(est.q[2]))
-        self.ik.set_posture(pin_to_mj_qpos(self.table, est.q, self.ik_model.nq))
+        m, d = self.m, self.d
+        pin.framesForwardKinematics(m, d, est.q)
+        c = pin.centerOfMass(m, d, est.q).copy()
+        feet = {}
+        for s in ("left", "right"):
+            p = self.odometry.sole_world(s)
+            feet[s] = np.array([p[0], p[1], _yaw(d.oMf[self.sole[s]].rotation)])
+        self.floor_z = self.odometry.floor_z
+        self.phase = G.Phase("stand", np.inf, G.mid(feet), G.mid(feet), feet=feet)
+        self.t_in = 0.0
+        self.tick = 0
+        self.preview = LipmPreview(self.gains, c[:2])
+        self.com_z = float(c[2])
+        q_mj = pin_to_mj_qpos(self.table, est.q, self.ik_model.nq)
+        self.ik.reset(q_mj)
+        self.steps = 0
+        self.swing_offset = np.zeros(2)
+        self.v_filt = np.zeros(3)
 
     def set_command(self, vx: float, vy: float, wz: float) -> None:
         """Velocity command in the robot's heading frame [m/s, m/s, rad/s]."""
         self.command = np.array([vx, vy, wz], dtype=float)
 
     def set_posture(self, qpos: np.ndarray) -> None:
-        """Arm/waist posture the IK holds (MuJoCo qpos of the G1; legs ignored in effect)."""
+        """Arm/waist posture the reference holds (MuJoCo qpos of the G1; legs only weakly)."""
         self.ik.set_posture(qpos)
+
+    @property
+    def standing(self) -> bool:
+        return self.phase.kind == "stand"
 
     # -- one tick -----------------------------------------------------------------------
 
+    def _advance_phase(self) -> None:
+        ph = self.phase
+        self.t_in += self.dt
+        if ph.kind == "stand":
+            if not G.moving(self.command, self.cfg.gait):
+                return
+            self.t_in = ph.dur = 0.0
+        elif self.t_in < ph.dur - 1e-9:
+            return
+        nxt = G.next_phase(ph, G.feet_after(ph), self.command, self.cfg.gait)
+        if ph.kind == "ss":
+            self.odometry.set_contacts(True, True)  # touchdown
+        if nxt.kind == "ss":
+            self.odometry.set_contacts(nxt.to == "left", nxt.to == "right")  # lift-off
+            self.steps += 1
+            self.swing_offset = np.zeros(2)
+        self.t_in = self.t_in - ph.dur if nxt.kind != "stand" else 0.0
+        self.phase = nxt
+
     def step(self, state: LowState, t_s: float) -> LowCmd:
-        cfg, g = self.cfg, self.gait
+        cfg = self.cfg
         est = self.odometry.update(state)
         m, d = self.m, self.d
         pin.computeJointJacobians(m, d, est.q)
         pin.framesForwardKinematics(m, d, est.q)
         pin.centerOfMass(m, d, est.q, est.v)
-        c, c_dot = d.com[0].copy(), d.vcom[0].copy()
-        xi = dcm.dcm(c[:2], c_dot[:2], self.w)
-        sole_p = {s: self.odometry.sole_world(s) for s in ("left", "right")}
-        sole_yaw = {s: _yaw(d.oMf[self.sole[s]].rotation) for s in ("left", "right")}
+        c_meas = d.com[0].copy()
+        a = 1.0 - np.exp(-2 * np.pi * cfg.dcm_filter_hz * self.dt)
+        self.v_filt += a * (d.vcom[0] - self.v_filt)
+        v_meas = self.v_filt.copy()
 
-        g.heading += self.command[2] * self.dt
-        step = cfg.pelvis_height_rate_m_s * self.dt
-        g.pelvis_z += float(np.clip(cfg.pelvis_height_m - g.pelvis_z, -step, step))
-        moving = np.linalg.norm(self.command[:2]) > cfg.stop_speed_m_s or abs(self.command[2]) > 0.05
-        g.t_phase_s += self.dt
+        self._advance_phase()
+        ph = self.phase
+        # preview control every preview period
+        sub = self.tick % self.n_sub
+        if sub == 0:
+            ref = G.zmp_preview(ph, self.t_in, self.command, cfg.gait, cfg.preview_dt_s, self.preview.horizon + 1)
+            self.preview.step(ref)
+        x = self.preview.sample(sub * self.dt)
+        self.tick += 1
+        c_ref, cd_ref, cdd_ref = x[0], x[1], x[2]
+        w = np.sqrt(GRAVITY / cfg.com_height_m)
+        zmp_ref = c_ref - cdd_ref / w**2
+        dz = cfg.com_height_rate_m_s * self.dt
+        self.com_z += float(np.clip(cfg.com_height_m - self.com_z, -dz, dz))
+
+        # feet: planted poses and the swing trajectory
+        soles = {}
         swing_side = None
-        swing_pos = None
-        swing_yaw = 0.0
+        for s in ("left", "right"):
+            f = ph.feet[s]
+            soles[s] = (np.array([f[0], f[1], self.floor_z]), float(f[2]))
+        if ph.kind == "ss":
+            swing_side = G.OTHER[ph.to]
+            target = ph.swing_to.copy()
+            target[:2] += self.swing_offset
+            pos, yaw, vel, _, acc = swing_point(ph.swing_from, target, self.t_in, ph.dur, cfg.step_height_m,
+                                                self.floor_z)
+            soles[swing_side] = (pos, yaw)
+        heading = self._heading(ph)
 
-        if g.phase == "stand":
-            stance = ("left", "right")
-            center = 0.5 * (sole_p["left"][:2] + sole_p["right"][:2])
-            cop = xi + cfg.k_dcm_stand * (xi - center)
-            contacts = self._split(cop, sole_p, sole_yaw, c)
-            if moving:
-                first = "right" if self.command[1] > 0 else "left"  # step toward a lateral command first
-                self._enter(g, "shift", stance=first)
-        elif g.phase == "shift":
-            stance = ("left", "right")
-            a = min(g.t_phase_s / cfg.shift_time_s, 1.0)
-            center = 0.5 * (sole_p["left"][:2] + sole_p["right"][:2])
-            target = (1 - a) * center + a * sole_p[g.stance][:2]
-            cop = xi + cfg.k_dcm_stand * (xi - target)  # DCM feedback toward a reference moving onto the stance sole
-            contacts = self._split(cop, sole_p, sole_yaw, c)
-            if a >= 1.0:
-                self._lift(g, OTHER[g.stance], sole_p, sole_yaw)
-        elif g.phase == "single":
-            stance = (g.stance,)
-            sw = OTHER[g.stance]
-            T = cfg.step_time_s
-            if g.t_phase_s <= cfg.adjust_until * T:
-                self._aim(g, xi, sole_p[g.stance], sole_yaw[g.stance], T - g.t_phase_s)
-            ts = min(g.t_phase_s + cfg.swing_lead_s, T)
-            swing_pos, swing_yaw, swing_vel = swing_point(g.liftoff_xy, g.target_xy, g.liftoff_yaw, g.target_yaw,
-                                                          ts, T, cfg.step_height_m, self.odometry.floor_z)
-            _, _, v_next = swing_point(g.liftoff_xy, g.target_xy, g.liftoff_yaw, g.target_yaw,
-                                       min(ts + self.dt, T), T, cfg.step_height_m, self.odometry.floor_z)
-            swing_acc = (v_next - swing_vel) / self.dt
-            s_land = np.clip((g.t_phase_s + cfg.swing_lead_s - 0.7 * T) / (0.3 * T), 0.0, 1.0)
-            swing_pos[2] -= cfg.landing_depth_m * s_land
-            swing_side = sw
-            cop = self._clip_to_sole(sole_p[g.stance][:2], sole_yaw[g.stance], sole_p[g.stance][:2])
-            contacts = [(self.sole[g.stance], self._force(c, cop), cop)]
-            if g.t_phase_s >= T:
-                self.odometry.set_contacts(True, True)  # touchdown: the swing sole is anchored
-                self._enter(g, "double", stance=sw)
-        elif g.phase == "double":
-            stance = ("left", "right")
-            a = min(g.t_phase_s / max(cfg.double_support_s, 1e-6), 1.0)
-            old = OTHER[g.stance]
-            cop = (1 - a) * sole_p[old][:2] + a * sole_p[g.stance][:2]
-            contacts = self._split(cop, sole_p, sole_yaw, c)
-            if a >= 1.0:
-                side_by_side = abs((_rot(sole_yaw[g.stance]).T @ (sole_p[old][:2] - sole_p[g.stance][:2]))[0]) < 0.03
-                if not moving and side_by_side and np.linalg.norm(c_dot[:2]) < 0.15:
-                    self._enter(g, "stand", stance=g.stance)
-                else:
-                    self._lift(g, old, sole_p, sole_yaw)
-        else:  # pragma: no cover
-            raise RuntimeError(g.phase)
+        # DCM error relative to the (reference / measured) support point
+        anchor = ph.to if ph.kind in ("ss", "ds") else None
+        if anchor is not None:
+            off_ref = ph.feet[anchor][:2]
+            off_meas = self.odometry.sole_world(anchor)[:2]
+        else:
+            off_ref = G.mid(ph.feet)
+            off_meas = 0.5 * (self.odometry.sole_world("left")[:2] + self.odometry.sole_world("right")[:2])
+        xi_ref = c_ref + cd_ref / w - off_ref
+        xi_meas = c_meas[:2] + v_meas[:2] / w - off_meas
+        e_xi = xi_meas - xi_ref
 
-        q_meas = pin_to_mj_qpos(self.table, est.q, self.ik_model.nq)
-        q_des = self.ik.solve(q_meas, stance, swing_side, swing_pos, swing_yaw, g.pelvis_z, g.heading)
-        dq_des = np.zeros(C.NUM_MOTORS)
-        ddq_des = np.zeros(C.NUM_MOTORS)
-        if swing_side is not None:
-            # swing-leg feed-forward: joint rates and accelerations of the sole trajectory
-            legs = self._leg_motors[swing_side]
-            J = pin.getFrameJacobian(m, d, self.sole[swing_side], pin.LOCAL_WORLD_ALIGNED)[:, self.table.pin_v[legs]]
-            Jd = J.T @ np.linalg.inv(J @ J.T + 1e-6 * np.eye(6))  # (6, 6) damped inverse
-            dq_des[legs] = Jd @ np.concatenate([swing_vel, np.zeros(3)])
-            ddq_des[legs] = Jd @ np.concatenate([swing_acc, np.zeros(3)])
-        tau = contact_torques(m, d, est.q, est.v, self.table.pin_v, contacts, ddq_des)
+        q_ref, v_ref = self.ik.step(self.dt, np.array([c_ref[0], c_ref[1], self.com_z]), soles, heading)
+
+        # feed-forward torques for the planned ground wrench, CoP moved by DCM feedback
+        cop = zmp_ref + (off_meas - off_ref) + cfg.k_cop * e_xi
+        force = np.array([self.mass * cdd_ref[0], self.mass * cdd_ref[1], self.mass * GRAVITY])
+        if ph.kind == "ss":
+            st = ph.to
+            contacts = [(self.sole[st], force, self._clip_to_sole(cop, st))]
+        else:
+            contacts = self._split(cop, force)
+        tau = contact_torques(m, d, est.q, est.v, self.table.pin_v, contacts)
+
+        q_des = q_ref[self.table.mj_qpos].copy()
+        dq_des = v_ref[self.table.mj_qvel].copy()
+        # pelvis tilt (IMU) relative to the reference pelvis: rotation vector in the pelvis frame
+        R_ref = self.ik.conf.get_transform_frame_to_world("pelvis", "body").rotation().as_matrix()
+        R_meas = pin.Quaternion(np.array(est.q[3:7])).toRotationMatrix()  # from a vector: xyzw
+        tilt = pin.log3(R_ref.T @ R_meas)
+        gyro = est.v[3:6]
+        load = self._load_share(ph, cop)
+        for s, i0 in (("left", 0), ("right", 6)):
+            # hip pitch = motor i0, hip roll = i0 + 1
+            tau[i0] += load[s] * (cfg.torso_kp * tilt[1] + cfg.torso_kd * gyro[1])
+            tau[i0 + 1] += load[s] * (cfg.torso_kp * tilt[0] + cfg.torso_kd * gyro[0])
+            if cfg.swing_tilt_comp and s == swing_side:
+                q_des[i0] -= tilt[1]
+                q_des[i0 + 1] -= tilt[0]
         mc, sl = self.cmd.motor_cmd, self.table.motor
-        mc.q[sl] = q_des[self.table.mj_qpos]
+        mc.q[sl] = q_des
         mc.dq[sl] = dq_des
         mc.tau[sl] = tau
         mc.kp[sl] = self.kp
         mc.kd[sl] = self.kd
-        self.diag = {"swing_des": None if swing_pos is None else swing_pos.copy(), "phase": g.phase, "stance": g.stance, "xi": xi, "com": c, "com_vel": c_dot,
-                     "cop": np.asarray(cop), "target": g.target_xy.copy(), "steps": g.steps}
+        self.diag = {"phase": ph.kind, "stance": ph.to, "t_in": self.t_in, "com_ref": c_ref, "com": c_meas,
+                     "com_vel": v_meas, "zmp_ref": zmp_ref, "cop": cop, "e_xi": e_xi, "steps": self.steps,
+                     "swing": None if swing_side is None else soles[swing_side][0], "swing_side": swing_side}
         return self.cmd
 
-    # -- gait helpers --------------------------------------------------------------------
+    # -- helpers -------------------------------------------------------------------------
 
-    def _enter(self, g: GaitState, phase: str, stance: str) -> None:
-        g.phase, g.t_phase_s, g.stance = phase, 0.0, stance
+    def _heading(self, ph: G.Phase) -> float:
+        yl, yr = ph.feet["left"][2], ph.feet["right"][2]
+        if ph.kind == "ss":
+            a = float(np.clip(self.t_in / ph.dur, 0.0, 1.0))
+            sw = G.OTHER[ph.to]
+            y_sw = ph.swing_from[2] + a * G.wrap(ph.swing_to[2] - ph.swing_from[2])
+            yl, yr = (y_sw, yr) if sw == "left" else (yl, y_sw)
+        return yr + 0.5 * G.wrap(yl - yr)
 
-    def _lift(self, g: GaitState, swing: str, sole_p, sole_yaw) -> None:
-        stance = OTHER[swing]
-        self.odometry.set_contacts(stance == "left", stance == "right")
-        g.liftoff_xy = sole_p[swing].copy()
-        g.liftoff_yaw = sole_yaw[swing]
-        g.target_xy = sole_p[swing][:2].copy()
-        g.target_yaw = sole_yaw[swing]
-        g.steps += 1
-        self._enter(g, "single", stance=stance)
+    def _load_share(self, ph: G.Phase, cop) -> dict:
+        if ph.kind == "ss":
+            return {ph.to: 1.0, G.OTHER[ph.to]: 0.0}
+        pl, _ = self._sole_pose("left")
+        pr, _ = self._sole_pose("right")
+        dlr = pl - pr
+        t = float(np.clip((np.asarray(cop) - pr) @ dlr / max(dlr @ dlr, 1e-9), 0.0, 1.0))
+        return {"left": t, "right": 1.0 - t}
 
-    def _aim(self, g: GaitState, xi, p_stance, yaw_stance, t_left_s) -> None:
-        """Capture-point step placement for the swing sole (see module docstring)."""
-        cfg = self.cfg
-        T = cfg.step_time_s + cfg.double_support_s
-        swing_left = g.stance == "right"
-        yaw_next = g.heading + self.command[2] * t_left_s
-        yaw_next = yaw_stance + np.clip(np.arctan2(np.sin(yaw_next - yaw_stance), np.cos(yaw_next - yaw_stance)),
-                                        -cfg.max_step_yaw_rad, cfg.max_step_yaw_rad)
-        R = _rot(yaw_next)
-        L = self.command[:2] * T  # heading frame
-        b = R @ dcm.periodic_dcm_offset(L, cfg.step_width_m, swing_left, self.w, T)
-        xi_td = dcm.dcm_after(xi, p_stance[:2], self.w, t_left_s + 0.5 * cfg.double_support_s)
-        p_next = xi_td - b
-        # clamp in the stance sole's frame: forward/backward reach and lateral width
-        Rs = _rot(yaw_stance)
-        rel = Rs.T @ (p_next - p_stance[:2])
-        side = 1.0 if swing_left else -1.0
-        rel[0] = np.clip(rel[0], -cfg.max_step_backward_m, cfg.max_step_forward_m)
-        rel[1] = side * np.clip(side * rel[1], cfg.min_width_m, cfg.max_width_m)
-        g.target_xy = p_stance[:2] + Rs @ rel
-        g.target_yaw = float(yaw_next)
+    def _sole_pose(self, side: str):
+        p = self.odometry.sole_world(side)
+        return p[:2], _yaw(self.d.oMf[self.sole[side]].rotation)
 
-    def _force(self, c: np.ndarray, cop: np.ndarray) -> np.ndarray:
-        f_xy = self.mass * self.w**2 * (c[:2] - cop)
-        return np.array([f_xy[0], f_xy[1], self.mass * GRAVITY])
-
-    def _clip_to_sole(self, p, yaw, center) -> np.ndarray:
-        R = _rot(yaw)
+    def _clip_to_sole(self, p, side, margin=0.015) -> np.ndarray:
+        center, yaw = self._sole_pose(side)
+        R = G.rot(yaw)
         rel = R.T @ (np.asarray(p) - center)
-        half_x = 0.5 * (C.SOLE_X_RANGE_M[1] - C.SOLE_X_RANGE_M[0]) - 0.015
+        half_x = 0.5 * (C.SOLE_X_RANGE_M[1] - C.SOLE_X_RANGE_M[0]) - margin
         rel = np.array([np.clip(rel[0], -half_x, half_x), np.clip(rel[1], -C.SOLE_Y_HALF_M + 0.01, C.SOLE_Y_HALF_M - 0.01)])
         return center + R @ rel
 
-    def _split(self, cop, sole_p, sole_yaw, c):
-        """Two-sole contact list: the load split by where the CoP lies between the soles; each
-        sole's own CoP is its centre plus the CoP's offset from the line between the soles."""
-        pl, pr = sole_p["left"][:2], sole_p["right"][:2]
-        d = pl - pr
-        cop = np.asarray(cop, float)
-        t = float(np.clip((cop - pr) @ d / max(d @ d, 1e-9), 0.0, 1.0))  # 1: all on the left sole
-        offset = cop - (pr + t * d)
-        force = self._force(c, cop)
+    def _split(self, cop, force):
+        """Two-sole contacts: the load split by where the CoP lies between the soles."""
+        pl, _ = self._sole_pose("left")
+        pr, _ = self._sole_pose("right")
+        dlr = pl - pr
+        t = float(np.clip((cop - pr) @ dlr / max(dlr @ dlr, 1e-9), 0.0, 1.0))
+        offset = cop - (pr + t * dlr)
         out = []
         for s, a in (("left", t), ("right", 1.0 - t)):
             if a > 1e-6:
-                p_s = self._clip_to_sole(sole_p[s][:2] + offset, sole_yaw[s], sole_p[s][:2])
-                out.append((self.sole[s], a * force, p_s))
+                p0, _ = self._sole_pose(s)
+                out.append((self.sole[s], a * force, self._clip_to_sole(p0 + offset, s)))
         return out

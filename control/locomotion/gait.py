@@ -1,0 +1,173 @@
+"""Gait schedule: footsteps from the velocity command and the ZMP reference they imply.
+
+A walk is a sequence of phases: ``stand`` (ZMP midway between the soles, no end), ``ds``
+(double support: the ZMP moves linearly from one point to another) and ``ss`` (single
+support: the ZMP on the stance sole while the other foot swings to its target). The same
+function (``next_phase``) makes the decision at every phase boundary and builds the preview
+horizon, so the CoM planned ahead always matches what the gait will do (as long as the
+command holds).
+
+Foot poses are (x, y, yaw) of the sole centre on the floor, in the odometry (world) frame.
+
+Footsteps from a command (vx, vy, wz) in the heading frame, step period T = T_ss + T_ds:
+the swing foot lands at the stance foot + R(yaw') [vx T, s (W + extra)], yaw' = yaw + wz T,
+with s = +1 for the left foot, W the nominal distance between the soles and extra = 2 vy T
+when the swing foot is on the side the robot moves to (0 otherwise): the leading foot opens,
+the trailing one closes, and the feet never cross.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+OTHER = {"left": "right", "right": "left"}
+SIGN = {"left": 1.0, "right": -1.0}
+
+
+@dataclass
+class GaitParams:
+    single_support_s: float = 0.5
+    double_support_s: float = 0.1
+    start_hold_s: float = 0.4  # stand -> walk: the ZMP stays centred this long first (preview anticipation)
+    start_shift_s: float = 0.6  # ... then moves onto the first stance foot over this time
+    final_shift_s: float = 0.4  # last touchdown -> stand: the ZMP moves back to the centre
+    width_m: float = 0.237  # nominal lateral distance between the sole centres
+    max_forward_m: float = 0.32
+    max_backward_m: float = 0.15
+    max_lateral_extra_m: float = 0.16
+    max_step_yaw_rad: float = 0.35
+    stop_speed_m_s: float = 0.015
+    stop_yaw_rate: float = 0.03
+
+    @property
+    def step_period_s(self) -> float:
+        return self.single_support_s + self.double_support_s
+
+
+@dataclass
+class Phase:
+    kind: str  # stand | ds | ss
+    dur: float
+    zmp0: np.ndarray
+    zmp1: np.ndarray
+    to: str = "left"  # ds: the side the ZMP moves to (next stance); ss: the stance side
+    final: bool = False  # ds: the last shift before standing
+    hold: float = 0.0  # ds: the ZMP stays at zmp0 this long before moving
+    swing_from: np.ndarray | None = None  # ss: lift-off pose of the swing foot (x, y, yaw)
+    swing_to: np.ndarray | None = None  # ss: its target pose
+    feet: dict = field(default_factory=dict)  # planted foot poses at the start of the phase
+
+    def zmp_at(self, t: float) -> np.ndarray:
+        if self.kind != "ds" or self.dur <= 0:
+            return self.zmp0
+        a = np.clip((t - self.hold) / max(self.dur - self.hold, 1e-9), 0.0, 1.0)
+        return (1 - a) * self.zmp0 + a * self.zmp1
+
+
+def rot(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
+def wrap(a: float) -> float:
+    return float(np.arctan2(np.sin(a), np.cos(a)))
+
+
+def moving(cmd: np.ndarray, p: GaitParams) -> bool:
+    return bool(np.hypot(cmd[0], cmd[1]) > p.stop_speed_m_s or abs(cmd[2]) > p.stop_yaw_rate)
+
+
+def mid(feet: dict) -> np.ndarray:
+    return 0.5 * (feet["left"][:2] + feet["right"][:2])
+
+
+def square_pose(stance: np.ndarray, swing_side: str, p: GaitParams) -> np.ndarray:
+    """Where the swing foot stands beside the stance foot (feet parallel)."""
+    xy = stance[:2] + rot(stance[2]) @ np.array([0.0, SIGN[swing_side] * p.width_m])
+    return np.array([xy[0], xy[1], stance[2]])
+
+
+def is_square(feet: dict, p: GaitParams, tol_m: float = 0.01, tol_rad: float = 0.03) -> bool:
+    sq = square_pose(feet["right"], "left", p)
+    return bool(np.linalg.norm(feet["left"][:2] - sq[:2]) < tol_m and abs(wrap(feet["left"][2] - sq[2])) < tol_rad)
+
+
+def step_target(stance: np.ndarray, swing_side: str, cmd: np.ndarray, p: GaitParams) -> np.ndarray:
+    """Landing pose of the swing foot for the command (see module docstring)."""
+    if not moving(cmd, p):
+        return square_pose(stance, swing_side, p)
+    T = p.step_period_s
+    s = SIGN[swing_side]
+    dyaw = float(np.clip(cmd[2] * T, -p.max_step_yaw_rad, p.max_step_yaw_rad))
+    yaw = stance[2] + dyaw
+    dx = float(np.clip(cmd[0] * T, -p.max_backward_m, p.max_forward_m))
+    extra = float(np.clip(2 * cmd[1] * T, -p.max_lateral_extra_m, p.max_lateral_extra_m))
+    lateral = s * p.width_m + (extra if s * extra > 0 else 0.0)
+    # the step is measured in the frame halfway between the two feet's headings
+    xy = stance[:2] + rot(stance[2] + 0.5 * dyaw) @ np.array([dx, lateral])
+    return np.array([xy[0], xy[1], yaw])
+
+
+def first_stance(cmd: np.ndarray) -> str:
+    """Step first with the foot on the side the command goes to (left for +vy or +wz)."""
+    if abs(cmd[1]) > 1e-3:
+        return "right" if cmd[1] > 0 else "left"
+    if abs(cmd[2]) > 1e-3:
+        return "right" if cmd[2] > 0 else "left"
+    return "right"
+
+
+def next_phase(ph: Phase, feet: dict, cmd: np.ndarray, p: GaitParams) -> Phase:
+    """The phase after ``ph`` (``feet``: planted foot poses once ``ph`` is over)."""
+    feet = {k: v.copy() for k, v in feet.items()}
+    if ph.kind == "stand":
+        if not moving(cmd, p):
+            return replace(ph, feet=feet)
+        st = first_stance(cmd)
+        return Phase("ds", p.start_hold_s + p.start_shift_s, mid(feet), feet[st][:2].copy(), to=st, feet=feet,
+                     hold=p.start_hold_s)
+    if ph.kind == "ds":
+        if ph.final:
+            m = mid(feet)
+            return Phase("stand", np.inf, m, m, feet=feet)
+        st = ph.to
+        sw = OTHER[st]
+        target = step_target(feet[st], sw, cmd, p)
+        z = feet[st][:2].copy()
+        return Phase("ss", p.single_support_s, z, z, to=st, swing_from=feet[sw].copy(), swing_to=target, feet=feet)
+    # ss: the swing foot has landed on its target
+    st, sw = ph.to, OTHER[ph.to]
+    feet[sw] = ph.swing_to.copy()
+    if not moving(cmd, p) and is_square(feet, p):
+        return Phase("ds", p.final_shift_s, feet[st][:2].copy(), mid(feet), to=sw, final=True, feet=feet)
+    return Phase("ds", p.double_support_s, feet[st][:2].copy(), feet[sw][:2].copy(), to=sw, feet=feet)
+
+
+def feet_after(ph: Phase) -> dict:
+    feet = {k: v.copy() for k, v in ph.feet.items()}
+    if ph.kind == "ss":
+        feet[OTHER[ph.to]] = ph.swing_to.copy()
+    return feet
+
+
+def zmp_preview(ph: Phase, t_in: float, cmd: np.ndarray, p: GaitParams, dt: float, n: int) -> np.ndarray:
+    """ZMP reference (n, 2) at t_in, t_in + dt, ... following the schedule from ``ph``."""
+    out = np.zeros((n, 2))
+    k = 0
+    t = t_in
+    cur = ph
+    while k < n:
+        if cur.kind == "stand":
+            out[k:] = cur.zmp0
+            break
+        while k < n and t < cur.dur - 1e-9:
+            out[k] = cur.zmp_at(t)
+            k += 1
+            t += dt
+        if k >= n:
+            break
+        t -= cur.dur
+        cur = next_phase(cur, feet_after(cur), cmd, p)
+    return out
