@@ -51,6 +51,8 @@ class WalkingConfig:
     dcm_filter_hz: float = 20.0  # first-order low-pass on the measured CoM velocity
     torso_kp: float = 300.0  # stance-hip torque per rad of pelvis roll/pitch error [N m/rad]
     torso_kd: float = 30.0  # ... per rad/s of pelvis angular rate (IMU gyro) [N m s/rad]
+    swing_id: bool = True  # inverse dynamics of the swing leg's reference acceleration in the feed-forward
+    swing_acc_filter_hz: float = 25.0
     swing_tilt_comp: bool = True  # swing hip counter-rotates the measured pelvis tilt (foot stays level)
     k_step: float = 0.0  # swing target offset = k_step * (DCM error) [m/m]
     step_adjust_until: float = 0.6  # fraction of the swing after which the target freezes
@@ -119,6 +121,8 @@ class WalkingController:
         self.steps = 0
         self.swing_offset = np.zeros(2)
         self.v_filt = np.zeros(3)
+        self.v_prev = np.zeros(C.NUM_MOTORS)
+        self.acc_filt = np.zeros(C.NUM_MOTORS)
 
     def set_command(self, vx: float, vy: float, wz: float) -> None:
         """Velocity command in the robot's heading frame [m/s, m/s, rad/s]."""
@@ -144,10 +148,15 @@ class WalkingController:
         elif self.t_in < ph.dur - 1e-9:
             return
         nxt = G.next_phase(ph, G.feet_after(ph), self.command, self.cfg.gait)
-        if ph.kind == "ss":
-            self.odometry.set_contacts(True, True)  # touchdown
+        # Odometry contact schedule: through double support the old stance foot stays the only
+        # anchor (the landing foot settles and may slide); at lift-off of the old foot the new
+        # stance foot is anchored where the kinematics from the old one put it.
         if nxt.kind == "ss":
+            self.odometry.set_contacts(True, True)
             self.odometry.set_contacts(nxt.to == "left", nxt.to == "right")  # lift-off
+            self.steps += 1
+        elif nxt.kind == "stand":
+            self.odometry.set_contacts(True, True)
             self.steps += 1
             self.swing_offset = np.zeros(2)
         self.t_in = self.t_in - ph.dur if nxt.kind != "stand" else 0.0
@@ -217,7 +226,16 @@ class WalkingController:
             contacts = [(self.sole[st], force, self._clip_to_sole(cop, st))]
         else:
             contacts = self._split(cop, force)
-        tau = contact_torques(m, d, est.q, est.v, self.table.pin_v, contacts)
+        acc = (v_ref[self.table.mj_qvel] - self.v_prev) / self.dt
+        self.v_prev = v_ref[self.table.mj_qvel].copy()
+        a = 1.0 - np.exp(-2 * np.pi * cfg.swing_acc_filter_hz * self.dt)
+        self.acc_filt += a * (acc - self.acc_filt)
+        ddq = None
+        if cfg.swing_id and swing_side is not None:
+            ddq = np.zeros(C.NUM_MOTORS)
+            legs = slice(0, 6) if swing_side == "left" else slice(6, 12)
+            ddq[legs] = self.acc_filt[legs]
+        tau = contact_torques(m, d, est.q, est.v, self.table.pin_v, contacts, ddq)
 
         q_des = q_ref[self.table.mj_qpos].copy()
         dq_des = v_ref[self.table.mj_qvel].copy()
