@@ -11,12 +11,14 @@ import yaml
 
 from control.balance import BalanceConfig
 from control.ik import IkConfig
+from control.locomotion.commands import CommandLimits, PathFollowerConfig
+from control.locomotion.walking import WalkingConfig
 from control.smoothing import SmoothingConfig
 
 from .config import ConfigError, apply_overrides, from_dict
 from .sim.scene import GENERATORS
 
-TASKS = ("pregrasp",)
+TASKS = ("pregrasp", "walk", "follow_path")
 HANDS = ("auto", "left", "right")
 
 
@@ -74,6 +76,46 @@ class SuccessConfig:
 
 
 @dataclass
+class WalkCommand:
+    """One velocity command (heading frame), held for ``duration_s``."""
+
+    vx: float = 0.0
+    vy: float = 0.0
+    wz: float = 0.0
+    duration_s: float = 1.0
+
+    def validate(self, path: str) -> None:
+        if self.duration_s <= 0:
+            raise ConfigError(f"{path}.duration_s: must be > 0, got {self.duration_s}")
+
+
+@dataclass
+class Push:
+    """An instant change of the base's linear velocity (world frame) at ``t_s``: a disturbance."""
+
+    t_s: float
+    dv_mps: tuple[float, float, float]
+
+
+@dataclass
+class PathSpec:
+    """follow_path: waypoints (x, y) in the world frame, the robot starting at the scene's start pose."""
+
+    waypoints: list[tuple[float, float]] = field(default_factory=lambda: [(1.0, 0.0)])
+    final_heading_rad: float | None = None
+    goal_tolerance_m: float = 0.15  # success radius (the follower stops at its own, tighter tolerance)
+    timeout_s: float = 40.0
+
+
+@dataclass
+class WalkSim:
+    stand_before_s: float = 1.0  # standing before the first command
+    stand_after_s: float = 2.0  # standing after the last command (metrics include it)
+    control_dt_s: float = 0.002
+    metrics_dt_s: float = 0.02
+
+
+@dataclass
 class Scenario:
     task: str
     scene: SceneConfig = field(default_factory=SceneConfig)
@@ -84,6 +126,13 @@ class Scenario:
     smoothing: SmoothingConfig = field(default_factory=SmoothingConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     success: SuccessConfig = field(default_factory=SuccessConfig)
+    commands: list[WalkCommand] = field(default_factory=list)
+    pushes: list[Push] = field(default_factory=list)
+    path: PathSpec = field(default_factory=PathSpec)
+    walking: WalkingConfig = field(default_factory=WalkingConfig)
+    command_limits: CommandLimits = field(default_factory=CommandLimits)
+    follower: PathFollowerConfig = field(default_factory=PathFollowerConfig)
+    walk_sim: WalkSim = field(default_factory=WalkSim)
     name: str = ""
 
     def validate(self, path: str) -> None:

@@ -1,0 +1,150 @@
+"""Locomotion command layer: limits on the velocity command (vx, vy, wz), and a path follower.
+
+Both speak the interface of Unitree's ``LocoClient.Move(vx, vy, vyaw)``: a planar velocity in
+the robot's heading frame, so the same layer drives this stack's walking controller or the
+robot's own locomotion service.
+
+- ``CommandLimiter``: clips each component to its velocity limit and passes the command
+  through ruckig's velocity interface, so its rate of change never exceeds the acceleration
+  limit (and its second derivative the jerk limit).
+- ``PathFollower``: waypoints in the world (odometry) frame -> (vx, vy, wz): pure pursuit on a
+  carrot a lookahead distance along the path, speed reduced with the distance to the goal
+  (v <= sqrt(2 a d), and a proportional law at the end) and with the heading error; stops
+  inside ``goal_tolerance_m`` and, when asked, turns in place to the final heading.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig
+
+
+@dataclass
+class CommandLimits:
+    max_vx_m_s: float = 0.5
+    min_vx_m_s: float = -0.3
+    max_vy_m_s: float = 0.25
+    max_wz_rad_s: float = 0.8
+    max_acc: tuple = (0.5, 0.4, 1.0)  # d/dt of (vx, vy, wz) [m/s^2, m/s^2, rad/s^2]
+    max_jerk: tuple = (2.0, 2.0, 4.0)
+
+
+class CommandLimiter:
+    def __init__(self, dt_s: float, limits: CommandLimits | None = None):
+        self.lim = lim = limits or CommandLimits()
+        self.dt = dt_s
+        self.otg = Ruckig(3, dt_s)
+        self.inp = InputParameter(3)
+        self.out = OutputParameter(3)
+        self.inp.control_interface = ControlInterface.Velocity
+        self.inp.max_velocity = [10.0, 10.0, 10.0]  # unused by the velocity interface
+        self.inp.max_acceleration = list(map(float, lim.max_acc))
+        self.inp.max_jerk = list(map(float, lim.max_jerk))
+        self.reset()
+
+    def reset(self, v0=(0.0, 0.0, 0.0)) -> None:
+        self.inp.current_position = [0.0, 0.0, 0.0]
+        self.inp.current_velocity = list(map(float, v0))
+        self.inp.current_acceleration = [0.0, 0.0, 0.0]
+        self.value = np.array(v0, float)
+
+    def clip(self, cmd) -> np.ndarray:
+        lim = self.lim
+        return np.array([np.clip(cmd[0], lim.min_vx_m_s, lim.max_vx_m_s),
+                         np.clip(cmd[1], -lim.max_vy_m_s, lim.max_vy_m_s),
+                         np.clip(cmd[2], -lim.max_wz_rad_s, lim.max_wz_rad_s)])
+
+    def update(self, cmd) -> np.ndarray:
+        """One period toward the (clipped) command; returns the limited (vx, vy, wz)."""
+        self.inp.target_velocity = list(map(float, self.clip(cmd)))
+        self.inp.target_acceleration = [0.0, 0.0, 0.0]
+        res = self.otg.update(self.inp, self.out)
+        if res not in (Result.Working, Result.Finished):
+            raise RuntimeError(f"ruckig failed on the command limiter: {res}")
+        self.out.pass_to_input(self.inp)
+        self.value = np.array(self.out.new_velocity, float)
+        return self.value.copy()
+
+
+@dataclass
+class PathFollowerConfig:
+    cruise_speed_m_s: float = 0.3
+    lookahead_m: float = 0.35
+    goal_tolerance_m: float = 0.08
+    heading_tolerance_rad: float = 0.1
+    k_heading: float = 1.5  # wz = k_heading * heading error
+    max_wz_rad_s: float = 0.6
+    decel_m_s2: float = 0.15  # speed <= sqrt(2 a d) near the goal
+    k_goal: float = 1.0  # ... and <= k_goal * d [1/s]
+    lateral_gain: float = 0.0  # 0: walk forward and turn (unicycle); >0 also side-step toward the path
+    align_final_heading: bool = False
+
+
+class PathFollower:
+    def __init__(self, waypoints_xy, cfg: PathFollowerConfig | None = None, final_heading: float | None = None):
+        pts = np.asarray(waypoints_xy, float)[:, :2]
+        if len(pts) < 1:
+            raise ValueError("PathFollower needs at least one waypoint")
+        self.cfg = cfg or PathFollowerConfig()
+        self.pts = pts
+        self.final_heading = final_heading
+        self.seg = 0  # index of the segment the robot is on (pts[seg] -> pts[seg + 1])
+        self.done = False
+
+    @property
+    def goal(self) -> np.ndarray:
+        return self.pts[-1]
+
+    def _carrot(self, p: np.ndarray) -> np.ndarray:
+        pts = self.pts
+        if len(pts) == 1:
+            return pts[0]
+        # advance the segment index past segments whose end is closer than the projection
+        while self.seg < len(pts) - 2:
+            a, b = pts[self.seg], pts[self.seg + 1]
+            ab = b - a
+            s = np.dot(p - a, ab) / max(ab @ ab, 1e-12)
+            if s < 1.0:
+                break
+            self.seg += 1
+        a, b = pts[self.seg], pts[self.seg + 1]
+        ab = b - a
+        s = float(np.clip(np.dot(p - a, ab) / max(ab @ ab, 1e-12), 0.0, 1.0))
+        proj = a + s * ab
+        # walk the lookahead distance along the path from the projection
+        left = self.cfg.lookahead_m
+        cur, k = proj, self.seg + 1
+        while k < len(pts):
+            dseg = np.linalg.norm(pts[k] - cur)
+            if dseg >= left:
+                return cur + (pts[k] - cur) * (left / max(dseg, 1e-12))
+            left -= dseg
+            cur, k = pts[k], k + 1
+        return pts[-1]
+
+    def command(self, x: float, y: float, yaw: float) -> np.ndarray:
+        """(vx, vy, wz) in the heading frame for the robot at (x, y, yaw) in the world frame."""
+        cfg = self.cfg
+        p = np.array([x, y])
+        d_goal = float(np.linalg.norm(self.goal - p))
+        if self.done or d_goal < cfg.goal_tolerance_m:
+            if self.final_heading is not None and cfg.align_final_heading:
+                e = np.arctan2(np.sin(self.final_heading - yaw), np.cos(self.final_heading - yaw))
+                if abs(e) > cfg.heading_tolerance_rad:
+                    self.done = True
+                    return np.array([0.0, 0.0, float(np.clip(cfg.k_heading * e, -cfg.max_wz_rad_s, cfg.max_wz_rad_s))])
+            self.done = True
+            return np.zeros(3)
+        carrot = self._carrot(p)
+        dp = carrot - p
+        c, s = np.cos(yaw), np.sin(yaw)
+        local = np.array([c * dp[0] + s * dp[1], -s * dp[0] + c * dp[1]])
+        e_head = float(np.arctan2(local[1], local[0]))
+        speed = min(cfg.cruise_speed_m_s, np.sqrt(2 * cfg.decel_m_s2 * d_goal), cfg.k_goal * d_goal)
+        speed *= max(0.0, np.cos(e_head)) ** 2  # turn first when the path is behind or beside
+        vx = speed
+        vy = cfg.lateral_gain * local[1] if cfg.lateral_gain > 0 else 0.0
+        wz = float(np.clip(cfg.k_heading * e_head, -cfg.max_wz_rad_s, cfg.max_wz_rad_s))
+        return np.array([vx, vy, wz])
