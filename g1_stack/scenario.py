@@ -101,7 +101,7 @@ class Push:
 class PathSpec:
     """follow_path: waypoints (x, y) in the world frame, the robot starting at the scene's start pose."""
 
-    waypoints: list[tuple[float, float]] = field(default_factory=lambda: [(1.0, 0.0)])
+    waypoints: list[list[float]] = field(default_factory=lambda: [[1.0, 0.0]])  # [[x, y], ...]
     final_heading_rad: float | None = None
     goal_tolerance_m: float = 0.15  # success radius (the follower stops at its own, tighter tolerance)
     timeout_s: float = 40.0

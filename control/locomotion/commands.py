@@ -71,10 +71,10 @@ class CommandLimiter:
 @dataclass
 class PathFollowerConfig:
     cruise_speed_m_s: float = 0.3
-    lookahead_m: float = 0.35
+    lookahead_m: float = 0.4
     goal_tolerance_m: float = 0.08
     heading_tolerance_rad: float = 0.1
-    k_heading: float = 1.5  # wz = k_heading * heading error
+    k_heading: float = 1.0  # wz = k_heading * heading error
     max_wz_rad_s: float = 0.6
     decel_m_s2: float = 0.15  # speed <= sqrt(2 a d) near the goal
     k_goal: float = 1.0  # ... and <= k_goal * d [1/s]

@@ -211,6 +211,25 @@ def _table_scene(p: TableParams, rng: np.random.Generator, seed: int) -> Scene:
     return scene
 
 
+@dataclass
+class CourseParams:
+    """A flat floor with box obstacles at (x, y, half size) [m], each moved by up to ``jitter_m`` per seed."""
+
+    obstacles: list[tuple[float, float, float]] = field(default_factory=lambda: [(1.2, 0.0, 0.2)])
+    jitter_m: float = 0.05
+    height_m: float = 0.6
+
+
+def _course_scene(p: CourseParams, rng: np.random.Generator, seed: int) -> Scene:
+    scene = Scene("course", seed)
+    for k, (x, y, s) in enumerate(p.obstacles):
+        dx, dy = rng.uniform(-p.jitter_m, p.jitter_m, 2)
+        _, rgba = _color(rng)
+        scene.items.append(SceneItem(f"obstacle{k}", "obstacle", (x + dx, y + dy, 0.0), 0.0,
+                                     [SceneGeom("box", (s, s, p.height_m / 2), (0, 0, p.height_m / 2), rgba)]))
+    return scene
+
+
 def _add_walls(scene: Scene, size_xy) -> None:
     lx, ly = size_xy[0] / 2, size_xy[1] / 2
     rgba = (0.8, 0.78, 0.72, 1.0)
@@ -256,6 +275,7 @@ GENERATORS: dict[str, tuple[type, Callable]] = {
     "flat": (FlatParams, lambda p, rng, seed: Scene("flat", seed)),
     "table": (TableParams, _table_scene),
     "room": (RoomParams, _room_scene),
+    "course": (CourseParams, _course_scene),
 }
 
 

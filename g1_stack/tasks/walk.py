@@ -152,7 +152,8 @@ def _run(scn: Scenario, seed: int, out_dir: Path | None, video: bool, path_mode:
     ctrl.reset(robot.read(), start)
     follower = None
     if path_mode:
-        follower = PathFollower(np.array(scn.path.waypoints, float), scn.follower, scn.path.final_heading_rad)
+        pts = np.vstack([np.array(start[:2], float)[None], np.array(scn.path.waypoints, float)])  # from the start pose
+        follower = PathFollower(pts, scn.follower, scn.path.final_heading_rad)
         t_end = ws.stand_before_s + scn.path.timeout_s
         schedule = []
     else:
