@@ -36,7 +36,7 @@ class GaitParams:
     width_m: float = 0.237  # nominal lateral distance between the sole centres
     max_forward_m: float = 0.32
     max_backward_m: float = 0.15
-    max_lateral_extra_m: float = 0.16
+    max_lateral_extra_m: float = 0.2  # 0.26 (full 0.2 m/s at 0.6 s steps) fell in closed loop
     max_step_yaw_rad: float = 0.35
     stop_speed_m_s: float = 0.015
     stop_yaw_rate: float = 0.03

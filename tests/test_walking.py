@@ -1,0 +1,251 @@
+"""Walking: LIPM preview control and DCM closed forms, the gait schedule, the command limiter,
+the path follower (kinematic unicycle), and short closed-loop walks checked against ground
+truth (the controller itself only reads LowState)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from control.locomotion import dcm
+from control.locomotion import gait as G
+from control.locomotion.commands import CommandLimiter, CommandLimits, PathFollower, PathFollowerConfig
+from control.locomotion.preview import LipmPreview, preview_gains
+from control.locomotion.swing import swing_point
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+
+
+# ---------------------------------------------------------------- LIPM / DCM / preview
+
+
+def test_lipm_closed_form_matches_integration():
+    w = dcm.omega(0.66)
+    c0, v0, p = np.array([0.02, -0.01]), np.array([0.1, 0.05]), np.array([0.0, 0.0])
+    xi0 = dcm.dcm(c0, v0, w)
+    c, v, dt = c0.copy(), v0.copy(), 1e-5
+    for _ in range(int(0.4 / dt)):
+        v += w**2 * (c - p) * dt
+        c += v * dt
+    assert np.allclose(dcm.com_after(c0, xi0, p, w, 0.4), c, atol=1e-4)
+    assert np.allclose(dcm.dcm_after(xi0, p, w, 0.4), dcm.dcm(c, v, w), atol=1e-3)
+
+
+def test_preview_control_tracks_a_zmp_step_and_settles_the_com():
+    g = preview_gains(0.01, 0.66)
+    pv = LipmPreview(g, np.zeros(2))
+    N = len(g.Gd)
+    zs = []
+    for k in range(400):
+        ref = np.array([[0.1 if k + j >= 100 else 0.0, -0.05 if k + j >= 150 else 0.0] for j in range(N + 1)])
+        pv.step(ref)
+        zs.append(pv.zmp())
+    zs = np.array(zs)
+    # the ZMP follows the reference (after the step, within 5 mm) and the CoM comes to rest on it
+    assert np.all(np.abs(zs[110:, 0] - 0.1) < 0.005)
+    assert np.allclose(pv.x[0], [0.1, -0.05], atol=1e-3) and np.allclose(pv.x[1], 0.0, atol=1e-3)
+    # the CoM starts moving *before* the ZMP step: that is the preview
+    assert zs[95, 0] < 0.0 + 1e-3 and pv is not None
+
+
+def test_swing_trajectory_ends_and_starts_at_rest():
+    p0, p1 = np.array([0.0, 0.1, 0.0]), np.array([0.2, 0.12, 0.3])
+    pos, yaw, vel, _, _ = swing_point(p0, p1, 0.0, 0.5, 0.06)
+    assert np.allclose(pos, [0, 0.1, 0]) and np.allclose(vel, 0)
+    pos, yaw, vel, _, _ = swing_point(p0, p1, 0.5, 0.5, 0.06)
+    assert np.allclose(pos, [0.2, 0.12, 0]) and np.isclose(yaw, 0.3) and np.allclose(vel, 0)
+    pos, *_ = swing_point(p0, p1, 0.25, 0.5, 0.06)
+    assert np.isclose(pos[2], 0.06)
+
+
+# ---------------------------------------------------------------- gait schedule
+
+
+def _walk_schedule(cmd, n_phases=40):
+    p = G.GaitParams()
+    feet = {"left": np.array([0.0, 0.1185, 0.0]), "right": np.array([0.0, -0.1185, 0.0])}
+    ph = G.Phase("stand", np.inf, G.mid(feet), G.mid(feet), feet=feet)
+    phases = []
+    for _ in range(n_phases):
+        ph = G.next_phase(ph, G.feet_after(ph), np.asarray(cmd, float), p)
+        phases.append(ph)
+    return p, phases
+
+
+@pytest.mark.parametrize("cmd", [(0.3, 0.0, 0.0), (0.0, 0.2, 0.0), (0.0, 0.0, 0.5), (0.2, 0.1, 0.2)])
+def test_footsteps_realise_the_commanded_velocity(cmd):
+    p, phases = _walk_schedule(cmd)
+    ss = [ph for ph in phases if ph.kind == "ss"]
+    t_step = p.step_period_s
+    # mean over 10 steps in steady state, in the start heading frame (small angles for the turn)
+    a, b = ss[4], ss[14]
+    mid_a = 0.5 * (a.feet["left"][:2] + a.feet["right"][:2])
+    mid_b = 0.5 * (b.feet["left"][:2] + b.feet["right"][:2])
+    yaw_a = a.feet["left"][2] + 0.5 * G.wrap(a.feet["right"][2] - a.feet["left"][2])
+    yaw_b = b.feet["left"][2] + 0.5 * G.wrap(b.feet["right"][2] - b.feet["left"][2])
+    T = 10 * t_step
+    assert G.wrap(yaw_b - yaw_a) / T == pytest.approx(cmd[2], abs=0.02)
+    if cmd[2] == 0.0:
+        v = (mid_b - mid_a) / T
+        want = np.array(cmd[:2])
+        want[1] = np.sign(want[1]) * min(abs(want[1]), p.max_lateral_extra_m / (2 * t_step))  # documented clip
+        assert np.allclose(v, want, atol=0.01)
+    for ph in ss:  # feet never cross and keep at least the nominal width
+        st, sw = ph.feet[ph.to], ph.swing_to
+        rel = G.rot(st[2]).T @ (sw[:2] - st[:2])
+        assert G.SIGN[G.OTHER[ph.to]] * rel[1] >= p.width_m - 0.02
+
+
+def test_stopping_squares_the_feet_and_ends_standing():
+    p, phases = _walk_schedule((0.3, 0.0, 0.0), 12)
+    ph = phases[-1]
+    for _ in range(8):
+        ph = G.next_phase(ph, G.feet_after(ph), np.zeros(3), p)
+        if ph.kind == "stand":
+            break
+    assert ph.kind == "stand"
+    assert G.is_square(ph.feet, p)
+    assert np.allclose(ph.zmp0, G.mid(ph.feet))
+
+
+def test_zmp_preview_stays_on_the_support():
+    p = G.GaitParams()
+    feet = {"left": np.array([0.0, 0.1185, 0.0]), "right": np.array([0.0, -0.1185, 0.0])}
+    ph = G.Phase("stand", np.inf, G.mid(feet), G.mid(feet), feet=feet)
+    ph = G.next_phase(ph, feet, np.array([0.3, 0, 0]), p)
+    z = G.zmp_preview(ph, 0.0, np.array([0.3, 0, 0]), p, 0.01, 300)
+    assert np.allclose(z[0], [0.0, 0.0])
+    # every sample lies on the segment hull of the footsteps: |y| <= half width
+    assert np.all(np.abs(z[:, 1]) <= 0.1185 + 1e-9)
+    assert np.all(np.diff(z[:, 0]) >= -1e-9)  # forward walking: the ZMP never goes back
+
+
+# ---------------------------------------------------------------- command layer
+
+
+def test_command_limiter_respects_velocity_acceleration_and_jerk_limits():
+    lim = CommandLimits(max_vx_m_s=0.5, max_vy_m_s=0.2, max_wz_rad_s=0.6, max_acc=(0.5, 0.4, 1.0), max_jerk=(2, 2, 4))
+    cl = CommandLimiter(0.002, lim)
+    out = []
+    for k in range(3000):
+        target = (1.0, -1.0, 2.0) if k < 1500 else (-0.5, 0.3, -0.1)
+        out.append(cl.update(target))
+    out = np.array(out)
+    assert np.all(out[:, 0] <= 0.5 + 1e-6) and np.all(out[:, 0] >= lim.min_vx_m_s - 1e-6)
+    assert np.all(np.abs(out[:, 1]) <= 0.2 + 1e-6) and np.all(np.abs(out[:, 2]) <= 0.6 + 1e-6)
+    acc = np.diff(out, axis=0) / 0.002
+    assert np.all(np.abs(acc) <= np.array(lim.max_acc) * 1.001 + 1e-6)
+    jerk = np.diff(acc, axis=0) / 0.002
+    assert np.all(np.abs(jerk) <= np.array(lim.max_jerk) * 1.01 + 1e-3)
+    assert np.allclose(out[1499], [0.5, -0.2, 0.6], atol=1e-3)  # reached the clipped targets
+    assert np.allclose(out[-1], [-0.3, 0.2, -0.1], atol=1e-3)
+
+
+def _unicycle(follower, x=0.0, y=0.0, yaw=0.0, dt=0.02, t_max=60.0, lag_s=0.3):
+    v = np.zeros(3)
+    traj = []
+    for _ in range(int(t_max / dt)):
+        cmd = follower.command(x, y, yaw)
+        v += (cmd - v) * min(1.0, dt / lag_s)  # a walking robot follows its command with a lag
+        c, s = np.cos(yaw), np.sin(yaw)
+        x += (c * v[0] - s * v[1]) * dt
+        y += (s * v[0] + c * v[1]) * dt
+        yaw += v[2] * dt
+        traj.append((x, y, yaw))
+        if follower.done and np.linalg.norm(v) < 1e-3:
+            break
+    return np.array(traj)
+
+
+def test_path_follower_reaches_the_goal_and_stops_kinematic_unicycle():
+    pts = np.array([[0.0, 0.0], [0.6, 0.75], [1.8, 0.75], [2.2, 0.0], [1.0, -1.0]])
+    cfg = PathFollowerConfig(goal_tolerance_m=0.06)
+    f = PathFollower(pts, cfg)
+    traj = _unicycle(f)
+    assert f.done
+    assert np.linalg.norm(traj[-1, :2] - pts[-1]) < 0.1
+    # it stays near the polyline (cross-track error) and never sped above cruise
+    d = [min(_seg_dist(p, pts[i], pts[i + 1]) for i in range(len(pts) - 1)) for p in traj[:, :2]]
+    assert max(d) < 0.25
+    assert np.all(np.abs(np.diff(traj[:, :2], axis=0)).sum(axis=1) / 0.02 <= cfg.cruise_speed_m_s * 1.5)
+
+
+def test_path_follower_aligns_final_heading():
+    f = PathFollower(np.array([[0.0, 0.0], [1.0, 0.0]]), PathFollowerConfig(align_final_heading=True), final_heading=1.2)
+    traj = _unicycle(f)
+    assert np.linalg.norm(traj[-1, :2] - [1.0, 0.0]) < 0.12
+    assert abs(G.wrap(traj[-1, 2] - 1.2)) < 0.15
+
+
+def _seg_dist(p, a, b):
+    ab = b - a
+    s = np.clip(np.dot(p - a, ab) / (ab @ ab), 0, 1)
+    return float(np.linalg.norm(p - (a + s * ab)))
+
+
+# ---------------------------------------------------------------- closed loop (ground truth checks)
+
+
+def _walk(world, cmd, walk_s, stand_s=1.0, after_s=1.5):
+    from control.kinematics import build_pin_model
+    from control.locomotion.walking import WalkingController
+    from g1_stack.robot.mujoco_backend import MujocoRobot
+    from g1_stack.sim.monitors import ContactMonitor
+
+    robot = MujocoRobot(world)
+    ctrl = WalkingController(build_pin_model(), world.joints, 0.002)
+    mon = ContactMonitor(world)
+    ctrl.reset(robot.read(), world.scene.robot_start_xy_yaw)
+    x0 = robot.data.qpos[:3].copy()
+    log = []
+    while robot.time_s < stand_s + walk_s + after_s:
+        t = robot.time_s
+        ctrl.set_command(*(cmd if stand_s <= t < stand_s + walk_s else (0, 0, 0)))
+        state = robot.read()  # the controller gets LowState only
+        robot.write(ctrl.step(state, t))
+        robot.advance(0.002)
+        mon.update(robot.data)
+        if robot.tick % 10 == 0:
+            w, x, y, z = robot.data.qpos[3:7]
+            log.append((robot.time_s, *robot.data.qpos[:2], np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))))
+        if mon.fell:
+            break
+    return robot, ctrl, mon, x0, np.array(log)
+
+
+def _mean_velocity(log, t0, t1):
+    a = np.argmin(np.abs(log[:, 0] - t0))
+    b = np.argmin(np.abs(log[:, 0] - t1))
+    return (log[b, 1:] - log[a, 1:]) / (log[b, 0] - log[a, 0])
+
+
+def test_walks_forward_at_the_commanded_speed_and_stops(flat_world):
+    robot, ctrl, mon, x0, log = _walk(flat_world, (0.25, 0.0, 0.0), 5.0)
+    assert not mon.fell
+    v = _mean_velocity(log, 3.0, 6.0)  # two full gait cycles after the start transient (truth)
+    assert 0.18 <= v[0] <= 0.32 and abs(v[1]) < 0.05
+    assert ctrl.steps >= 7
+    assert ctrl.standing  # stopped and standing at the end
+    assert np.linalg.norm(robot.data.qvel[:2]) < 0.1
+    assert mon.max_tilt_rad < 0.15
+
+
+def test_walks_sideways_and_turns(flat_world):
+    _, _, mon, _, log = _walk(flat_world, (0.0, 0.2, 0.0), 4.2, after_s=0.2)
+    assert not mon.fell
+    v = _mean_velocity(log, 2.8, 5.2)
+    assert 0.12 <= v[1] <= 0.28 and abs(v[0]) < 0.06
+    _, _, mon, _, log = _walk(flat_world, (0.0, 0.0, 0.6), 4.2, after_s=0.2)
+    assert not mon.fell
+    assert 0.45 <= _mean_velocity(log, 2.8, 5.2)[2] <= 0.75
+
+
+def test_walk_scenarios_load():
+    from g1_stack.scenario import load_scenario
+
+    for name in ("walk_velocity", "walk_push", "walk_path"):
+        s = load_scenario(SCENARIOS / f"{name}.yaml")
+        assert s.task in ("walk", "follow_path")
+    s = load_scenario(SCENARIOS / "walk_velocity.yaml")
+    assert [c.duration_s for c in s.commands] and all(c.duration_s > 0 for c in s.commands)
+    assert load_scenario(SCENARIOS / "walk_push.yaml").pushes
