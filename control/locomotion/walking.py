@@ -54,7 +54,9 @@ class WalkingConfig:
     swing_id: bool = True  # inverse dynamics of the swing leg's reference acceleration in the feed-forward
     swing_acc_filter_hz: float = 25.0
     swing_tilt_comp: bool = True  # swing hip counter-rotates the measured pelvis tilt (foot stays level)
-    k_step: float = 0.0  # swing target offset = k_step * (DCM error) [m/m]
+    k_step: float = 0.0  # (off: did not yet help in walk_push) swing target offset = k_step * (DCM error predicted at touchdown) [m/m]
+    step_adjust_deadband_m: float = 0.03  # DCM errors below this do not move the foot (walking's own ripple)
+    step_adjust_growth: bool = False  # scale the DCM error by exp(omega t_left) (its growth to touchdown)
     step_adjust_until: float = 0.6  # fraction of the swing after which the target freezes
     max_step_adjust_m: float = 0.08
     leg_kp: tuple = (200.0, 200.0, 100.0, 250.0, 80.0, 60.0)  # hip p/r/y, knee, ankle p/r
@@ -120,6 +122,7 @@ class WalkingController:
         self.ik.reset(q_mj)
         self.steps = 0
         self.swing_offset = np.zeros(2)
+        self.e_xi_last = np.zeros(2)
         self.v_filt = np.zeros(3)
         self.v_prev = np.zeros(C.NUM_MOTORS)
         self.acc_filt = np.zeros(C.NUM_MOTORS)
@@ -155,10 +158,10 @@ class WalkingController:
             self.odometry.set_contacts(True, True)
             self.odometry.set_contacts(nxt.to == "left", nxt.to == "right")  # lift-off
             self.steps += 1
+            self.swing_offset = np.zeros(2)
+            self.swing_nominal = nxt.swing_to.copy()
         elif nxt.kind == "stand":
             self.odometry.set_contacts(True, True)
-            self.steps += 1
-            self.swing_offset = np.zeros(2)
         self.t_in = self.t_in - ph.dur if nxt.kind != "stand" else 0.0
         self.phase = nxt
 
@@ -197,8 +200,9 @@ class WalkingController:
             soles[s] = (np.array([f[0], f[1], self.floor_z]), float(f[2]))
         if ph.kind == "ss":
             swing_side = G.OTHER[ph.to]
-            target = ph.swing_to.copy()
-            target[:2] += self.swing_offset
+            if self.t_in <= cfg.step_adjust_until * ph.dur and cfg.k_step > 0:
+                self._adjust_step(ph, e_xi_prev=self.e_xi_last, w=w)
+            target = ph.swing_to
             pos, yaw, vel, _, acc = swing_point(ph.swing_from, target, self.t_in, ph.dur, cfg.step_height_m,
                                                 self.floor_z)
             soles[swing_side] = (pos, yaw)
@@ -215,6 +219,7 @@ class WalkingController:
         xi_ref = c_ref + cd_ref / w - off_ref
         xi_meas = c_meas[:2] + v_meas[:2] / w - off_meas
         e_xi = xi_meas - xi_ref
+        self.e_xi_last = e_xi
 
         q_ref, v_ref = self.ik.step(self.dt, np.array([c_ref[0], c_ref[1], self.com_z]), soles, heading)
 
@@ -273,6 +278,31 @@ class WalkingController:
             y_sw = ph.swing_from[2] + a * G.wrap(ph.swing_to[2] - ph.swing_from[2])
             yl, yr = (y_sw, yr) if sw == "left" else (yl, y_sw)
         return yr + 0.5 * G.wrap(yl - yr)
+
+    def _adjust_step(self, ph: G.Phase, e_xi_prev: np.ndarray, w: float) -> None:
+        """Step adjustment: move the swing target by the DCM error as it will have grown by
+        touchdown (xi_err(T) = xi_err(t) e^{omega (T - t)} with the CoP held), clipped to
+        ``max_step_adjust_m`` and so that the feet keep at least 0.15 m apart sideways."""
+        cfg = self.cfg
+        t_left = max(ph.dur - self.t_in, 0.0) + 0.5 * cfg.gait.double_support_s
+        e = np.asarray(e_xi_prev, float)
+        ne = np.linalg.norm(e)
+        e = e * max(ne - cfg.step_adjust_deadband_m, 0.0) / max(ne, 1e-9)
+        off = cfg.k_step * e * (np.exp(w * t_left) if cfg.step_adjust_growth else 1.0)
+        n = np.linalg.norm(off)
+        if n > cfg.max_step_adjust_m:
+            off *= cfg.max_step_adjust_m / n
+        st = ph.feet[ph.to]
+        sw = G.OTHER[ph.to]
+        target = self.swing_nominal.copy()
+        target[:2] += off
+        R = G.rot(st[2])
+        rel = R.T @ (target[:2] - st[:2])
+        sgn = G.SIGN[sw]
+        rel[1] = sgn * max(sgn * rel[1], 0.15)
+        target[:2] = st[:2] + R @ rel
+        ph.swing_to = target
+        self.swing_offset = off
 
     def _load_share(self, ph: G.Phase, cop) -> dict:
         if ph.kind == "ss":
