@@ -6,11 +6,9 @@ xi_dot = omega (xi - p): with p held constant,
 
     xi(t) = p + exp(omega t) (xi(0) - p),     c follows xi as c_dot = omega (xi - c).
 
-Why DCM stepping (Englsberger 2015; Khadiv 2016) instead of ZMP preview control: the DCM is
-the only unstable part of the LIPM, so stabilising it is enough, and placing the next foot from
-the *measured* DCM gives push recovery and velocity tracking with one law: the next foot goes
-where the DCM will be at touchdown, less the offset that a periodic gait at the commanded
-velocity keeps between them.
+The walking controller uses the same DCM for its balance feedback (the measured DCM error drives the
+centre of pressure, and optionally the step adjustment); the CoM plan itself comes from LIPM
+preview control (``preview``), which handles the footstep plan's ZMP reference directly.
 """
 
 from __future__ import annotations
