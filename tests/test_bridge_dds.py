@@ -10,8 +10,8 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from cyclonedds.core import Listener
 from cyclonedds.pub import DataWriter
+from cyclonedds.qos import Policy, Qos
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
@@ -20,7 +20,7 @@ from control.reach import ReachController
 from g1_stack.bridge import codec, idl
 from g1_stack.bridge.dds import TOPIC_ARM_SDK, TOPIC_LOWCMD, TOPIC_LOWSTATE, TOPIC_SIM_TRUTH, participant
 from g1_stack.bridge.dds_robot import DdsRobot, RobotNotAnswering
-from g1_stack.bridge.loco_rpc import ERR_NOT_IMPL, ERR_PARAMETER, OK, LocoClient
+from g1_stack.bridge.loco_rpc import ERR_PARAMETER, OK, LocoClient, VelocityStreamer
 from g1_stack.bridge.sim_server import SIM_RESET, SIM_SERVICE
 from g1_stack.robot.safety import SafetyConfig, SafetyLayer
 from g1_stack.bridge.server_cli import scenario_scene
@@ -49,7 +49,9 @@ def srv():
                          loco=LocoClient(dp), world=build_world(scenario_scene(SCENARIO, 0)))
     yield ns
     proc.terminate()
-    proc.wait(timeout=10)
+    out = proc.communicate(timeout=10)[0]
+    if "error" in out.lower() or "Traceback" in out:
+        print("sim server output:\n" + out[-3000:])
 
 
 def latest_truth(srv) -> idl.SimTruth_:
@@ -74,22 +76,18 @@ def unitree_cmd(q: np.ndarray, kp: float, kd: float, mode_machine: int, weight: 
 
 
 def test_unitree_style_client_reads_lowstate_at_400hz_with_valid_crc(srv):
-    got = []
-    on = {"record": False}
-
-    def on_data(reader):  # as Unitree's ChannelSubscriber does: take(1) in the listener
-        s = reader.take(1)
-        if s and on["record"]:
-            got.append(s[0])
-
-    r = DataReader(srv.dp, Topic(srv.dp, TOPIC_LOWSTATE, idl.LowState_), listener=Listener(on_data_available=on_data))
+    # a deep history keeps every sample (a listener, as Unitree's SDK uses, deadlocks cyclonedds'
+    # receive thread here when the reader is garbage-collected while its callback runs)
+    r = DataReader(srv.dp, Topic(srv.dp, TOPIC_LOWSTATE, idl.LowState_), qos=Qos(Policy.History.KeepLast(2000)))
     time.sleep(0.5)
-    on["record"] = True
+    r.take(2000)
     t0 = time.monotonic()
     time.sleep(1.0)
-    on["record"] = False
-    rate = len(got) / (time.monotonic() - t0)
-    del r
+    t1 = time.monotonic()
+    got = [s for s in r.take(2000) if hasattr(s, "tick")]
+    span_s = (got[-1].tick - got[0].tick) / 1000.0 if len(got) > 1 else 1.0  # robot time covered
+    rate = len(got) / (t1 - t0)
+    assert len(got) >= 0.98 * span_s * 500, "no LowState lost on the way (ticks are 2 ms apart)"
     assert rate >= 400, f"rt/lowstate at {rate:.0f} Hz"
     for s in got[:: max(1, len(got) // 10)]:
         assert s.crc == unitree_crc(s), "every LowState carries Unitree's CRC"
@@ -146,17 +144,30 @@ def _as_stack(cmd: idl.LowCmd_):
     return out
 
 
-def test_loco_rpc_fsm_and_velocity(srv):
+def test_loco_rpc_fsm_and_set_velocity_makes_it_walk(srv):
     reset(srv)
     assert srv.loco.get_fsm_id() == (OK, 4)
     assert srv.loco.set_fsm_id(99) == ERR_PARAMETER
+    assert srv.loco.set_velocity(0.2, 0.0, 0.0) == ERR_PARAMETER, "SetVelocity needs FSM 500"
     assert srv.loco.start() == OK
     assert srv.loco.get_fsm_id() == (OK, 500)
     assert srv.loco.call(7105, {"velocity": [0.1, "x", 0.0]})[0] == ERR_PARAMETER
-    code = srv.loco.set_velocity(0.2, 0.0, 0.0, 1.0)
-    assert code in (OK, ERR_NOT_IMPL)  # 3203 until a walking controller backs the service
-    time.sleep(0.5)
-    assert latest_truth(srv).qpos[2] > 0.7, "FSM 500 balances the robot"
+    yaw0 = _yaw(latest_truth(srv).qpos)
+    streamer = VelocityStreamer(srv.loco, period_s=0.3)  # Move() semantics: 1 s commands, re-sent
+    streamer.set(0.0, 0.0, 0.4)  # turn in place (the table is in front)
+    time.sleep(4.0)
+    streamer.stop()
+    time.sleep(1.5)
+    tr = latest_truth(srv)
+    turned = (_yaw(tr.qpos) - yaw0 + np.pi) % (2 * np.pi) - np.pi
+    assert streamer.errors == 0
+    assert turned > 0.6, f"turned {turned:.2f} rad in 4 s at 0.4 rad/s"
+    assert tr.qpos[2] > 0.7, "still standing after the walk"
+
+
+def _yaw(qpos) -> float:
+    w, x, y, z = qpos[3:7]
+    return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
 
 
 def _stand_loop(robot, ctrl, seconds, faults=None):

@@ -73,7 +73,7 @@ def test_nan_rejected_limits_clipped_and_rate_limited(world):
     out = rec.sent[-1].motor_cmd
     hi = np.array([j.q_max_rad for j in C.JOINTS])
     assert np.all(out.q[:29] <= hi + 1e-6)
-    assert np.all(np.abs(out.q[:29] - q0) <= 6.0 * 0.002 + 1e-5), "targets move at most rate * dt"
+    assert np.all(np.abs(out.q[:29] - q0) <= 12.0 * 0.002 + 1e-5), "targets move at most rate * dt"
     assert np.all(np.abs(out.tau[:29]) <= np.array([j.tau_max_nm for j in C.JOINTS]) + 1e-4)
     assert np.all(out.kp[:29] <= 500.0)
     for k in ("q_clipped", "rate_limited", "tau_clipped", "gain_clipped"):

@@ -9,8 +9,8 @@
 - a firmware-like watchdog: a ``rt/lowcmd`` stream that stops for ``watchdog_s`` leaves the
   motors in damping (kp 0, kd ``damping_kd``) until commands come back or the FSM changes;
 - the loco RPC service ``sport`` (GetFsmId, SetFsmId, SetVelocity) backed by the project's
-  own controllers: FSM 4/500 stand with the standing balance controller; SetVelocity needs
-  a walking controller (see ``LocoService``);
+  own controllers: FSM 4 stands with the standing balance controller, FSM 500 runs the
+  walking controller (control/locomotion), which SetVelocity drives;
 - ``rt/odommodestate`` (unitree_go SportModeState_) from the internal leg odometry, and
   ``sim/truth`` (simulator ground truth for metrics, never read by controllers).
 
@@ -83,6 +83,7 @@ class LocoService:
     """
 
     def __init__(self, stand: ReachController, start_xy_yaw, start_fsm: int, walker=None):
+        walker = walker or None
         self.stand = stand
         self.walker = walker
         self.fsm = start_fsm
@@ -126,7 +127,8 @@ class LocoService:
             return damping_cmd(state, 0.0 if self.fsm == FSM_ZERO_TORQUE else damping_kd,
                                enabled=self.fsm == FSM_DAMP)
         if self._needs_reset:
-            est = self.stand.estimate
+            est = self.walker.estimate if self.walker is not None and self.fsm == FSM_START else None
+            est = est if est is not None else self.stand.estimate
             if est is not None:
                 yaw = pin.rpy.matrixToRpy(pin.Quaternion(est.q[6], *est.q[3:6]).toRotationMatrix())[2]
                 self.xy_yaw = (float(est.q[0]), float(est.q[1]), float(yaw))
@@ -139,6 +141,35 @@ class LocoService:
             self.walker.set_velocity(*v)
             return self.walker.step(state, t_s)
         return self.stand.step(state, t_s)
+
+
+class WalkerService:
+    """The walking controller behind ``SetVelocity``: commands pass the same limiter (velocity,
+    acceleration and jerk limits, ruckig) as in the stack's own walking tasks."""
+
+    def __init__(self, table, dt_s: float, cfg=None, limits=None):
+        from control.locomotion.commands import CommandLimiter
+        from control.locomotion.walking import WalkingController
+
+        self.ctrl = WalkingController(build_pin_model(), table, dt_s, cfg)
+        self.limiter = CommandLimiter(dt_s, limits)
+        self.want = np.zeros(3)
+
+    def reset(self, state: LowState, xy_yaw) -> None:
+        self.ctrl.reset(state, xy_yaw)
+        self.limiter.reset()
+        self.want = np.zeros(3)
+
+    def set_velocity(self, vx: float, vy: float, wz: float) -> None:
+        self.want = np.array([vx, vy, wz], dtype=float)
+
+    def step(self, state: LowState, t_s: float) -> LowCmd:
+        self.ctrl.set_command(*self.limiter.update(self.want))
+        return self.ctrl.step(state, t_s)
+
+    @property
+    def estimate(self):
+        return self.ctrl.odometry._last
 
 
 def damping_cmd(state: LowState, kd: float, enabled: bool = True) -> LowCmd:
@@ -166,9 +197,11 @@ def blend_arm_sdk(base: LowCmd, arm: LowCmd, w: float) -> LowCmd:
 
 class SimServer:
     def __init__(self, world: World, domain: int, iface: str | None, start_xy_yaw, config: ServerConfig | None = None,
-                 walker=None):
+                 walker: "WalkerService | None | bool" = True):
         self.cfg = config or ServerConfig()
         self.world = world
+        if walker is True:
+            walker = WalkerService(world.joints, 1.0 / self.cfg.rate_hz)
         self.robot = MujocoRobot(world)
         dp = participant(domain, iface)
         self.dp = dp
@@ -277,7 +310,8 @@ class SimServer:
             self._odom_w.write(self._odometry(st, d.time))
 
     def _odometry(self, st: LowState, t: float) -> idl.SportModeState_:
-        est = self.loco.stand.estimate
+        walking = self.loco.walker is not None and self.loco.fsm == FSM_START and self._lowcmd is None
+        est = self.loco.walker.estimate if walking else self.loco.stand.estimate
         q = est.q if est is not None else np.r_[np.zeros(3), 0, 0, 0, 1, np.zeros(29)]
         R = pin.Quaternion(q[6], *q[3:6]).toRotationMatrix()
         v = R @ est.v[0:3] if est is not None else np.zeros(3)

@@ -35,8 +35,8 @@ KINDS = ("rejected_nonfinite", "rejected_negative_gain", "q_clipped", "dq_clippe
 
 @dataclass
 class SafetyConfig:
-    max_target_rate_rad_s: float = 6.0  # joint target slew limit
-    q_margin_rad: float = 0.02  # targets kept this far inside the joint limits
+    max_target_rate_rad_s: float = 12.0  # joint target slew limit (walking swings hips at ~7 rad/s)
+    q_margin_rad: float = 0.01  # targets kept this far inside the joint limits
     max_kp: float = 500.0
     max_kd: float = 50.0
     damping_kd: float = 3.0  # Unitree's damping mode: kp 0, a moderate kd

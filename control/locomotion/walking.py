@@ -1,0 +1,340 @@
+"""Model-based walking controller for the torque-motor G1 (LowState in, LowCmd out).
+
+Per control tick (no simulator ground truth anywhere):
+
+1. leg odometry (IMU + encoders + this controller's contact schedule) -> base state, CoM, DCM;
+2. gait schedule (``gait``): footsteps from the velocity command, phases stand/ds/ss, and the
+   ZMP reference over the next 1.6 s;
+3. LIPM preview control (``preview``) -> the CoM reference (every 10 ms, interpolated);
+4. a kinematic reference robot (``control.ik.walking_ik``, mink) follows the CoM reference,
+   the planted feet and the swing trajectory (``swing``) -> joint targets q*, dq*;
+5. feed-forward torques tau = g(q) - J^T w (``control.balance.contact_torques``) for the
+   planned ground wrench: vertical m g, horizontal m c_ddot_ref, at the reference ZMP moved by
+   DCM feedback (the ankle strategy), split between the soles in double support;
+6. balance feedback on the footsteps: the measured DCM error (relative to the stance foot)
+   shifts the swing target (step adjustment), which is what recovers pushes;
+7. LowCmd = q*, dq*, tau, with moderate leg gains (``WalkingConfig.leg_kp/kd``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from g1_stack.robot.messages import MOTOR_MODE_ENABLED, LowCmd, LowState
+from models.g1 import constants as C
+from models.g1.joint_table import JointTable
+
+from ..balance import GRAVITY, contact_torques
+from ..estimation import LegOdometry
+from ..ik.walking_ik import WalkingIK, WalkingIkConfig
+from ..kinematics import SOLE_FRAMES, pin_to_mj_qpos
+from . import gait as G
+from .preview import LipmPreview, preview_gains
+from .swing import swing_point
+
+
+@dataclass
+class WalkingConfig:
+    """Gait, feedback and gains; every field tunable with ``--set walking.<field>=...``."""
+
+    com_height_m: float = 0.66
+    com_height_rate_m_s: float = 0.05
+    step_height_m: float = 0.06
+    preview_dt_s: float = 0.01
+    preview_horizon_s: float = 1.6
+    preview_r: float = 1e-6
+    k_cop: float = 2.5  # CoP offset = k_cop * (DCM error) [m/m]
+    dcm_filter_hz: float = 20.0  # first-order low-pass on the measured CoM velocity
+    torso_kp: float = 300.0  # stance-hip torque per rad of pelvis roll/pitch error [N m/rad]
+    torso_kd: float = 30.0  # ... per rad/s of pelvis angular rate (IMU gyro) [N m s/rad]
+    swing_id: bool = True  # inverse dynamics of the swing leg's reference acceleration in the feed-forward
+    swing_acc_filter_hz: float = 25.0
+    swing_tilt_comp: bool = True  # swing hip counter-rotates the measured pelvis tilt (foot stays level)
+    k_step: float = 0.0  # (off: did not yet help in walk_push) swing target offset = k_step * (DCM error predicted at touchdown) [m/m]
+    step_adjust_deadband_m: float = 0.03  # DCM errors below this do not move the foot (walking's own ripple)
+    step_adjust_growth: bool = False  # scale the DCM error by exp(omega t_left) (its growth to touchdown)
+    step_adjust_until: float = 0.6  # fraction of the swing after which the target freezes
+    max_step_adjust_m: float = 0.08
+    leg_kp: tuple = (200.0, 200.0, 100.0, 250.0, 80.0, 60.0)  # hip p/r/y, knee, ankle p/r
+    leg_kd: tuple = (15.0, 15.0, 5.0, 8.0, 2.0, 1.5)
+    gait: G.GaitParams = field(default_factory=G.GaitParams)
+    ik: WalkingIkConfig = field(default_factory=WalkingIkConfig)
+
+
+def _yaw(R: np.ndarray) -> float:
+    return float(np.arctan2(R[1, 0], R[0, 0]))
+
+
+def build_ik_model() -> mujoco.MjModel:
+    from models.g1.model import build_g1_spec
+
+    return build_g1_spec().compile()
+
+
+class WalkingController:
+    def __init__(self, pin_model: pin.Model, table: JointTable, control_dt_s: float,
+                 cfg: WalkingConfig | None = None, ik_model: mujoco.MjModel | None = None):
+        self.cfg = cfg = cfg or WalkingConfig()
+        self.m = pin_model
+        self.d = pin_model.createData()
+        self.table = table
+        self.dt = control_dt_s
+        self.odometry = LegOdometry(pin_model, table)
+        self.ik_model = ik_model if ik_model is not None else build_ik_model()
+        self.ik = WalkingIK(self.ik_model, cfg.ik)
+        self.mass = float(pin.computeTotalMass(pin_model))
+        self.sole = {s: pin_model.getFrameId(SOLE_FRAMES[s]) for s in ("left", "right")}
+        kp = np.array(C.default_kp(), float)
+        kd = np.array(C.default_kd(), float)
+        kp[0:6] = kp[6:12] = cfg.leg_kp
+        kd[0:6] = kd[6:12] = cfg.leg_kd
+        self.kp, self.kd = kp, kd
+        self.cmd = LowCmd(mode_pr=C.MODE_PR_PITCH_ROLL, mode_machine=C.MODE_MACHINE_G1_29DOF)
+        self.cmd.motor_cmd.mode[table.motor] = MOTOR_MODE_ENABLED
+        self.command = np.zeros(3)
+        self.gains = preview_gains(cfg.preview_dt_s, cfg.com_height_m, cfg.preview_horizon_s, r=cfg.preview_r)
+        self.n_sub = max(1, int(round(cfg.preview_dt_s / control_dt_s)))
+        self.diag: dict = {}
+
+    # -- interface ----------------------------------------------------------------------
+
+    def reset(self, state: LowState, start_xy_yaw: tuple[float, float, float]) -> None:
+        self.odometry.reset(state, start_xy_yaw)
+        est = self.odometry.update(state)
+        m, d = self.m, self.d
+        pin.framesForwardKinematics(m, d, est.q)
+        c = pin.centerOfMass(m, d, est.q).copy()
+        feet = {}
+        for s in ("left", "right"):
+            p = self.odometry.sole_world(s)
+            feet[s] = np.array([p[0], p[1], _yaw(d.oMf[self.sole[s]].rotation)])
+        self.floor_z = self.odometry.floor_z
+        self.phase = G.Phase("stand", np.inf, G.mid(feet), G.mid(feet), feet=feet)
+        self.t_in = 0.0
+        self.tick = 0
+        self.preview = LipmPreview(self.gains, c[:2])
+        self.com_z = float(c[2])
+        q_mj = pin_to_mj_qpos(self.table, est.q, self.ik_model.nq)
+        self.ik.reset(q_mj)
+        self.steps = 0
+        self.swing_offset = np.zeros(2)
+        self.e_xi_last = np.zeros(2)
+        self.v_filt = np.zeros(3)
+        self.v_prev = np.zeros(C.NUM_MOTORS)
+        self.acc_filt = np.zeros(C.NUM_MOTORS)
+
+    def set_command(self, vx: float, vy: float, wz: float) -> None:
+        """Velocity command in the robot's heading frame [m/s, m/s, rad/s]."""
+        self.command = np.array([vx, vy, wz], dtype=float)
+
+    def set_posture(self, qpos: np.ndarray) -> None:
+        """Arm/waist posture the reference holds (MuJoCo qpos of the G1; legs only weakly)."""
+        self.ik.set_posture(qpos)
+
+    @property
+    def standing(self) -> bool:
+        return self.phase.kind == "stand"
+
+    # -- one tick -----------------------------------------------------------------------
+
+    def _advance_phase(self) -> None:
+        ph = self.phase
+        self.t_in += self.dt
+        if ph.kind == "stand":
+            if not G.moving(self.command, self.cfg.gait):
+                return
+            self.t_in = ph.dur = 0.0
+        elif self.t_in < ph.dur - 1e-9:
+            return
+        nxt = G.next_phase(ph, G.feet_after(ph), self.command, self.cfg.gait)
+        # Odometry contact schedule: through double support the old stance foot stays the only
+        # anchor (the landing foot settles and may slide); at lift-off of the old foot the new
+        # stance foot is anchored where the kinematics from the old one put it.
+        if nxt.kind == "ss":
+            self.odometry.set_contacts(True, True)
+            self.odometry.set_contacts(nxt.to == "left", nxt.to == "right")  # lift-off
+            self.steps += 1
+            self.swing_offset = np.zeros(2)
+            self.swing_nominal = nxt.swing_to.copy()
+        elif nxt.kind == "stand":
+            self.odometry.set_contacts(True, True)
+        self.t_in = self.t_in - ph.dur if nxt.kind != "stand" else 0.0
+        self.phase = nxt
+
+    def step(self, state: LowState, t_s: float) -> LowCmd:
+        cfg = self.cfg
+        est = self.odometry.update(state)
+        m, d = self.m, self.d
+        pin.computeJointJacobians(m, d, est.q)
+        pin.framesForwardKinematics(m, d, est.q)
+        pin.centerOfMass(m, d, est.q, est.v)
+        c_meas = d.com[0].copy()
+        a = 1.0 - np.exp(-2 * np.pi * cfg.dcm_filter_hz * self.dt)
+        self.v_filt += a * (d.vcom[0] - self.v_filt)
+        v_meas = self.v_filt.copy()
+
+        self._advance_phase()
+        ph = self.phase
+        # preview control every preview period
+        sub = self.tick % self.n_sub
+        if sub == 0:
+            ref = G.zmp_preview(ph, self.t_in, self.command, cfg.gait, cfg.preview_dt_s, self.preview.horizon + 1)
+            self.preview.step(ref)
+        x = self.preview.sample(sub * self.dt)
+        self.tick += 1
+        c_ref, cd_ref, cdd_ref = x[0], x[1], x[2]
+        w = np.sqrt(GRAVITY / cfg.com_height_m)
+        zmp_ref = c_ref - cdd_ref / w**2
+        dz = cfg.com_height_rate_m_s * self.dt
+        self.com_z += float(np.clip(cfg.com_height_m - self.com_z, -dz, dz))
+
+        # feet: planted poses and the swing trajectory
+        soles = {}
+        swing_side = None
+        for s in ("left", "right"):
+            f = ph.feet[s]
+            soles[s] = (np.array([f[0], f[1], self.floor_z]), float(f[2]))
+        if ph.kind == "ss":
+            swing_side = G.OTHER[ph.to]
+            if self.t_in <= cfg.step_adjust_until * ph.dur and cfg.k_step > 0:
+                self._adjust_step(ph, e_xi_prev=self.e_xi_last, w=w)
+            target = ph.swing_to
+            pos, yaw, vel, _, acc = swing_point(ph.swing_from, target, self.t_in, ph.dur, cfg.step_height_m,
+                                                self.floor_z)
+            soles[swing_side] = (pos, yaw)
+        heading = self._heading(ph)
+
+        # DCM error relative to the (reference / measured) support point
+        anchor = ph.to if ph.kind in ("ss", "ds") else None
+        if anchor is not None:
+            off_ref = ph.feet[anchor][:2]
+            off_meas = self.odometry.sole_world(anchor)[:2]
+        else:
+            off_ref = G.mid(ph.feet)
+            off_meas = 0.5 * (self.odometry.sole_world("left")[:2] + self.odometry.sole_world("right")[:2])
+        xi_ref = c_ref + cd_ref / w - off_ref
+        xi_meas = c_meas[:2] + v_meas[:2] / w - off_meas
+        e_xi = xi_meas - xi_ref
+        self.e_xi_last = e_xi
+
+        q_ref, v_ref = self.ik.step(self.dt, np.array([c_ref[0], c_ref[1], self.com_z]), soles, heading)
+
+        # feed-forward torques for the planned ground wrench, CoP moved by DCM feedback
+        cop = zmp_ref + (off_meas - off_ref) + cfg.k_cop * e_xi
+        force = np.array([self.mass * cdd_ref[0], self.mass * cdd_ref[1], self.mass * GRAVITY])
+        if ph.kind == "ss":
+            st = ph.to
+            contacts = [(self.sole[st], force, self._clip_to_sole(cop, st))]
+        else:
+            contacts = self._split(cop, force)
+        acc = (v_ref[self.table.mj_qvel] - self.v_prev) / self.dt
+        self.v_prev = v_ref[self.table.mj_qvel].copy()
+        a = 1.0 - np.exp(-2 * np.pi * cfg.swing_acc_filter_hz * self.dt)
+        self.acc_filt += a * (acc - self.acc_filt)
+        ddq = None
+        if cfg.swing_id and swing_side is not None:
+            ddq = np.zeros(C.NUM_MOTORS)
+            legs = slice(0, 6) if swing_side == "left" else slice(6, 12)
+            ddq[legs] = self.acc_filt[legs]
+        tau = contact_torques(m, d, est.q, est.v, self.table.pin_v, contacts, ddq)
+
+        q_des = q_ref[self.table.mj_qpos].copy()
+        dq_des = v_ref[self.table.mj_qvel].copy()
+        # pelvis tilt (IMU) relative to the reference pelvis: rotation vector in the pelvis frame
+        R_ref = self.ik.conf.get_transform_frame_to_world("pelvis", "body").rotation().as_matrix()
+        R_meas = pin.Quaternion(np.array(est.q[3:7])).toRotationMatrix()  # from a vector: xyzw
+        tilt = pin.log3(R_ref.T @ R_meas)
+        gyro = est.v[3:6]
+        load = self._load_share(ph, cop)
+        for s, i0 in (("left", 0), ("right", 6)):
+            # hip pitch = motor i0, hip roll = i0 + 1
+            tau[i0] += load[s] * (cfg.torso_kp * tilt[1] + cfg.torso_kd * gyro[1])
+            tau[i0 + 1] += load[s] * (cfg.torso_kp * tilt[0] + cfg.torso_kd * gyro[0])
+            if cfg.swing_tilt_comp and s == swing_side:
+                q_des[i0] -= tilt[1]
+                q_des[i0 + 1] -= tilt[0]
+        mc, sl = self.cmd.motor_cmd, self.table.motor
+        mc.q[sl] = q_des
+        mc.dq[sl] = dq_des
+        mc.tau[sl] = tau
+        mc.kp[sl] = self.kp
+        mc.kd[sl] = self.kd
+        self.diag = {"phase": ph.kind, "stance": ph.to, "t_in": self.t_in, "com_ref": c_ref, "com": c_meas,
+                     "com_vel": v_meas, "zmp_ref": zmp_ref, "cop": cop, "e_xi": e_xi, "steps": self.steps,
+                     "swing": None if swing_side is None else soles[swing_side][0], "swing_side": swing_side}
+        return self.cmd
+
+    # -- helpers -------------------------------------------------------------------------
+
+    def _heading(self, ph: G.Phase) -> float:
+        yl, yr = ph.feet["left"][2], ph.feet["right"][2]
+        if ph.kind == "ss":
+            a = float(np.clip(self.t_in / ph.dur, 0.0, 1.0))
+            sw = G.OTHER[ph.to]
+            y_sw = ph.swing_from[2] + a * G.wrap(ph.swing_to[2] - ph.swing_from[2])
+            yl, yr = (y_sw, yr) if sw == "left" else (yl, y_sw)
+        return yr + 0.5 * G.wrap(yl - yr)
+
+    def _adjust_step(self, ph: G.Phase, e_xi_prev: np.ndarray, w: float) -> None:
+        """Step adjustment: move the swing target by the DCM error as it will have grown by
+        touchdown (xi_err(T) = xi_err(t) e^{omega (T - t)} with the CoP held), clipped to
+        ``max_step_adjust_m`` and so that the feet keep at least 0.15 m apart sideways."""
+        cfg = self.cfg
+        t_left = max(ph.dur - self.t_in, 0.0) + 0.5 * cfg.gait.double_support_s
+        e = np.asarray(e_xi_prev, float)
+        ne = np.linalg.norm(e)
+        e = e * max(ne - cfg.step_adjust_deadband_m, 0.0) / max(ne, 1e-9)
+        off = cfg.k_step * e * (np.exp(w * t_left) if cfg.step_adjust_growth else 1.0)
+        n = np.linalg.norm(off)
+        if n > cfg.max_step_adjust_m:
+            off *= cfg.max_step_adjust_m / n
+        st = ph.feet[ph.to]
+        sw = G.OTHER[ph.to]
+        target = self.swing_nominal.copy()
+        target[:2] += off
+        R = G.rot(st[2])
+        rel = R.T @ (target[:2] - st[:2])
+        sgn = G.SIGN[sw]
+        rel[1] = sgn * max(sgn * rel[1], 0.15)
+        target[:2] = st[:2] + R @ rel
+        ph.swing_to = target
+        self.swing_offset = off
+
+    def _load_share(self, ph: G.Phase, cop) -> dict:
+        if ph.kind == "ss":
+            return {ph.to: 1.0, G.OTHER[ph.to]: 0.0}
+        pl, _ = self._sole_pose("left")
+        pr, _ = self._sole_pose("right")
+        dlr = pl - pr
+        t = float(np.clip((np.asarray(cop) - pr) @ dlr / max(dlr @ dlr, 1e-9), 0.0, 1.0))
+        return {"left": t, "right": 1.0 - t}
+
+    def _sole_pose(self, side: str):
+        p = self.odometry.sole_world(side)
+        return p[:2], _yaw(self.d.oMf[self.sole[side]].rotation)
+
+    def _clip_to_sole(self, p, side, margin=0.015) -> np.ndarray:
+        center, yaw = self._sole_pose(side)
+        R = G.rot(yaw)
+        rel = R.T @ (np.asarray(p) - center)
+        half_x = 0.5 * (C.SOLE_X_RANGE_M[1] - C.SOLE_X_RANGE_M[0]) - margin
+        rel = np.array([np.clip(rel[0], -half_x, half_x), np.clip(rel[1], -C.SOLE_Y_HALF_M + 0.01, C.SOLE_Y_HALF_M - 0.01)])
+        return center + R @ rel
+
+    def _split(self, cop, force):
+        """Two-sole contacts: the load split by where the CoP lies between the soles."""
+        pl, _ = self._sole_pose("left")
+        pr, _ = self._sole_pose("right")
+        dlr = pl - pr
+        t = float(np.clip((cop - pr) @ dlr / max(dlr @ dlr, 1e-9), 0.0, 1.0))
+        offset = cop - (pr + t * dlr)
+        out = []
+        for s, a in (("left", t), ("right", 1.0 - t)):
+            if a > 1e-6:
+                p0, _ = self._sole_pose(s)
+                out.append((self.sole[s], a * force, self._clip_to_sole(p0 + offset, s)))
+        return out
