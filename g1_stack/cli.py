@@ -238,6 +238,8 @@ def build_parser() -> argparse.ArgumentParser:
     de.add_argument("--live", action="store_true", help="actually send commands (asks for confirmation)")
     de.add_argument("--yes", action="store_true", help="with --live: skip the interactive confirmation")
     de.add_argument("--gain-ramp-s", type=float, default=None, help="gain ramp from damping (default 1 s; 0 with --takeover)")
+    de.add_argument("--arm-sdk", action="store_true",
+                    help="command arms and waist only through rt/arm_sdk (weight ramped in and out); legs stay the robot's")
     de.add_argument("--takeover", action="store_true",
                     help="with --live: override an active loco controller (gantry or sim server only)")
     de.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")

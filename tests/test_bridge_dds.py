@@ -301,3 +301,19 @@ def test_deploy_live_estop_on_ctrl_c_goes_to_damping(srv, tmp_path):
     assert p.returncode == 130, out[-2000:]
     rep = json.loads((tmp_path / "deploy.json").read_text())
     assert rep["estop"] and rep["safety"]["counts"]["estop_damping"] == 1
+
+
+def test_pregrasp_through_dds_matches_in_process(srv):
+    """The same controller code, once in process and once through the sim server: same outcome."""
+    from g1_stack.robot.factory import RobotOptions
+    from g1_stack.runner import run_one
+
+    reset(srv)
+    local = run_one(SCENARIO, 0, None)
+    remote = run_one(SCENARIO, 0, None, robot_opts=RobotOptions(backend="dds", domain=srv.domain, iface="lo"))
+    assert remote["ground_truth"] and remote["robot_backend"] == "dds"
+    assert local["success"] and remote["success"]
+    assert not remote["fell"] and remote["collisions"] == 0
+    assert abs(remote["hand_pos_error_m"] - local["hand_pos_error_m"]) < 0.003
+    assert abs(remote["hand_ori_error_rad"] - local["hand_ori_error_rad"]) < 0.02
+    assert remote["safety"]["counts"]["watchdog_damping"] == 0

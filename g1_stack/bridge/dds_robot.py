@@ -25,7 +25,8 @@ from cyclonedds.util import duration
 
 from ..robot.messages import LowCmd, LowState
 from . import codec, idl
-from .dds import _ANY, TOPIC_ARM_SDK, TOPIC_LOWCMD, TOPIC_LOWSTATE, TOPIC_SIM_TRUTH, BytesReader, BytesWriter, participant
+from .timing import LoopTimer
+from .dds import _ANY, ARM_SDK_WEIGHT_SLOT, TOPIC_ARM_SDK, TOPIC_LOWCMD, TOPIC_LOWSTATE, TOPIC_SIM_TRUTH, BytesReader, BytesWriter, participant
 
 
 class RobotNotAnswering(ConnectionError):
@@ -45,7 +46,8 @@ def no_robot_hint(domain: int, iface: str | None) -> str:
 
 class DdsRobot:
     def __init__(self, domain: int, iface: str | None, arm_sdk: bool = False, world=None,
-                 connect_timeout_s: float = 3.0, stale_after_s: float = 0.5, dry_run: bool = False):
+                 connect_timeout_s: float = 3.0, stale_after_s: float = 0.5, dry_run: bool = False,
+                 arm_weight_ramp_s: float = 1.0):
         self.domain, self.iface = domain, iface
         dp = participant(domain, iface)
         self._state_r = BytesReader(dp, TOPIC_LOWSTATE, idl.LowState_)
@@ -54,6 +56,12 @@ class DdsRobot:
         self.topic = TOPIC_ARM_SDK if arm_sdk else TOPIC_LOWCMD
         self._cmd_w = None if dry_run else BytesWriter(dp, self.topic, idl.LowCmd_)
         self.would_send: dict = {"n": 0}
+        self.arm_sdk = arm_sdk
+        self.arm_weight_ramp_s = arm_weight_ramp_s
+        self.arm_weight = 0.0
+        self._arm_t0: float | None = None
+        self._arm_release_t: float | None = None
+        self.timer = LoopTimer("control (write)", 500.0)
         self._ws = WaitSet(dp)
         self._cond = ReadCondition(self._state_r.reader, _ANY)
         self._ws.attach(self._cond)
@@ -85,6 +93,16 @@ class DdsRobot:
         return self._latest
 
     def write(self, cmd: LowCmd) -> None:
+        self.timer.tick()
+        if self.arm_sdk:  # Unitree's arm_sdk weight, ramped in from 0 and out to 0 (xr_teleoperate #42)
+            t = self.time_s
+            self._arm_t0 = t if self._arm_t0 is None else self._arm_t0
+            r = self.arm_weight_ramp_s
+            w = 1.0 if r <= 0 else min(1.0, (t - self._arm_t0) / r)
+            if self._arm_release_t is not None:
+                w = min(w, 0.0 if r <= 0 else max(0.0, 1.0 - (t - self._arm_release_t) / r))
+            self.arm_weight = w
+            cmd.motor_cmd.q[ARM_SDK_WEIGHT_SLOT] = w
         cmd.mode_machine = self._latest.mode_machine
         cmd.crc = codec.lowcmd_crc(cmd)
         data = codec.encode_lowcmd(cmd)
@@ -93,6 +111,10 @@ class DdsRobot:
             return
         self._cmd_w.write(data)
         self.cmds_sent += 1
+
+    def release_arm_sdk(self) -> None:
+        """Start fading the arm_sdk weight to 0 (the robot's controller takes the arms back)."""
+        self._arm_release_t = self.time_s
 
     def _record_dry(self, cmd: LowCmd) -> None:
         m, w = cmd.motor_cmd, self.would_send

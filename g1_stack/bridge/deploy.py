@@ -51,7 +51,7 @@ def deploy(a) -> int:
         print("deploy: preflight failed; nothing was sent", file=sys.stderr)
         return 1
     fsm = info.get("fsm")
-    if a.live and fsm not in (None, FSM_DAMP, FSM_ZERO_TORQUE) and not a.takeover:
+    if a.live and not a.arm_sdk and fsm not in (None, FSM_DAMP, FSM_ZERO_TORQUE) and not a.takeover:
         print(f"deploy: the robot's own controller is active (FSM {fsm}); rt/lowcmd would override it at once. "
               f"Put the robot in damping / debug mode first, or add --takeover (gantry or sim only)", file=sys.stderr)
         return 1
@@ -61,7 +61,7 @@ def deploy(a) -> int:
     out = Path(a.out)
     holder: dict = {}
 
-    takeover = a.live and fsm not in (None, FSM_DAMP, FSM_ZERO_TORQUE)
+    takeover = a.live and (a.arm_sdk or fsm not in (None, FSM_DAMP, FSM_ZERO_TORQUE))
     ramp = a.gain_ramp_s if a.gain_ramp_s is not None else (0.0 if takeover else 1.0)
 
     def on_create(robot):
@@ -76,7 +76,7 @@ def deploy(a) -> int:
         raise KeyboardInterrupt
 
     opts = RobotOptions(backend="dds", domain=a.domain, iface=a.iface, safety=True, dry_run=not a.live,
-                        on_create=on_create)
+                        arm_sdk=a.arm_sdk, on_create=on_create)
     overrides = list(a.set) + [f"safety.gain_ramp_s={ramp}"]
     old = signal.signal(signal.SIGINT, estop)
     code = 0
@@ -95,7 +95,11 @@ def deploy(a) -> int:
     finally:
         signal.signal(signal.SIGINT, old)
     r = holder.get("robot")
-    report = {"live": bool(a.live), "preflight": info, "estop": code == 130,
+    loop = r.timer.summary() if r is not None else None
+    warn = r.timer.warning() if r is not None else None
+    if warn:
+        print(f"deploy: WARNING {warn}", file=sys.stderr)
+    report = {"live": bool(a.live), "preflight": info, "estop": code == 130, "control_loop": loop,
               "safety": r.report() if r is not None else None,
               "would_send": r.would_send if r is not None and not a.live else None,
               "cmds_sent": r.cmds_sent if r is not None else 0,

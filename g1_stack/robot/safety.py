@@ -152,8 +152,18 @@ class SafetyLayer:
             self.robot.advance(dt_s)
 
     def ramp_out(self, seconds: float, dt_s: float = 0.002) -> None:
-        """Hold the last targets while the gains fade to damping over ``seconds``, then damp."""
+        """Hold the last targets while the gains fade to damping over ``seconds``, then damp.
+        On ``rt/arm_sdk`` the blend weight fades to 0 instead: the robot's own controller takes
+        the arms back and nothing is damped."""
         last = self._last_safe
+        if getattr(self.robot, "arm_sdk", False):
+            self.robot.release_arm_sdk()
+            t_end = self.time_s + max(seconds, getattr(self.robot, "arm_weight_ramp_s", 0.0))
+            while last is not None and self.time_s < t_end:
+                self.read()
+                self.robot.write(last)
+                self.robot.advance(dt_s)
+            return
         t0 = self.time_s
         while last is not None and (a := (self.time_s - t0) / seconds) < 1.0:
             self.read()
