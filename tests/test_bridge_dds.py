@@ -198,11 +198,11 @@ def test_faults_drops_nan_out_of_range_then_stale_stream_to_damping(srv):
         if rng.random() < 0.03:
             time.sleep(0.02)  # delayed
         if k == 300:
-            bad = _copy(cmd)
+            bad = cmd.copy()
             bad.motor_cmd.q[3] = np.nan
             return bad
         if k == 400:
-            bad = _copy(cmd)
+            bad = cmd.copy()
             bad.motor_cmd.q[0] = 10.0
             bad.motor_cmd.tau[0] = 1e4
             return bad
@@ -225,15 +225,6 @@ def test_faults_drops_nan_out_of_range_then_stale_stream_to_damping(srv):
             break
     assert tr.watchdog_trips == trips0 + 1
     assert tr.time_s - t_stop <= 0.1 + 0.03, f"damping after {tr.time_s - t_stop:.3f} s"
-
-
-def _copy(cmd):
-    from g1_stack.robot.messages import LowCmd
-
-    out = LowCmd(mode_pr=cmd.mode_pr, mode_machine=cmd.mode_machine)
-    for f in ("mode", "q", "dq", "tau", "kp", "kd"):
-        getattr(out.motor_cmd, f)[:] = getattr(cmd.motor_cmd, f)
-    return out
 
 
 def test_server_restart_is_a_clear_error_then_reconnects(srv):

@@ -9,6 +9,7 @@ unused on the 29-DoF G1, except ``rt/arm_sdk``'s blend weight in ``motor_cmd[29]
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -46,6 +47,9 @@ class LowCmd:
     motor_cmd: MotorCmds = field(default_factory=MotorCmds)
     reserve: np.ndarray = field(default_factory=lambda: np.zeros(4, dtype=np.uint32))
     crc: int = 0
+
+    def copy(self) -> "LowCmd":
+        return copy.deepcopy(self)
 
 
 @dataclass

@@ -167,9 +167,7 @@ class SafetyLayer:
         t0 = self.time_s
         while last is not None and (a := (self.time_s - t0) / seconds) < 1.0:
             self.read()
-            cmd = LowCmd(mode_pr=last.mode_pr, mode_machine=last.mode_machine)
-            for f in ("mode", "q", "dq", "tau", "kp", "kd"):
-                getattr(cmd.motor_cmd, f)[:] = getattr(last.motor_cmd, f)
+            cmd = last.copy()
             m, s = cmd.motor_cmd, self.slots
             m.kp[s] *= 1 - a
             m.tau[s] *= 1 - a
