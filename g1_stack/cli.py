@@ -221,7 +221,8 @@ def build_parser() -> argparse.ArgumentParser:
     ss.add_argument("--domain", type=int, default=1)
     ss.add_argument("--iface", default="lo")
     ss.add_argument("--duration", type=float, default=None, help="stop after this many wall seconds")
-    ss.add_argument("--start-fsm", type=int, default=4, help="loco FSM at start: 4 stand (default), 1 damp, 0 zero torque")
+    ss.add_argument("--start-fsm", type=int, default=500,
+                    help="loco FSM at start: 500 start (default: walking controller, balancing), 4 stand, 1 damp, 0 zero torque")
     ss.add_argument("--watchdog-s", type=float, default=0.1)
     ss.add_argument("--stats", default="", help="write loop and counter statistics to this JSON on exit")
     ss.add_argument("--quiet", action="store_true")

@@ -146,8 +146,9 @@ def _as_stack(cmd: idl.LowCmd_):
 
 def test_loco_rpc_fsm_and_set_velocity_makes_it_walk(srv):
     reset(srv)
-    assert srv.loco.get_fsm_id() == (OK, 4)
+    assert srv.loco.get_fsm_id() == (OK, 500), "the sim starts like a started G1: balancing, ready to walk"
     assert srv.loco.set_fsm_id(99) == ERR_PARAMETER
+    assert srv.loco.set_fsm_id(4) == OK
     assert srv.loco.set_velocity(0.2, 0.0, 0.0) == ERR_PARAMETER, "SetVelocity needs FSM 500"
     assert srv.loco.start() == OK
     assert srv.loco.get_fsm_id() == (OK, 500)
@@ -300,10 +301,13 @@ def test_pregrasp_through_dds_matches_in_process(srv):
     from g1_stack.runner import run_one
 
     reset(srv)
+    assert srv.loco.set_fsm_id(4) == OK  # held by the standing balance controller until the stack takes over
+    time.sleep(0.5)
     local = run_one(SCENARIO, 0, None)
     remote = run_one(SCENARIO, 0, None, robot_opts=RobotOptions(backend="dds", domain=srv.domain, iface="lo"))
     assert remote["ground_truth"] and remote["robot_backend"] == "dds"
-    assert local["success"] and remote["success"]
+    keys = ("success", "fell", "collisions", "hand_pos_error_m", "min_clearance_m", "safety")
+    assert local["success"] and remote["success"], {k: remote[k] for k in keys}
     assert not remote["fell"] and remote["collisions"] == 0
     assert abs(remote["hand_pos_error_m"] - local["hand_pos_error_m"]) < 0.003
     assert abs(remote["hand_ori_error_rad"] - local["hand_ori_error_rad"]) < 0.02

@@ -26,7 +26,8 @@ from cyclonedds.util import duration
 from ..robot.messages import LowCmd, LowState
 from . import codec, idl
 from .timing import LoopTimer
-from .dds import _ANY, ARM_SDK_WEIGHT_SLOT, TOPIC_ARM_SDK, TOPIC_LOWCMD, TOPIC_LOWSTATE, TOPIC_SIM_TRUTH, BytesReader, BytesWriter, participant
+from .dds import (_ANY, ARM_SDK_WEIGHT_SLOT, TOPIC_ARM_SDK, TOPIC_LOWCMD, TOPIC_LOWSTATE, TOPIC_ODOM, TOPIC_SIM_TRUTH,
+                  BytesReader, BytesWriter, participant)
 
 
 class RobotNotAnswering(ConnectionError):
@@ -66,6 +67,7 @@ class DdsRobot:
         self._cond = ReadCondition(self._state_r.reader, _ANY)
         self._ws.attach(self._cond)
         self.world = world
+        self._odom_r = DataReader(dp, Topic(dp, TOPIC_ODOM, idl.SportModeState_))
         self._truth_r = DataReader(dp, Topic(dp, TOPIC_SIM_TRUTH, idl.SimTruth_)) if world is not None else None
         self._data = mujoco.MjData(world.model) if world is not None else None
         self._truth: idl.SimTruth_ | None = None
@@ -137,6 +139,20 @@ class DdsRobot:
                 raise RobotNotAnswering(f"rt/lowstate stopped for {self.stale_after_s} s; " +
                                         no_robot_hint(self.domain, self.iface))
             self._ws.wait(duration(milliseconds=20))
+
+    def start_xy_yaw(self, default: tuple[float, float, float], wait_s: float = 0.5) -> tuple[float, float, float]:
+        """Where the robot is, from its own odometry (``rt/odommodestate``), to start the
+        stack's estimator from; ``default`` (the operator's placement) when it publishes none."""
+        t_end = time.monotonic() + wait_s
+        odom = None
+        while odom is None and time.monotonic() < t_end:
+            got = [s for s in self._odom_r.take(64) if not isinstance(s, InvalidSample)]
+            odom = got[-1] if got else None
+            if odom is None:
+                time.sleep(0.02)
+        if odom is None:
+            return default
+        return float(odom.position[0]), float(odom.position[1]), float(odom.imu_state.rpy[2])
 
     # -- ground truth (sim server only) -----------------------------------------------------
 

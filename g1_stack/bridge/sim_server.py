@@ -54,7 +54,7 @@ class ServerConfig:
     arm_fade_s: float = 0.5
     odom_hz: float = 50.0  # the robot's rt/odommodestate runs at 500 Hz; here 50 Hz (Python serialiser cost)
     truth_hz: float = 500.0
-    start_fsm: int = FSM_STAND_UP
+    start_fsm: int = FSM_START  # balance, ready to walk: SetVelocity works at once, as on a started G1
     log_every_s: float = 5.0
 
 

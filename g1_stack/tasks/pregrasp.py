@@ -81,7 +81,9 @@ def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
     view = _open_viewer(world.model, robot.data) if viewer else None
 
     state = robot.read()
-    ctrl.reset(state, scene.robot_start_xy_yaw)
+    # a robot over DDS says where it is (its odometry); the simulator starts at the scene's pose
+    start = robot.start_xy_yaw(scene.robot_start_xy_yaw) if hasattr(robot, "start_xy_yaw") else scene.robot_start_xy_yaw
+    ctrl.reset(state, start)
     wall_clock = (robot_opts or RobotOptions()).backend != "sim"
     pool = ThreadPoolExecutor(max_workers=1) if wall_clock else None
     planning = None
