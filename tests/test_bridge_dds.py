@@ -58,8 +58,8 @@ def latest_truth(srv) -> idl.SimTruth_:
     return wait_for_truth(srv.truth, 5.0)
 
 
-def reset(srv) -> None:
-    assert srv.sim.call(SIM_RESET)[0] == OK
+def reset(srv, fsm: int = 500) -> None:
+    assert srv.sim.call(SIM_RESET, {"fsm": fsm})[0] == OK
     time.sleep(0.3)
     srv.truth.take(256)
 
@@ -300,13 +300,11 @@ def test_pregrasp_through_dds_matches_in_process(srv):
     from g1_stack.robot.factory import RobotOptions
     from g1_stack.runner import run_one
 
-    reset(srv)
-    assert srv.loco.set_fsm_id(4) == OK  # held by the standing balance controller until the stack takes over
-    time.sleep(0.5)
+    reset(srv, fsm=4)  # held by the standing balance controller until the stack takes over
     local = run_one(SCENARIO, 0, None)
     remote = run_one(SCENARIO, 0, None, robot_opts=RobotOptions(backend="dds", domain=srv.domain, iface="lo"))
     assert remote["ground_truth"] and remote["robot_backend"] == "dds"
-    keys = ("success", "fell", "collisions", "hand_pos_error_m", "min_clearance_m", "safety")
+    keys = ("success", "fell", "collisions", "hand_pos_error_m", "min_clearance_m", "safety", "real_time_factor")
     assert local["success"] and remote["success"], {k: remote[k] for k in keys}
     assert not remote["fell"] and remote["collisions"] == 0
     assert abs(remote["hand_pos_error_m"] - local["hand_pos_error_m"]) < 0.003

@@ -237,10 +237,15 @@ class SimServer:
         self.robot.tick = tick  # the robot's clock never jumps back
         self._state = self.robot.read()
         self._lowcmd, self._arm, self._damped_by_watchdog = None, None, False
-        self.loco.fsm = self.cfg.start_fsm
+        fsm = p.get("fsm", self.cfg.start_fsm)
+        if fsm not in (FSM_ZERO_TORQUE, FSM_DAMP, FSM_STAND_UP, FSM_START):
+            return ERR_PARAMETER, {"error": f"fsm {fsm!r}: allowed 0, 1, 4, 500"}
+        self.loco.fsm = int(fsm)
         self.loco.xy_yaw = self._start_xy_yaw
         self.loco.stand.reset(self._state, self._start_xy_yaw)
-        self.loco._needs_reset = True
+        if self.loco.walker is not None:
+            self.loco.walker.reset(self._state, self._start_xy_yaw)
+        self.loco._needs_reset = False  # both controllers start from the start pose, not an old estimate
         return OK, {"time_s": self.robot.time_s}
 
     # -- incoming commands ----------------------------------------------------------------

@@ -9,6 +9,7 @@ ruckig -> hold until the palm is still -> measure with simulator ground truth.
 from __future__ import annotations
 
 import json
+import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -86,6 +87,9 @@ def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
     ctrl.reset(state, start)
     wall_clock = (robot_opts or RobotOptions()).backend != "sim"
     pool = ThreadPoolExecutor(max_workers=1) if wall_clock else None
+    switch = sys.getswitchinterval()
+    if wall_clock:  # the 500 Hz loop must get the GIL back within a tick while the IK thread plans
+        sys.setswitchinterval(0.0005)
     planning = None
     n_metrics = max(1, int(round(scn.sim.metrics_dt_s / scn.sim.control_dt_s)))
     ik_res = None
@@ -137,6 +141,7 @@ def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
                 settled_since = None
     if pool is not None:
         pool.shutdown(wait=True)
+        sys.setswitchinterval(switch)
     if rec is not None:
         rec.close()
     if view is not None:
