@@ -75,11 +75,12 @@ while robot.time_s < a.time:
         rpy = np.array([np.arctan2(R[2, 1], R[2, 2]), -np.arcsin(R[2, 0]), np.arctan2(R[1, 0], R[0, 0])])
         com_true = md.subtree_com[pel]
         feet = {s: md.site_xpos[site[s]] for s in site}
+        fy = {s: np.arctan2(md.site_xmat[site[s]][3], md.site_xmat[site[s]][0]) for s in site}
         print(f"t={t:6.3f} {dg['phase']:5s} st={dg['stance'][0]} n={dg['steps']:2d} z={md.qpos[2]:.3f} "
               f"r/p/y={rpy[0]:+.3f}/{rpy[1]:+.3f}/{rpy[2]:+.3f} vx={md.qvel[0]:+.3f} vy={md.qvel[1]:+.3f} "
               f"com_ref=({dg['com_ref'][0]:+.3f},{dg['com_ref'][1]:+.3f}) com_est=({dg['com'][0]:+.3f},{dg['com'][1]:+.3f}) "
               f"com_true=({com_true[0]:+.3f},{com_true[1]:+.3f}) exi=({dg['e_xi'][0]:+.3f},{dg['e_xi'][1]:+.3f}) "
-              f"L=({feet['left'][0]:+.3f},{feet['left'][1]:+.3f},{feet['left'][2]:.3f}) R=({feet['right'][0]:+.3f},{feet['right'][1]:+.3f},{feet['right'][2]:.3f})")
+              f"L=({feet['left'][0]:+.3f},{feet['left'][1]:+.3f},{feet['left'][2]:.3f}) R=({feet['right'][0]:+.3f},{feet['right'][1]:+.3f},{feet['right'][2]:.3f}) yawL/R={fy['left']:+.3f}/{fy['right']:+.3f}")
     if mon.fell:
         t_fall = t
         print("FELL at", t)

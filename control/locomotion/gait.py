@@ -28,8 +28,10 @@ SIGN = {"left": 1.0, "right": -1.0}
 
 @dataclass
 class GaitParams:
-    single_support_s: float = 0.5
-    double_support_s: float = 0.1
+    # 0.35 + 0.08 s steps: shorter steps at speed (the trailing knee no longer straightens at 0.5 m/s, see
+    # control/locomotion/README.md), 0.2 m/s lateral within max_lateral_extra_m, and more steps to catch pushes
+    single_support_s: float = 0.35
+    double_support_s: float = 0.08
     start_hold_s: float = 0.4  # stand -> walk: the ZMP stays centred this long first (preview anticipation)
     start_shift_s: float = 0.6  # ... then moves onto the first stance foot over this time
     final_shift_s: float = 0.4  # last touchdown -> stand: the ZMP moves back to the centre

@@ -53,10 +53,14 @@ class WalkingConfig:
     torso_kd: float = 30.0  # ... per rad/s of pelvis angular rate (IMU gyro) [N m s/rad]
     swing_id: bool = True  # inverse dynamics of the swing leg's reference acceleration in the feed-forward
     swing_acc_filter_hz: float = 25.0
+    swing_lift_frac: float = 0.05  # fraction of the swing at each end with vertical motion only (lift-off, touchdown)
     swing_tilt_comp: bool = True  # swing hip counter-rotates the measured pelvis tilt (foot stays level)
-    k_step: float = 0.0  # (off: did not yet help in walk_push) swing target offset = k_step * (DCM error predicted at touchdown) [m/m]
-    step_adjust_deadband_m: float = 0.03  # DCM errors below this do not move the foot (walking's own ripple)
-    step_adjust_growth: bool = False  # scale the DCM error by exp(omega t_left) (its growth to touchdown)
+    k_step: float = 0.0  # (off: hurt the 0.3 m/s pushes in closed loop) swing target offset = k_step * (DCM error predicted at touchdown) [m/m]
+    step_adjust_deadband_m: float = 0.03  # predicted errors below this do not move the foot (walking's own ripple)
+    step_adjust_growth: bool = False  # legacy rule: scale the DCM error by exp(omega t_left) with the CoP held
+    step_adjust_predict: bool = True  # predict the touchdown error with the ankle strategy's CoP clipped to the sole
+    step_adjust_filter_hz: float = 10.0  # low-pass on the DCM error used for stepping (touchdown impacts)
+    step_adjust_from: float = 0.15  # fraction of the swing before which the target is not moved
     step_adjust_until: float = 0.6  # fraction of the swing after which the target freezes
     max_step_adjust_m: float = 0.08
     leg_kp: tuple = (200.0, 200.0, 100.0, 250.0, 80.0, 60.0)  # hip p/r/y, knee, ankle p/r
@@ -123,6 +127,7 @@ class WalkingController:
         self.steps = 0
         self.swing_offset = np.zeros(2)
         self.e_xi_last = np.zeros(2)
+        self.e_xi_filt = np.zeros(2)
         self.v_filt = np.zeros(3)
         self.v_prev = np.zeros(C.NUM_MOTORS)
         self.acc_filt = np.zeros(C.NUM_MOTORS)
@@ -200,11 +205,11 @@ class WalkingController:
             soles[s] = (np.array([f[0], f[1], self.floor_z]), float(f[2]))
         if ph.kind == "ss":
             swing_side = G.OTHER[ph.to]
-            if self.t_in <= cfg.step_adjust_until * ph.dur and cfg.k_step > 0:
-                self._adjust_step(ph, e_xi_prev=self.e_xi_last, w=w)
+            if cfg.step_adjust_from * ph.dur <= self.t_in <= cfg.step_adjust_until * ph.dur and cfg.k_step > 0:
+                self._adjust_step(ph, e_xi_prev=self.e_xi_filt, w=w)
             target = ph.swing_to
             pos, yaw, vel, _, acc = swing_point(ph.swing_from, target, self.t_in, ph.dur, cfg.step_height_m,
-                                                self.floor_z)
+                                                self.floor_z, lift_frac=cfg.swing_lift_frac)
             soles[swing_side] = (pos, yaw)
         heading = self._heading(ph)
 
@@ -220,6 +225,8 @@ class WalkingController:
         xi_meas = c_meas[:2] + v_meas[:2] / w - off_meas
         e_xi = xi_meas - xi_ref
         self.e_xi_last = e_xi
+        a_e = 1.0 - np.exp(-2 * np.pi * cfg.step_adjust_filter_hz * self.dt)
+        self.e_xi_filt += a_e * (e_xi - self.e_xi_filt)
 
         q_ref, v_ref = self.ik.step(self.dt, np.array([c_ref[0], c_ref[1], self.com_z]), soles, heading)
 
@@ -280,23 +287,41 @@ class WalkingController:
         return yr + 0.5 * G.wrap(yl - yr)
 
     def _adjust_step(self, ph: G.Phase, e_xi_prev: np.ndarray, w: float) -> None:
-        """Step adjustment: move the swing target by the DCM error as it will have grown by
-        touchdown (xi_err(T) = xi_err(t) e^{omega (T - t)} with the CoP held), clipped to
-        ``max_step_adjust_m`` and so that the feet keep at least 0.15 m apart sideways."""
+        """Step adjustment: move the swing target by the DCM error it will have at touchdown.
+
+        With ``step_adjust_predict`` the error is propagated over the time left, t_left, in the
+        stance sole's frame with the ankle strategy as it acts: e_dot = omega (e - dp), dp =
+        clip(k_cop e) to what the sole can take around the nominal ZMP (LIPM closed form per
+        substep). While the CoP feedback is not saturated the error decays and the foot stays
+        where planned; a push that saturates it grows the error, and the foot goes to catch
+        it. Clipped to ``max_step_adjust_m`` and so that the feet keep at least 0.15 m apart
+        sideways."""
         cfg = self.cfg
         t_left = max(ph.dur - self.t_in, 0.0) + 0.5 * cfg.gait.double_support_s
+        st = ph.feet[ph.to]
+        R = G.rot(st[2])
         e = np.asarray(e_xi_prev, float)
+        if cfg.step_adjust_predict:
+            el = R.T @ e
+            half = np.array([0.5 * (C.SOLE_X_RANGE_M[1] - C.SOLE_X_RANGE_M[0]) - 0.015, C.SOLE_Y_HALF_M - 0.01])
+            n = 8
+            h = t_left / n
+            g = np.exp(w * h)
+            for _ in range(n):
+                dp = np.clip(cfg.k_cop * el, -half, half)
+                el = dp + (el - dp) * g
+            e = R @ el
+        elif cfg.step_adjust_growth:
+            e = e * np.exp(w * t_left)
         ne = np.linalg.norm(e)
         e = e * max(ne - cfg.step_adjust_deadband_m, 0.0) / max(ne, 1e-9)
-        off = cfg.k_step * e * (np.exp(w * t_left) if cfg.step_adjust_growth else 1.0)
+        off = cfg.k_step * e
         n = np.linalg.norm(off)
         if n > cfg.max_step_adjust_m:
             off *= cfg.max_step_adjust_m / n
-        st = ph.feet[ph.to]
         sw = G.OTHER[ph.to]
         target = self.swing_nominal.copy()
         target[:2] += off
-        R = G.rot(st[2])
         rel = R.T @ (target[:2] - st[:2])
         sgn = G.SIGN[sw]
         rel[1] = sgn * max(sgn * rel[1], 0.15)
