@@ -249,3 +249,48 @@ def test_walk_scenarios_load():
     s = load_scenario(SCENARIOS / "walk_velocity.yaml")
     assert [c.duration_s for c in s.commands] and all(c.duration_s > 0 for c in s.commands)
     assert load_scenario(SCENARIOS / "walk_push.yaml").pushes
+
+
+def test_survives_a_sideways_push_while_walking(flat_world):
+    """0.3 m/s sideways push (instant base velocity change by the simulator) while walking at
+    0.3 m/s: no fall, and the robot keeps walking forward (ground truth)."""
+    from control.kinematics import build_pin_model
+    from control.locomotion.walking import WalkingController
+    from g1_stack.robot.mujoco_backend import MujocoRobot
+    from g1_stack.sim.monitors import ContactMonitor
+
+    robot = MujocoRobot(flat_world)
+    ctrl = WalkingController(build_pin_model(), flat_world.joints, 0.002)
+    mon = ContactMonitor(flat_world)
+    ctrl.reset(robot.read(), flat_world.scene.robot_start_xy_yaw)
+    pushed = False
+    x_push = None
+    while robot.time_s < 6.0:
+        t = robot.time_s
+        if t >= 3.0 and not pushed:
+            robot.data.qvel[1] += 0.3  # disturbance, world frame
+            pushed, x_push = True, float(robot.data.qpos[0])
+        ctrl.set_command(*((0.3, 0.0, 0.0) if t >= 1.0 else (0.0, 0.0, 0.0)))
+        robot.write(ctrl.step(robot.read(), t))
+        robot.advance(0.002)
+        mon.update(robot.data)
+        if mon.fell:
+            break
+    assert not mon.fell
+    assert robot.data.qpos[0] - x_push > 0.5  # 3 s at 0.3 m/s: still walking forward
+    assert mon.max_tilt_rad < 0.3
+
+
+def test_walking_bench_quick(tmp_path):
+    import json
+
+    from g1_stack.tasks.walk_bench import format_walking_bench, run_walking_bench
+
+    res = run_walking_bench(tmp_path, quick=True)
+    saved = json.loads((tmp_path / "walking_bench.json").read_text())
+    assert saved["quick"] is True and saved["runs"] == res["runs"] >= 4
+    assert res["forward"]["max_held"] == 0.2 and res["forward"]["rungs"][0]["achieved"] > 0.1
+    assert res["push_standing"]["max_survived_all_dirs"] == 0.1
+    assert res["nominal"]["fell"] is False and res["real_time_factor"] > 0
+    text = format_walking_bench(res)
+    assert "forward" in text and "push standing" in text

@@ -53,6 +53,7 @@ class WalkingConfig:
     torso_kd: float = 30.0  # ... per rad/s of pelvis angular rate (IMU gyro) [N m s/rad]
     swing_id: bool = True  # inverse dynamics of the swing leg's reference acceleration in the feed-forward
     swing_acc_filter_hz: float = 25.0
+    retarget_until: float = 0.0  # fraction of the swing up to which its target follows the current command (0: off)
     swing_lift_frac: float = 0.05  # fraction of the swing at each end with vertical motion only (lift-off, touchdown)
     swing_tilt_comp: bool = True  # swing hip counter-rotates the measured pelvis tilt (foot stays level)
     k_step: float = 0.0  # (off: hurt the 0.3 m/s pushes in closed loop) swing target offset = k_step * (DCM error predicted at touchdown) [m/m]
@@ -205,6 +206,9 @@ class WalkingController:
             soles[s] = (np.array([f[0], f[1], self.floor_z]), float(f[2]))
         if ph.kind == "ss":
             swing_side = G.OTHER[ph.to]
+            if self.t_in <= cfg.retarget_until * ph.dur:
+                self.swing_nominal = G.step_target(ph.feet[ph.to], swing_side, self.command, cfg.gait)
+                ph.swing_to = self.swing_nominal.copy()
             if cfg.step_adjust_from * ph.dur <= self.t_in <= cfg.step_adjust_until * ph.dur and cfg.k_step > 0:
                 self._adjust_step(ph, e_xi_prev=self.e_xi_filt, w=w)
             target = ph.swing_to

@@ -8,7 +8,7 @@ here in code:
   from standing, then stop; the largest held without a fall (the ladder stops at the first
   fall). Each rung also reports the mean achieved velocity over the second half of the hold
   and the tracking RMS, and ``max_tracked`` is the largest rung survived that also tracks within
-  0.10 m/s (0.15 rad/s): a command that is survived but not followed is not a speed reached.
+  0.10 m/s (0.15 rad/s) and whose mean achieved velocity is within 15 % of it: a command that is survived but not followed is not a speed reached.
   The command limiter's velocity limits are raised to the ladder's top so the command
   reaches the controller unclipped (its acceleration/jerk limits stay).
 - ``push_standing`` / ``push_walking``: a ladder of instant base-velocity changes (applied by
@@ -56,6 +56,7 @@ QUICK = {
     "nominal": [(0.2, 0.0, 0.0, 2.0)],
 }
 VEL_OK, YAW_OK = 0.10, 0.15
+ACHIEVED_TOL = 0.15  # max_tracked also needs the mean achieved velocity within 15 % of the command
 
 
 def _scenario(name: str, commands, pushes=(), limits: dict | None = None, stand_after_s: float = 1.5) -> Scenario:
@@ -110,7 +111,8 @@ def _ladder(runs: _Runs, axis: str, values, hold_s: float) -> dict:
         m, tr = runs.run(_scenario(f"{axis}_{v:g}", [tuple(cmd)], limits=lim))
         mv = _mean_vel(tr, t_walk + 0.5 * hold_s, t_walk + hold_s)
         ok_track = (m["vel_tracking_rms"] is not None and m["vel_tracking_rms"] <= VEL_OK
-                    and (m["yaw_rate_tracking_rms"] is None or m["yaw_rate_tracking_rms"] <= YAW_OK))
+                    and (m["yaw_rate_tracking_rms"] is None or m["yaw_rate_tracking_rms"] <= YAW_OK)
+                    and abs(mv[idx] - v) <= ACHIEVED_TOL * abs(v))
         rungs.append({"command": v, "fell": m["fell"], "fall_time_s": m["fall_time_s"],
                       "mean_velocity_second_half": mv, "achieved": mv[idx],
                       "vel_tracking_rms": m["vel_tracking_rms"], "yaw_rate_tracking_rms": m["yaw_rate_tracking_rms"],
