@@ -30,6 +30,7 @@ def _cmd_run(a) -> int:
 
     m = run_one(a.scenario, a.seed, a.out, a.set, video=a.video, viewer=a.viewer, robot_opts=_robot_opts(a))
     keys = ["success", "fell", "collisions", "min_clearance_m", "hand_pos_error_m", "hand_ori_error_rad",
+            "vel_tracking_rms", "yaw_rate_tracking_rms", "distance_m", "max_tilt_rad", "foot_slip_m", "goal_error_m",
             "real_time_factor", "wall_time_s", "ik_reason"]
     print(json.dumps({k: m[k] for k in keys if k in m}, indent=2))
     print(f"wrote {Path(a.out) / 'metrics.json'}" + (f" and {Path(a.out) / 'video.mp4'}" if a.video else ""))
@@ -60,6 +61,13 @@ def _cmd_sweep(a) -> int:
 
 
 def _cmd_bench(a) -> int:
+    if a.what == "walking":
+        from .tasks.walk_bench import format_walking_bench, run_walking_bench
+
+        res = run_walking_bench(Path(a.out), quick=a.quick)
+        print(format_walking_bench(res))
+        print(f"wrote {Path(a.out) / 'walking_bench.json'}")
+        return 0
     if a.what == "bridge":
         from .bridge.bench import format_bridge_bench, run_bridge_bench
 
@@ -209,7 +217,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(fn=_cmd_sweep)
 
     b = sub.add_parser("bench", help="timings and real-time factors: the stack (default) or the DDS bridge")
-    b.add_argument("what", nargs="?", default="stack", choices=("stack", "bridge"))
+    b.add_argument("what", nargs="?", default="stack", choices=("stack", "bridge", "walking"))
+    b.add_argument("--quick", action="store_true", help="walking: a short smoke version of the ladder")
     b.add_argument("--out", default="runs/bench")
     b.add_argument("--seconds", type=float, default=5.0, help="bridge: seconds of traffic per measurement")
     b.add_argument("--scenario", default="scenarios/pregrasp_table.yaml")
