@@ -110,3 +110,22 @@ def test_truncated_or_big_endian_bytes_are_rejected():
         codec.decode_lowcmd(data[:100])
     with pytest.raises(codec.WireError, match="encapsulation"):
         codec.decode_lowcmd(b"\x00\x00" + data[2:])
+
+
+def test_odometry_cdr_matches_cyclonedds():
+    rng = np.random.default_rng(3)
+    st = LowState()
+    st.imu_state.quaternion[:] = rng.normal(size=4)
+    st.imu_state.rpy[:] = rng.normal(size=3)
+    pos, vel = rng.normal(size=3), rng.normal(size=3)
+    ns = codec.odometry_state(12.25, pos, vel, 0.3, st.imu_state)
+    f = [float(x) for x in np.float32(pos)]
+    ref = idl.SportModeState_(
+        idl.TimeSpec_(12, 250000000), 0,
+        idl.GoIMUState_([float(x) for x in st.imu_state.quaternion], [0.0] * 3, [0.0] * 3,
+                        [float(x) for x in st.imu_state.rpy], 0),
+        1, 0.0, 0, 0.0, f, f[2], [float(x) for x in np.float32(vel)], 0.3, [0.0] * 4, [0] * 4, [0.0] * 12,
+        [0.0] * 12, [idl.PathPoint_(0, 0, 0, 0, 0, 0, 0) for _ in range(10)])
+    assert codec.encode_odometry(ns) == ref.serialize()
+    back = idl.SportModeState_.deserialize(codec.encode_odometry(ns))
+    np.testing.assert_allclose(back.position, np.float32(pos))

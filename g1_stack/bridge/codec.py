@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -36,6 +37,18 @@ MOTOR_STATE = [("mode", "u1", ()), ("q", "f4", ()), ("dq", "f4", ()), ("ddq", "f
 LOW_STATE = [("version", "u4", (2,)), ("mode_pr", "u1", ()), ("mode_machine", "u1", ()), ("tick", "u4", ()),
              ("imu_state", IMU_STATE, None), ("motor_state", MOTOR_STATE, 35), ("wireless_remote", "u1", (40,)),
              ("reserve", "u4", (4,)), ("crc", "u4", ())]
+
+# unitree_go SportModeState_ (rt/odommodestate)
+TIME_SPEC = [("sec", "i4", ()), ("nanosec", "u4", ())]
+GO_IMU_STATE = [("quaternion", "f4", (4,)), ("gyroscope", "f4", (3,)), ("accelerometer", "f4", (3,)),
+                ("rpy", "f4", (3,)), ("temperature", "u1", ())]
+PATH_POINT = [(n, "f4", ()) for n in ("t_from_start", "x", "y", "yaw", "vx", "vy", "vyaw")]
+SPORT_MODE_STATE = [("stamp", TIME_SPEC, None), ("error_code", "u4", ()), ("imu_state", GO_IMU_STATE, None),
+                    ("mode", "u1", ()), ("progress", "f4", ()), ("gait_type", "u1", ()),
+                    ("foot_raise_height", "f4", ()), ("position", "f4", (3,)), ("body_height", "f4", ()),
+                    ("velocity", "f4", (3,)), ("yaw_speed", "f4", ()), ("range_obstacle", "f4", (4,)),
+                    ("foot_force", "i2", (4,)), ("foot_position_body", "f4", (12,)),
+                    ("foot_speed_body", "f4", (12,)), ("path_point", PATH_POINT, 10)]
 
 CDR_LE = b"\x00\x01\x00\x00"  # encapsulation header: XCDR1, little endian
 CDR_ACCEPTED = (b"\x00\x01", b"\x00\x07", b"\x00\x09")  # XCDR1 LE, XCDR2 LE (final/delimited): same layout here
@@ -131,6 +144,7 @@ def _set(msg, path: str, val: np.ndarray) -> None:
 
 CMD_CDR, CMD_C = Layout.of(LOW_CMD, c_rules=False), Layout.of(LOW_CMD, c_rules=True)
 STATE_CDR, STATE_C = Layout.of(LOW_STATE, c_rules=False), Layout.of(LOW_STATE, c_rules=True)
+ODOM_CDR = Layout.of(SPORT_MODE_STATE, c_rules=False)
 assert CMD_C.size == 1004 and STATE_C.size == 2092, (CMD_C.size, STATE_C.size)
 
 # -- Unitree's CRC ----------------------------------------------------------------------------
@@ -193,3 +207,21 @@ def decode_lowstate(data: bytes) -> LowState:
     st = LowState()
     STATE_CDR.unpack_into(_body(data, STATE_CDR, "LowState_"), st)
     return st
+
+
+def odometry_state(t_s: float, position, velocity, yaw_speed: float, imu, mode: int = 1) -> SimpleNamespace:
+    """A SportModeState_ as nested namespaces of arrays (unused fields zero), for ``encode_odometry``."""
+    sec = int(t_s)
+    z = np.zeros
+    return SimpleNamespace(
+        stamp=SimpleNamespace(sec=sec, nanosec=int((t_s - sec) * 1e9)), error_code=0,
+        imu_state=SimpleNamespace(quaternion=imu.quaternion, gyroscope=imu.gyroscope,
+                                  accelerometer=imu.accelerometer, rpy=imu.rpy, temperature=0),
+        mode=mode, progress=0.0, gait_type=0, foot_raise_height=0.0, position=np.asarray(position, np.float32),
+        body_height=float(position[2]), velocity=np.asarray(velocity, np.float32), yaw_speed=float(yaw_speed),
+        range_obstacle=z(4), foot_force=z(4), foot_position_body=z(12), foot_speed_body=z(12),
+        path_point=SimpleNamespace(**{n: z(10) for n, _, _ in PATH_POINT}))
+
+
+def encode_odometry(state: SimpleNamespace) -> bytes:
+    return CDR_LE + ODOM_CDR.pack(state).tobytes()

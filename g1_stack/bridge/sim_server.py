@@ -52,7 +52,7 @@ class ServerConfig:
     watchdog_s: float = 0.1
     damping_kd: float = 3.0
     arm_fade_s: float = 0.5
-    odom_hz: float = 50.0  # the robot's rt/odommodestate runs at 500 Hz; here 50 Hz (Python serialiser cost)
+    odom_hz: float = 500.0  # as the robot's rt/odommodestate
     truth_hz: float = 500.0
     start_fsm: int = FSM_START  # balance, ready to walk: SetVelocity works at once, as on a started G1
     log_every_s: float = 5.0
@@ -211,7 +211,7 @@ class SimServer:
         from cyclonedds.pub import DataWriter
         from cyclonedds.topic import Topic
         self._truth_w = DataWriter(dp, Topic(dp, TOPIC_SIM_TRUTH, idl.SimTruth_))
-        self._odom_w = DataWriter(dp, Topic(dp, TOPIC_ODOM, idl.SportModeState_))
+        self._odom_w = BytesWriter(dp, TOPIC_ODOM, idl.SportModeState_)
         stand = ReachController(build_pin_model(), world.joints, world.model, [], 1.0 / self.cfg.rate_hz)
         self.loco = LocoService(stand, start_xy_yaw, self.cfg.start_fsm, walker)
         self.rpc = RpcServer(dp, LOCO_SERVICE, lambda a, p: self.loco.handle(a, p, self.robot.time_s),
@@ -312,23 +312,17 @@ class SimServer:
                                               self.robot.rejected_cmds, self.n.watchdog_trips,
                                               self.robot.clamp_steps))
         if k % max(1, int(round(self.cfg.rate_hz / self.cfg.odom_hz))) == 0:
-            self._odom_w.write(self._odometry(st, d.time))
+            self._odom_w.write(codec.encode_odometry(self._odometry(st, d.time)))
 
-    def _odometry(self, st: LowState, t: float) -> idl.SportModeState_:
+    def _odometry(self, st: LowState, t: float):
+        """The internal controller's leg odometry, as the robot's odometry service reports it."""
         walking = self.loco.walker is not None and self.loco.fsm == FSM_START and self._lowcmd is None
         est = self.loco.walker.estimate if walking else self.loco.stand.estimate
-        q = est.q if est is not None else np.r_[np.zeros(3), 0, 0, 0, 1, np.zeros(29)]
-        R = pin.Quaternion(q[6], *q[3:6]).toRotationMatrix()
-        v = R @ est.v[0:3] if est is not None else np.zeros(3)
-        imu = st.imu_state
-        sec = int(t)
-        return idl.SportModeState_(
-            idl.TimeSpec_(sec, int((t - sec) * 1e9)), 0,
-            idl.GoIMUState_(imu.quaternion.tolist(), imu.gyroscope.tolist(), imu.accelerometer.tolist(),
-                            imu.rpy.tolist(), 0),
-            int(self.loco.fsm != FSM_DAMP), 0.0, 0, 0.0, [float(x) for x in q[0:3]], float(q[2]),
-            [float(x) for x in v], float(imu.gyroscope[2]), [0.0] * 4, [0] * 4, [0.0] * 12, [0.0] * 12,
-            [idl.PathPoint_(0, 0, 0, 0, 0, 0, 0) for _ in range(10)])
+        if est is None:
+            return codec.odometry_state(t, np.zeros(3), np.zeros(3), 0.0, st.imu_state, mode=0)
+        R = pin.Quaternion(est.q[6], *est.q[3:6]).toRotationMatrix()
+        return codec.odometry_state(t, est.q[0:3], R @ est.v[0:3], float(st.imu_state.gyroscope[2]), st.imu_state,
+                                    mode=int(self.loco.fsm != FSM_DAMP))
 
     def _serve_rpc(self) -> None:
         """RPC never stops the physics: a request that breaks the handler is counted and logged."""
