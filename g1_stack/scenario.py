@@ -45,8 +45,11 @@ class PregraspConfig:
     hand: str = "auto"  # auto: the hand on the target's side
     standoff_m: float = 0.08  # palm centre to the object's surface along the approach axis
     palm_above_table_m: float = 0.075  # lowest palm-centre height above the table top
+    target: str = "truth"  # truth: from the object's true pose; vision: the diffusion planner on the head camera
 
     def validate(self, path: str) -> None:
+        if self.target not in ("truth", "vision"):
+            raise ConfigError(f"{path}.target: {self.target!r} is not allowed; allowed: truth, vision")
         if self.hand not in HANDS:
             raise ConfigError(f"{path}.hand: {self.hand!r} is not allowed; allowed: {', '.join(HANDS)}")
         if not 0.0 < self.standoff_m < 0.5:

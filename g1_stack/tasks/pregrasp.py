@@ -70,7 +70,15 @@ def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
     plan_world = build_world(scene, static_objects=True)
     obstacles = [int(g) for k in ("table", "object") for g in plan_world.scene_geoms.get(k, [])]
     robot = make_robot(world, robot_opts, scn.safety)
-    target = pregrasp_target(scene, scn.pregrasp)
+    target = truth_target = pregrasp_target(scene, scn.pregrasp)  # the truth: what success is measured against
+    vision = scn.pregrasp.target == "vision"
+    vision_info = None
+    if vision:
+        from planner.policy import DiffusionPlanner
+
+        from ..sim.camera import HeadCamera
+        planner = DiffusionPlanner()
+        camera = HeadCamera(world.model)
     ctrl = ReachController(build_pin_model(), world.joints, plan_world.model, obstacles, scn.sim.control_dt_s,
                            scn.ik, scn.balance, scn.smoothing)
     contacts = ContactMonitor(world)
@@ -102,6 +110,8 @@ def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
         t_loop = time.perf_counter()
         state = robot.read()
         t = robot.time_s
+        if vision and vision_info is None and t >= scn.sim.stand_before_s:
+            target, vision_info = _look(planner, camera, robot.data, ctrl, plan_world, world, scn, seed)
         if ik_res is None and t >= scn.sim.stand_before_s:
             if not wall_clock:  # simulated time waits for the planner: plan in line, deterministic
                 ik_res = ctrl.plan_reach(target.p_world, target.R_world, target.hand, t)
@@ -151,8 +161,10 @@ def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
     has_truth = truth is not None
     p_palm, R_palm = (_palm_truth(world.model, truth, target.hand) if has_truth
                       else ctrl.palm_estimate(target.hand)[:2])
-    pos_err = float(np.linalg.norm(p_palm - target.p_world))
-    ori_err = rotation_error_rad(target.R_world, R_palm)
+    pos_err = float(np.linalg.norm(p_palm - truth_target.p_world))
+    ori_err = rotation_error_rad(truth_target.R_world, R_palm)
+    if target.hand != truth_target.hand:
+        ori_err = float(np.pi)  # the wrong hand: not the pre-grasp pose
     fell = bool(contacts.fell)
     sim_t = robot.time_s
     success = (pos_err <= scn.success.pos_tol_m and ori_err <= scn.success.ori_tol_rad and contacts.collisions == 0
@@ -191,8 +203,12 @@ def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
         "hand_frame": {"body": hand_body, "site": C.PALM_SITES[target.hand],
                        "pos_in_body_m": list(C.PALM_POS_IN_HAND_M[target.hand]),
                        "quat_in_body_wxyz": list(C.PALM_QUAT_IN_HAND_WXYZ[target.hand])},
-        "target_hand_pos_world_m": [float(x) for x in target.p_world],
-        "target_hand_rot_world": [[float(x) for x in row] for row in target.R_world],
+        "target_source": scn.pregrasp.target,
+        "target_hand_pos_world_m": [float(x) for x in truth_target.p_world],
+        "target_hand_rot_world": [[float(x) for x in row] for row in truth_target.R_world],
+        "commanded_hand_pos_world_m": [float(x) for x in target.p_world],
+        "target_error_m": round(float(np.linalg.norm(target.p_world - truth_target.p_world)), 5),
+        "vision": vision_info.__dict__ if vision_info is not None else None,
         "target_object": {"name": scene.target, "shape": scene.item(scene.target).geoms[0].shape,
                           "pos_world_m": list(scene.item(scene.target).pos)},
     }
@@ -204,6 +220,18 @@ def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
         if video:
             _plot_trace(np.array(trace), target, out / "reach.png")
     return metrics
+
+
+def _look(planner, camera, data, ctrl, plan_world, world, scn, seed):
+    """Render the head camera, plan, lift with the estimated camera pose: the commanded target."""
+    from .vision_target import camera_pose, vision_pregrasp_target
+
+    rgb = camera.rgb(data)  # the robot's camera image (the simulator renders what the sensor sees)
+    q = ctrl.estimate.q
+    T = camera_pose(plan_world.model, world.joints, q)
+    x, y, z, w = q[3:7]
+    yaw = float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+    return vision_pregrasp_target(planner, rgb, T, camera.intrinsics.K, yaw, scn.pregrasp.standoff_m, seed)
 
 
 def _palm_truth(model: mujoco.MjModel, data: mujoco.MjData, hand: str):

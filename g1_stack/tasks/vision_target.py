@@ -1,0 +1,60 @@
+"""The pre-grasp target from the head camera: the diffusion planner's pre-grasp plan, lifted
+with the camera pose from the controller's own forward kinematics (the estimated joint state
+through the robot model, not simulator truth), backed off by the stand-off.
+
+The planner's pre-grasp trajectory ends on the object's surface where the palm's approach
+axis meets it (planner/dataset.py); the palm target is that point minus ``standoff_m`` along
+the approach, which is lateral in the robot's frame (right hand for objects on the right).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from control.kinematics import pin_to_mj_qpos
+from models.g1 import constants as C
+
+from .pregrasp import PreGraspTarget
+
+
+@dataclass
+class VisionInfo:
+    plan_score: float
+    surface_point_world: list
+    plan_ms: float
+
+
+def camera_pose(plan_model: mujoco.MjModel, table, q_est: np.ndarray) -> np.ndarray:
+    """T_world_cam (4x4, MuJoCo camera convention) from the estimated configuration."""
+    d = mujoco.MjData(plan_model)
+    d.qpos[:] = pin_to_mj_qpos(table, q_est, plan_model.nq)
+    mujoco.mj_kinematics(plan_model, d)
+    mujoco.mj_camlight(plan_model, d)
+    cid = plan_model.camera(C.HEAD_CAMERA).id
+    T = np.eye(4)
+    T[:3, :3] = d.cam_xmat[cid].reshape(3, 3)
+    T[:3, 3] = d.cam_xpos[cid]
+    return T
+
+
+def vision_pregrasp_target(planner, rgb: np.ndarray, T_world_cam: np.ndarray, K: np.ndarray, heading_yaw: float,
+                           standoff_m: float, seed: int = 0) -> tuple[PreGraspTarget, VisionInfo]:
+    import time
+
+    from planner.geometry import lift
+
+    t0 = time.perf_counter()
+    plan = planner.plan(rgb, "pregrasp", seed=seed)
+    ms = (time.perf_counter() - t0) * 1e3
+    p_surface = lift(plan.waypoints_px[-1:], plan.depths_m[-1:], T_world_cam, K)[0]
+    fwd = np.array([np.cos(heading_yaw), np.sin(heading_yaw), 0.0])
+    left = np.array([-np.sin(heading_yaw), np.cos(heading_yaw), 0.0])
+    lateral = float((p_surface - T_world_cam[:3, 3]) @ left)
+    hand = "right" if lateral < 0 else "left"
+    approach = left if hand == "right" else -left
+    p = p_surface - standoff_m * approach
+    R = np.column_stack([fwd, approach, np.cross(fwd, approach)])
+    return PreGraspTarget(hand, p, R, approach), VisionInfo(float(plan.score), [float(x) for x in p_surface], ms)

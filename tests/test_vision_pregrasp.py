@@ -1,0 +1,37 @@
+"""Vision pre-grasp: the camera pose the controller computes from its own estimate agrees
+with the simulator's camera, and the planner-in-the-loop reach lands near the true pose."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from control.estimation import LegOdometry
+from control.kinematics import build_pin_model
+from g1_stack.robot.mujoco_backend import MujocoRobot
+from g1_stack.runner import run_one
+from g1_stack.sim.scene import TableParams, generate_scene
+from g1_stack.sim.world import build_world
+from g1_stack.tasks.vision_target import camera_pose
+from models.g1 import constants as C
+
+
+def test_camera_pose_from_the_estimate_matches_the_simulator():
+    scene = generate_scene("table", TableParams(n_distractors=(0, 0)), 5)
+    world = build_world(scene)
+    robot = MujocoRobot(world)
+    odo = LegOdometry(build_pin_model(), world.joints)
+    st = robot.read()
+    odo.reset(st, scene.robot_start_xy_yaw)
+    est = odo.update(st)
+    T = camera_pose(build_world(scene, static_objects=True).model, world.joints, est.q)
+    cid = world.model.camera(C.HEAD_CAMERA).id
+    np.testing.assert_allclose(T[:3, 3], robot.data.cam_xpos[cid], atol=0.01)
+    np.testing.assert_allclose(T[:3, :3], robot.data.cam_xmat[cid].reshape(3, 3), atol=0.01)
+
+
+def test_vision_pregrasp_closed_loop_reaches_near_the_true_pose():
+    m = run_one("scenarios/pregrasp_vision.yaml", 108, None)
+    assert m["target_source"] == "vision" and m["vision"]["plan_ms"] > 0
+    assert not m["fell"] and m["collisions"] == 0
+    assert m["target_error_m"] < 0.03, "the planner's target is within 3 cm of the true pre-grasp pose"
+    assert m["hand_pos_error_m"] < 0.03
