@@ -19,7 +19,7 @@ from .robot.safety import SafetyConfig
 from .config import ConfigError, apply_overrides, from_dict
 from .sim.scene import GENERATORS
 
-TASKS = ("pregrasp", "walk", "follow_path")
+TASKS = ("pregrasp", "walk", "follow_path", "goal_nav", "explore")
 HANDS = ("auto", "left", "right")
 
 
@@ -112,6 +112,27 @@ class PathSpec:
 
 
 @dataclass
+class NavConfig:
+    """Vision navigation (goal_nav, explore): the planner in the loop."""
+
+    planner: str = "diffusion"  # diffusion | gt_attention (baseline) | straight (baseline: line to the true goal)
+    plan_hz: float = 10.0  # of robot time
+    max_duration_s: float = 30.0
+    arrive_m: float = 0.3  # goal_nav ends when the planned goal is this close (own estimate)
+    success_m: float = 0.5  # goal_nav success radius (truth), as in the paper
+    max_off_floor_m: float = 0.25  # plan check: lifted waypoints on the floor plane
+    min_traversability: float = 0.5  # plan check: predicted traversable at each waypoint
+    stop_after_rejects: int = 5
+
+    def validate(self, path: str) -> None:
+        if self.planner not in ("diffusion", "gt_attention", "straight"):
+            raise ConfigError(f"{path}.planner: {self.planner!r} is not allowed; allowed: diffusion, gt_attention, "
+                              f"straight")
+        if not 0.5 <= self.plan_hz <= 50:
+            raise ConfigError(f"{path}.plan_hz: must be in [0.5, 50], got {self.plan_hz}")
+
+
+@dataclass
 class WalkSim:
     stand_before_s: float = 1.0  # standing before the first command
     stand_after_s: float = 2.0  # standing after the last command (metrics include it)
@@ -138,6 +159,7 @@ class Scenario:
     command_limits: CommandLimits = field(default_factory=CommandLimits)
     follower: PathFollowerConfig = field(default_factory=PathFollowerConfig)
     walk_sim: WalkSim = field(default_factory=WalkSim)
+    nav: NavConfig = field(default_factory=NavConfig)
     name: str = ""
 
     def validate(self, path: str) -> None:

@@ -1,8 +1,10 @@
 """Task runners: one closed-loop episode of a scenario, returning its metrics."""
 
+from .navigate import run_navigate
 from .pregrasp import run_pregrasp
 from .walk import run_follow_path, run_walk
 
-TASK_RUNNERS = {"pregrasp": run_pregrasp, "walk": run_walk, "follow_path": run_follow_path}
+TASK_RUNNERS = {"pregrasp": run_pregrasp, "walk": run_walk, "follow_path": run_follow_path,
+                "goal_nav": run_navigate, "explore": run_navigate}
 
-__all__ = ["TASK_RUNNERS", "run_follow_path", "run_pregrasp", "run_walk"]
+__all__ = ["TASK_RUNNERS", "run_follow_path", "run_navigate", "run_pregrasp", "run_walk"]

@@ -77,7 +77,7 @@ def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
         from planner.policy import DiffusionPlanner
 
         from ..sim.camera import HeadCamera
-        planner = DiffusionPlanner()
+        planner = DiffusionPlanner(threads=1)  # beside the controller, one thread (see navigate.py)
         camera = HeadCamera(world.model)
     ctrl = ReachController(build_pin_model(), world.joints, plan_world.model, obstacles, scn.sim.control_dt_s,
                            scn.ik, scn.balance, scn.smoothing)

@@ -1,0 +1,271 @@
+"""Vision navigation, closed loop: the G1 walks where the diffusion planner points.
+
+Per control tick (500 Hz): LowState -> walking controller (own odometry) -> LowCmd. At
+``nav.plan_hz`` of robot time: the head camera image -> ``DiffusionPlanner.plan`` (task
+``goal_nav`` or ``explore``) -> lifted with the camera pose from the controller's own
+kinematics -> checked against the plan's own predictions (every waypoint on the floor plane,
+predicted traversable at its pixel; the paper's check without external sensors) -> the path
+follower -> the ruckig command limiter -> the walker. A rejected plan is counted and the
+previous path kept; with no usable plan for ``nav.stop_after_rejects`` plans in a row the
+robot stops and stands (reported as ``stopped_no_plan``), it never crashes.
+
+``goal_nav`` ends when the planned goal is within ``nav.arrive_m`` of the robot (by its own
+estimate) and the robot stands; success: the true base position within ``nav.success_m`` of
+the goal point of the table the robot faces at the start (``GOAL_STANDOFF_M`` from its
+footprint, on the robot's side, as in the planner's labels), no collision, no fall.
+``explore`` walks for ``nav.max_duration_s``; success: no collision, no fall.
+
+Baselines on the same scenes (``nav.planner``): ``diffusion`` (default), ``gt_attention``
+(the same planner fed the true attention mask), ``straight`` (a straight line to the true goal).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from control.kinematics import build_pin_model
+from control.locomotion.commands import CommandLimiter, PathFollower
+from control.locomotion.walking import WalkingController
+
+from ..robot.factory import RobotOptions, make_robot
+from ..scenario import Scenario
+from ..sim.monitors import ContactMonitor
+from ..sim.scene import generate_scene
+from ..sim.world import build_world
+from .vision_target import camera_pose
+from .walk import _ClearanceToObstacles, _yaw_of
+
+
+def _face_a_table(scene, seed: int):
+    """Turn the robot's start toward the nearest table (jittered): the goal is in view."""
+    tables = [it for it in scene.items if it.kind == "table"]
+    if not tables:
+        raise ValueError("goal_nav needs a scene with a table (scene.kind: room)")
+    x, y, _ = scene.robot_start_xy_yaw
+    t = min(tables, key=lambda it: np.hypot(it.pos[0] - x, it.pos[1] - y))
+    rng = np.random.default_rng([seed, 77])
+    yaw = float(np.arctan2(t.pos[1] - y, t.pos[0] - x) + rng.uniform(-0.2, 0.2))
+    scene.robot_start_xy_yaw = (x, y, yaw)
+    return t
+
+
+def _goal_point(scene, table, start_xy):
+    from planner.dataset import GOAL_STANDOFF_M
+    from planner.geometry import Occupancy
+
+    occ = Occupancy(scene)
+    to_robot = np.asarray(start_xy, float) - np.array(table.pos[:2])
+    to_robot /= max(np.linalg.norm(to_robot), 1e-9)
+    for dist in np.arange(0.05, 2.5, 0.05):
+        p = np.array(table.pos[:2]) + dist * to_robot
+        if occ.clearance(p)[0] >= GOAL_STANDOFF_M:
+            return p
+    return np.array(table.pos[:2]) + 1.0 * to_robot
+
+
+def _check(plan, pts: np.ndarray, cfg) -> str | None:
+    """None if the plan is usable, else why not (judged by the plan's own predictions)."""
+    if not np.all(np.isfinite(pts)):
+        return "non-finite lift"
+    if np.any(np.abs(pts[:, 2]) > cfg.max_off_floor_m):
+        return "waypoint off the floor plane"
+    u = np.clip(np.round(plan.waypoints_px[:, 0]).astype(int), 0, 63)
+    v = np.clip(np.round(plan.waypoints_px[:, 1]).astype(int), 0, 63)
+    if np.min(plan.traversability[v, u]) < cfg.min_traversability:
+        return "waypoint on predicted non-traversable ground"
+    return None
+
+
+def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: bool = False, viewer: bool = False,
+                 robot_opts: RobotOptions | None = None) -> dict:
+    wall0 = time.perf_counter()
+    if robot_opts is not None and robot_opts.backend != "sim":
+        raise ValueError(f"task {scn.task}: runs on the in-process simulator (it renders the head camera)")
+    nav, ws = scn.nav, scn.walk_sim
+    scene = generate_scene(scn.scene.kind, scn.scene.params_obj, seed)
+    goal_nav = scn.task == "goal_nav"
+    table = _face_a_table(scene, seed) if goal_nav else None
+    world = build_world(scene)
+    kin_model = build_world(scene, static_objects=True).model  # the controller's robot model for kinematics
+    robot = make_robot(world, robot_opts, scn.safety)
+    ctrl = WalkingController(build_pin_model(), world.joints, ws.control_dt_s, scn.walking)
+    limiter = CommandLimiter(ws.control_dt_s, scn.command_limits)
+    contacts = ContactMonitor(world)
+    clearance = _ClearanceToObstacles(world)
+    from planner.policy import DiffusionPlanner
+
+    from ..sim.camera import HeadCamera
+    # one torch thread: beside the controller (numpy/BLAS, pinocchio) two threads starve each other on 2 cores
+    planner = DiffusionPlanner(threads=1) if nav.planner != "straight" else None
+    cam = HeadCamera(world.model)
+    K = cam.intrinsics.K
+    start = scene.robot_start_xy_yaw
+    goal_true = _goal_point(scene, table, start[:2]) if goal_nav else None
+    ctrl.reset(robot.read(), start)
+    rec = None
+    if video and out_dir is not None:
+        from ..sim.video import VideoRecorder
+        rec = VideoRecorder(world.model, Path(out_dir) / "video.mp4")
+
+    n_plan = max(1, int(round(1.0 / (nav.plan_hz * ws.control_dt_s))))
+    n_metrics = max(1, int(round(ws.metrics_dt_s / ws.control_dt_s)))
+    follower = None
+    planned_goal = None
+    plans = rejected = rejects_in_row = 0
+    reasons: dict[str, int] = {}
+    plan_ms: list[float] = []
+    frames = []
+    status = "timeout" if goal_nav else "explored"
+    arrived_t = None
+    log_xy, log_plan = [], []
+    loop_wall = 0.0
+    k = 0
+    while robot.time_s < nav.max_duration_s - 1e-9:
+        tl = time.perf_counter()
+        t = robot.time_s
+        state = robot.read()
+        est = ctrl.odometry._last
+        if t >= ws.stand_before_s and k % n_plan == 0 and est is not None and arrived_t is None:
+            xy, yaw = est.q[0:2].copy(), float(_quat_yaw(est.q[3:7]))
+            T = camera_pose(kin_model, world.joints, est.q)
+            t0 = time.perf_counter()
+            if nav.planner == "straight":
+                pts = np.column_stack([np.linspace(xy, goal_true, 8), np.zeros(8)])
+                why = None
+                p = None
+            else:
+                rgb = cam.rgb(robot.data)  # the head camera's image (rendered by the simulator)
+                attn = None
+                if nav.planner == "gt_attention" and goal_nav:
+                    seg = cam.segmentation(robot.data)
+                    attn = np.isin(seg, world.item_geoms[table.name]).astype(np.float32)
+                p = planner.plan(rgb, scn.task, attention=attn, seed=seed * 1000 + plans)
+                from planner.geometry import lift
+                pts = lift(p.waypoints_px, p.depths_m, T, K)
+                why = _check(p, pts, nav)
+                if len(frames) < 4 and plans % 10 == 0:
+                    frames.append((rgb, p.waypoints_px.copy(), p.attention.copy()))
+            plan_ms.append((time.perf_counter() - t0) * 1e3)
+            plans += 1
+            if why is not None:
+                rejected += 1
+                rejects_in_row += 1
+                reasons[why] = reasons.get(why, 0) + 1
+                if rejects_in_row >= nav.stop_after_rejects:
+                    follower = None  # no usable plan: stop and stand
+                    status = "stopped_no_plan"
+            else:
+                rejects_in_row = 0
+                planned_goal = pts[-1, :2]
+                follower = PathFollower(np.vstack([xy[None], pts[:, :2]]), scn.follower)
+                log_plan.append((t, *planned_goal))
+                if goal_nav and np.linalg.norm(planned_goal - xy) < nav.arrive_m:
+                    arrived_t, status = t, "arrived"
+                    follower = None
+        if follower is not None and est is not None:
+            want = follower.command(est.q[0], est.q[1], float(_quat_yaw(est.q[3:7])))
+        else:
+            want = np.zeros(3)
+        ctrl.set_command(*limiter.update(want))
+        robot.write(ctrl.step(state, t))
+        robot.advance(ws.control_dt_s)
+        contacts.update(robot.data)
+        if k % n_metrics == 0:
+            clearance.update(robot.data)
+            log_xy.append(robot.data.qpos[0:2].copy())
+        loop_wall += time.perf_counter() - tl
+        if rec is not None:
+            rec.maybe_capture(robot.data, robot.data.xpos[1])
+        k += 1
+        if contacts.fell:
+            status = "fell"
+            break
+        if arrived_t is not None and ctrl.standing and t - arrived_t > 1.0:
+            break
+    if rec is not None:
+        rec.close()
+    cam.close()
+    xy_end = robot.data.qpos[0:2].copy()
+    fell = bool(contacts.fell)
+    goal_err = float(np.linalg.norm(xy_end - goal_true)) if goal_nav else None
+    if goal_nav:
+        success = bool(not fell and contacts.collisions == 0 and goal_err <= nav.success_m)
+    else:
+        success = bool(not fell and contacts.collisions == 0)
+    sim_t = robot.time_s
+    metrics = {
+        "scenario": scn.name, "task": scn.task, "seed": seed, "planner": nav.planner, "success": success,
+        "status": status, "fell": fell, "collisions": contacts.collisions,
+        "min_clearance_m": round(clearance.min_clearance_m, 4),
+        "goal_error_m": None if goal_err is None else round(goal_err, 4),
+        "goal_true_xy": None if goal_true is None else [float(v) for v in goal_true],
+        "planned_goal_xy": None if planned_goal is None else [float(v) for v in planned_goal],
+        "goal_table": table.name if table is not None else None,
+        "distance_m": round(float(np.sum(np.linalg.norm(np.diff(np.array(log_xy), axis=0), axis=1))), 3)
+        if len(log_xy) > 1 else 0.0,
+        "plans": plans, "plans_rejected": rejected, "reject_reasons": reasons,
+        "plan_ms_mean": round(float(np.mean(plan_ms)), 2) if plan_ms else None,
+        "plan_hz_sim": nav.plan_hz,
+        "real_time_factor": round(sim_t / max(loop_wall, 1e-9), 3),
+        "wall_time_s": round(time.perf_counter() - wall0, 3), "sim_time_s": round(sim_t, 3),
+        "collision_events": [e.as_dict() for e in contacts.events[:20]],
+        "safety": robot.report() if hasattr(robot, "report") else None,
+        "start_xy_yaw": [float(v) for v in start],
+    }
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
+        np.savez(out / "trace.npz", xy=np.array(log_xy), plans=np.array(log_plan))
+        _plot(scene, np.array(log_xy), np.array(log_plan), goal_true, frames, out / "nav.png")
+    return metrics
+
+
+def _quat_yaw(q_xyzw) -> float:
+    x, y, z, w = q_xyzw
+    return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+
+
+def _plot(scene, xy, plans, goal, frames, path: Path) -> None:
+    """Bird's-eye trajectory with obstacles and planned goals, and camera frames with the plan."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
+
+    n = 1 + len(frames)
+    fig, ax = plt.subplots(1, n, figsize=(4 * n, 4))
+    ax = np.atleast_1d(ax)
+    a = ax[0]
+    for it in scene.items:
+        if it.kind in ("table", "obstacle", "wall"):
+            for g in it.geoms:
+                hx, hy = (g.size[0], g.size[1]) if g.shape == "box" else (g.size[0], g.size[0])
+                c, s = np.cos(it.yaw_rad), np.sin(it.yaw_rad)
+                px = it.pos[0] + c * g.pos[0] - s * g.pos[1]
+                py = it.pos[1] + s * g.pos[0] + c * g.pos[1]
+                a.add_patch(Rectangle((px - hx, py - hy), 2 * hx, 2 * hy, angle=0.0, color="0.6"))
+    if len(xy):
+        a.plot(xy[:, 0], xy[:, 1], "b-", label="base (truth)")
+    if len(plans):
+        a.plot(plans[:, 1], plans[:, 2], "g.", ms=3, label="planned goals")
+    if goal is not None:
+        a.plot(goal[0], goal[1], "r*", ms=12, label="true goal")
+    a.set_aspect("equal")
+    a.legend(fontsize=7)
+    a.set_title("bird's-eye view")
+    for i, (rgb, px, attn) in enumerate(frames):
+        b = ax[i + 1]
+        b.imshow(rgb)
+        b.imshow(attn, alpha=0.35, cmap="magma")
+        b.plot(px[:, 0], px[:, 1], "c.-")
+        b.set_title(f"head camera, plan {i * 10}")
+        b.axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
