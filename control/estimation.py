@@ -33,9 +33,18 @@ class LegOdometry:
     The contact schedule comes from the controller (``set_contacts``): standing, both soles
     are anchored; walking, the stance sole is. A sole that lands is anchored at its estimated
     position, on the floor plane (``floor_z``).
+
+    What is anchored is one point of each sole, ``contact_point[side]`` (in the sole frame, on
+    the sole plane; default the sole centre): the point that stays where it landed. A walking
+    stance foot does not stay still as a whole: the swing leg's reaction moment yaws it by
+    ~0.1-0.2 rad every step about its front inner corner (the ball of the foot, where the
+    ankle strategy puts the centre of pressure), and anchoring the sole centre turns every such
+    rotation into a base translation (see control/locomotion/README.md). The measured foot
+    orientation (IMU + encoders) then accounts for the rotation about the anchored point.
     """
 
-    def __init__(self, model: pin.Model, table: JointTable):
+    def __init__(self, model: pin.Model, table: JointTable,
+                 contact_point: dict[str, np.ndarray] | None = None):
         self.model = model
         self.data = model.createData()
         self.table = table
@@ -44,6 +53,9 @@ class LegOdometry:
         self._slots = table.motor
         self.floor_z = 0.0
         self._last: BaseEstimate | None = None
+        self.contact_point = {s: np.zeros(3) for s in ("left", "right")}
+        for side, p in (contact_point or {}).items():
+            self.contact_point[side] = np.asarray(p, float).reshape(3)
 
     def joint_state(self, state) -> tuple[np.ndarray, np.ndarray]:
         ms = state.motor_state
@@ -55,7 +67,7 @@ class LegOdometry:
         quat = np.asarray(state.imu_state.quaternion, dtype=float)
         q = joints_to_pin(self.table, q_m, np.zeros(3), quat)
         pin.framesForwardKinematics(self.model, self.data, q)
-        soles = {s: self.data.oMf[f].translation.copy() for s, f in self._sole_ids.items()}
+        soles = {s: self._point_world(s, np.zeros(3)) for s in self._sole_ids}
         x, y, _ = start_xy_yaw
         z = floor_z - min(p[2] for p in soles.values())
         self.floor_z = floor_z
@@ -69,7 +81,7 @@ class LegOdometry:
             elif self._anchor[side] is None:
                 if self._last is None:
                     raise RuntimeError("LegOdometry: a sole can only land after an update()")
-                p = self._last_sole_world(side)
+                p = self._point_world(side, self._last.q[0:3])
                 self._anchor[side] = np.array([p[0], p[1], self.floor_z])  # the sole lands on the floor
         if all(a is None for a in self._anchor.values()):
             raise ValueError("LegOdometry needs at least one sole in contact")
@@ -80,6 +92,11 @@ class LegOdometry:
 
     def _last_sole_world(self, side: str) -> np.ndarray:
         return self.data.oMf[self._sole_ids[side]].translation + self._last.q[0:3]
+
+    def _point_world(self, side: str, base: np.ndarray) -> np.ndarray:
+        """The anchored point of a sole in the world, from the current kinematics and ``base``."""
+        M = self.data.oMf[self._sole_ids[side]]
+        return M.translation + M.rotation @ self.contact_point[side] + base
 
     def update(self, state) -> BaseEstimate:
         if all(a is None for a in self._anchor.values()):
@@ -101,8 +118,10 @@ class LegOdometry:
             anchor = self._anchor[side]
             if anchor is None:
                 continue
-            p_base += anchor - d.oMf[f].translation
-            v_base_world -= pin.getFrameVelocity(m, d, f, pin.LOCAL_WORLD_ALIGNED).linear
+            r = d.oMf[f].rotation @ self.contact_point[side]
+            p_base += anchor - (d.oMf[f].translation + r)
+            vf = pin.getFrameVelocity(m, d, f, pin.LOCAL_WORLD_ALIGNED)
+            v_base_world -= vf.linear + np.cross(vf.angular, r)
             n += 1
         p_base /= n
         v_base_world /= n

@@ -64,6 +64,10 @@ class WalkingConfig:
     step_adjust_from: float = 0.15  # fraction of the swing before which the target is not moved
     step_adjust_until: float = 0.6  # fraction of the swing after which the target freezes
     max_step_adjust_m: float = 0.08
+    # leg odometry: the point of the stance sole that stays put, (forward of the sole centre, towards the other
+    # foot) [m]: the ball of the foot, about which the stance foot yaws every step (measured, see README); (0, 0)
+    # anchors the sole centre
+    odom_contact_point_m: tuple = (0.07, 0.025)
     leg_kp: tuple = (200.0, 200.0, 100.0, 250.0, 80.0, 60.0)  # hip p/r/y, knee, ankle p/r
     leg_kd: tuple = (15.0, 15.0, 5.0, 8.0, 2.0, 1.5)
     gait: G.GaitParams = field(default_factory=G.GaitParams)
@@ -88,7 +92,8 @@ class WalkingController:
         self.d = pin_model.createData()
         self.table = table
         self.dt = control_dt_s
-        self.odometry = LegOdometry(pin_model, table)
+        cx, cy = cfg.odom_contact_point_m
+        self.odometry = LegOdometry(pin_model, table, {"left": (cx, -cy, 0.0), "right": (cx, cy, 0.0)})
         self.ik_model = ik_model if ik_model is not None else build_ik_model()
         self.ik = WalkingIK(self.ik_model, cfg.ik)
         self.mass = float(pin.computeTotalMass(pin_model))
