@@ -41,10 +41,15 @@ class LegOdometry:
     ankle strategy puts the centre of pressure), and anchoring the sole centre turns every such
     rotation into a base translation (see control/locomotion/README.md). The measured foot
     orientation (IMU + encoders) then accounts for the rotation about the anchored point.
+
+    The base velocity is that of the sole centre's contact unless ``velocity_at_contact`` (the
+    anchored point's): the walking controller's DCM feedback was tuned on the former, and with
+    the latter its stance feet yaw more (11 -> 17 deg per step at 0.3 m/s, walk_sequence's yaw
+    tracking 0.137 -> 0.158 rad/s).
     """
 
     def __init__(self, model: pin.Model, table: JointTable,
-                 contact_point: dict[str, np.ndarray] | None = None):
+                 contact_point: dict[str, np.ndarray] | None = None, velocity_at_contact: bool = False):
         self.model = model
         self.data = model.createData()
         self.table = table
@@ -53,6 +58,7 @@ class LegOdometry:
         self._slots = table.motor
         self.floor_z = 0.0
         self._last: BaseEstimate | None = None
+        self.velocity_at_contact = velocity_at_contact
         self.contact_point = {s: np.zeros(3) for s in ("left", "right")}
         for side, p in (contact_point or {}).items():
             self.contact_point[side] = np.asarray(p, float).reshape(3)
@@ -121,7 +127,7 @@ class LegOdometry:
             r = d.oMf[f].rotation @ self.contact_point[side]
             p_base += anchor - (d.oMf[f].translation + r)
             vf = pin.getFrameVelocity(m, d, f, pin.LOCAL_WORLD_ALIGNED)
-            v_base_world -= vf.linear + np.cross(vf.angular, r)
+            v_base_world -= vf.linear + (np.cross(vf.angular, r) if self.velocity_at_contact else 0.0)
             n += 1
         p_base /= n
         v_base_world /= n

@@ -65,9 +65,10 @@ class WalkingConfig:
     step_adjust_until: float = 0.6  # fraction of the swing after which the target freezes
     max_step_adjust_m: float = 0.08
     # leg odometry: the point of the stance sole that stays put, (forward of the sole centre, towards the other
-    # foot) [m]: the ball of the foot, about which the stance foot yaws every step (measured, see README); (0, 0)
+    # foot) [m]: the front inner contact sphere of the sole (ankle-roll frame (0.12, +-0.03)), about which the stance
+    # foot yaws every step (measured, see README); (0, 0)
     # anchors the sole centre
-    odom_contact_point_m: tuple = (0.07, 0.025)
+    odom_contact_point_m: tuple = (0.085, 0.03)
     leg_kp: tuple = (200.0, 200.0, 100.0, 250.0, 80.0, 60.0)  # hip p/r/y, knee, ankle p/r
     leg_kd: tuple = (15.0, 15.0, 5.0, 8.0, 2.0, 1.5)
     gait: G.GaitParams = field(default_factory=G.GaitParams)
