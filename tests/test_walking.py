@@ -186,14 +186,14 @@ def _seg_dist(p, a, b):
 # ---------------------------------------------------------------- closed loop (ground truth checks)
 
 
-def _walk(world, cmd, walk_s, stand_s=1.0, after_s=1.5):
+def _walk(world, cmd, walk_s, stand_s=1.0, after_s=1.5, cfg=None):
     from control.kinematics import build_pin_model
     from control.locomotion.walking import WalkingController
     from g1_stack.robot.mujoco_backend import MujocoRobot
     from g1_stack.sim.monitors import ContactMonitor
 
     robot = MujocoRobot(world)
-    ctrl = WalkingController(build_pin_model(), world.joints, 0.002)
+    ctrl = WalkingController(build_pin_model(), world.joints, 0.002, cfg)
     mon = ContactMonitor(world)
     ctrl.reset(robot.read(), world.scene.robot_start_xy_yaw)
     x0 = robot.data.qpos[:3].copy()
@@ -207,7 +207,9 @@ def _walk(world, cmd, walk_s, stand_s=1.0, after_s=1.5):
         mon.update(robot.data)
         if robot.tick % 10 == 0:
             w, x, y, z = robot.data.qpos[3:7]
-            log.append((robot.time_s, *robot.data.qpos[:2], np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))))
+            est = ctrl.odometry._last.q
+            log.append((robot.time_s, *robot.data.qpos[:2], np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)),
+                        *est[:2]))
         if mon.fell:
             break
     return robot, ctrl, mon, x0, np.array(log)
@@ -216,7 +218,7 @@ def _walk(world, cmd, walk_s, stand_s=1.0, after_s=1.5):
 def _mean_velocity(log, t0, t1):
     a = np.argmin(np.abs(log[:, 0] - t0))
     b = np.argmin(np.abs(log[:, 0] - t1))
-    return (log[b, 1:] - log[a, 1:]) / (log[b, 0] - log[a, 0])
+    return (log[b, 1:4] - log[a, 1:4]) / (log[b, 0] - log[a, 0])
 
 
 def test_walks_forward_at_the_commanded_speed_and_stops(flat_world):
@@ -228,6 +230,18 @@ def test_walks_forward_at_the_commanded_speed_and_stops(flat_world):
     assert ctrl.standing  # stopped and standing at the end
     assert np.linalg.norm(robot.data.qvel[:2]) < 0.1
     assert mon.max_tilt_rad < 0.15
+
+
+def test_leg_odometry_drift_while_walking_forward(flat_world):
+    """The controller's leg odometry (LowState + its contact schedule) against ground truth over
+    3 s of a 0.3 m/s command (0.54 m, 5 steps): the stance foot yaws ~0.2 rad per step about its
+    front inner contact, and anchoring the sole centre (``odom_contact_point_m=(0, 0)``, the old
+    estimator) drifted 0.025 m here (~5 mm per step); anchoring that contact, 0.0045 m."""
+    _, ctrl, mon, _, log = _walk(flat_world, (0.3, 0.0, 0.0), 3.0, after_s=0.0)
+    assert not mon.fell and ctrl.steps >= 5
+    err = np.linalg.norm(log[:, 4:6] - log[:, 1:3], axis=1)
+    assert np.linalg.norm(log[-1, 1:3] - log[0, 1:3]) > 0.4  # it did walk
+    assert err.max() < 0.012, err.max()
 
 
 def test_walks_sideways_and_turns(flat_world):
