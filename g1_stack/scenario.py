@@ -118,7 +118,9 @@ class NavConfig:
     planner: str = "diffusion"  # diffusion | gt_attention (baseline) | straight (baseline: line to the true goal)
     plan_hz: float = 10.0  # of robot time
     max_duration_s: float = 30.0
-    arrive_m: float = 0.3  # goal_nav ends when the planned goal is this close (own estimate)
+    arrive_m: float = 0.15  # goal_nav ends this close to the (frozen) goal estimate, by the robot's own estimate
+    freeze_m: float = 1.0  # the goal estimate is frozen once this close
+    goal_filter_n: int = 5  # the goal estimate: median of the last n planned goals
     success_m: float = 0.5  # goal_nav success radius (truth), as in the paper
     max_off_floor_m: float = 0.25  # plan check: lifted waypoints on the floor plane
     min_traversability: float = 0.5  # plan check: predicted traversable at each waypoint

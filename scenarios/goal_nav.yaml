@@ -4,5 +4,5 @@
 task: goal_nav
 description: "walk to the table the planner's attention picks; within 0.5 m, no collision"
 scene: {kind: room}
-nav: {planner: diffusion, plan_hz: 10, max_duration_s: 30, arrive_m: 0.3, success_m: 0.5}
+nav: {planner: diffusion, plan_hz: 10, max_duration_s: 30, freeze_m: 1.0, arrive_m: 0.15, success_m: 0.5}
 follower: {cruise_speed_m_s: 0.25, goal_tolerance_m: 0.1}

@@ -9,8 +9,10 @@ follower -> the ruckig command limiter -> the walker. A rejected plan is counted
 previous path kept; with no usable plan for ``nav.stop_after_rejects`` plans in a row the
 robot stops and stands (reported as ``stopped_no_plan``), it never crashes.
 
-``goal_nav`` ends when the planned goal is within ``nav.arrive_m`` of the robot (by its own
-estimate) and the robot stands; success: the true base position within ``nav.success_m`` of
+``goal_nav``: the goal estimate is the median of the last ``nav.goal_filter_n`` planned goals;
+once it is within ``nav.freeze_m`` of the robot it is frozen (the planner's labels start 0.9 m
+from the goal; closer, the camera sees mostly the table) and walked to; the run ends when the
+robot (by its own estimate) is within ``nav.arrive_m`` of it and stands; success: the true base position within ``nav.success_m`` of
 the goal point of the table the robot faces at the start (``GOAL_STANDOFF_M`` from its
 footprint, on the robot's side, as in the planner's labels), no collision, no fall.
 ``explore`` walks for ``nav.max_duration_s``; success: no collision, no fall.
@@ -114,7 +116,8 @@ def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
     n_plan = max(1, int(round(1.0 / (nav.plan_hz * ws.control_dt_s))))
     n_metrics = max(1, int(round(ws.metrics_dt_s / ws.control_dt_s)))
     follower = None
-    planned_goal = None
+    planned_goal = frozen_goal = None
+    recent_goals: list[np.ndarray] = []
     plans = rejected = rejects_in_row = 0
     reasons: dict[str, int] = {}
     plan_ms: list[float] = []
@@ -129,7 +132,7 @@ def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
         t = robot.time_s
         state = robot.read()
         est = ctrl.odometry._last
-        if t >= ws.stand_before_s and k % n_plan == 0 and est is not None and arrived_t is None:
+        if t >= ws.stand_before_s and k % n_plan == 0 and est is not None and arrived_t is None and frozen_goal is None:
             xy, yaw = est.q[0:2].copy(), float(_quat_yaw(est.q[3:7]))
             T = camera_pose(kin_model, world.joints, est.q)
             t0 = time.perf_counter()
@@ -158,14 +161,22 @@ def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
                 if rejects_in_row >= nav.stop_after_rejects:
                     follower = None  # no usable plan: stop and stand
                     status = "stopped_no_plan"
-            else:
+            elif frozen_goal is None:
                 rejects_in_row = 0
-                planned_goal = pts[-1, :2]
-                follower = PathFollower(np.vstack([xy[None], pts[:, :2]]), scn.follower)
-                log_plan.append((t, *planned_goal))
-                if goal_nav and np.linalg.norm(planned_goal - xy) < nav.arrive_m:
-                    arrived_t, status = t, "arrived"
-                    follower = None
+                recent_goals.append(pts[-1, :2])
+                planned_goal = np.median(np.array(recent_goals[-nav.goal_filter_n:]), axis=0)
+                log_plan.append((t, *pts[-1, :2]))
+                if goal_nav and np.linalg.norm(planned_goal - xy) < nav.freeze_m:
+                    # near the goal the camera sees mostly the table; the planner's labels start
+                    # 0.9 m out, so the goal estimate is frozen here and walked to
+                    frozen_goal = planned_goal.copy()
+                    follower = PathFollower(np.vstack([xy[None], frozen_goal[None]]), scn.follower)
+                else:
+                    follower = PathFollower(np.vstack([xy[None], pts[:, :2]]), scn.follower)
+        if frozen_goal is not None and arrived_t is None and est is not None and \
+                np.linalg.norm(est.q[0:2] - frozen_goal) < nav.arrive_m:
+            arrived_t, status = t, "arrived"
+            follower = None
         if follower is not None and est is not None:
             want = follower.command(est.q[0], est.q[1], float(_quat_yaw(est.q[3:7])))
         else:
