@@ -1,0 +1,47 @@
+"""Planner-in-the-loop navigation: the plan check (the paper's check with the plan's own
+predictions), a short closed-loop run, and what happens when no plan is usable."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from g1_stack.runner import run_one
+from g1_stack.scenario import NavConfig
+from g1_stack.tasks.navigate import _check
+
+
+def _plan(trav_value: float = 1.0):
+    px = np.column_stack([np.linspace(32, 32, 8), np.linspace(60, 30, 8)])
+    return SimpleNamespace(waypoints_px=px, traversability=np.full((64, 64), trav_value))
+
+
+def test_plan_check_rejects_off_floor_untraversable_and_nonfinite():
+    cfg = NavConfig()
+    on_floor = np.column_stack([np.linspace(0.5, 2.0, 8), np.zeros(8), np.zeros(8)])
+    assert _check(_plan(), on_floor, cfg) is None
+    up = on_floor.copy()
+    up[-1, 2] = 0.6  # a waypoint on a table top
+    assert "off the floor" in _check(_plan(), up, cfg)
+    assert "non-traversable" in _check(_plan(0.2), on_floor, cfg)
+    nan = on_floor.copy()
+    nan[3, 0] = np.nan
+    assert "non-finite" in _check(_plan(), nan, cfg)
+
+
+def test_goal_nav_closed_loop_walks_toward_the_table():
+    m = run_one("scenarios/goal_nav.yaml", 100, None, ["nav.max_duration_s=4.0"])
+    assert not m["fell"] and m["collisions"] == 0
+    assert m["plans"] >= 25, "about 10 Hz of robot time after the 1 s stand"
+    assert m["distance_m"] > 0.3, "it walks where the planner points"
+    start = np.array(m["start_xy_yaw"][:2])
+    goal = np.array(m["goal_true_xy"])
+    assert m["goal_error_m"] < np.linalg.norm(goal - start), "closer to the goal than at the start"
+
+
+def test_no_usable_plan_stops_and_stands_without_crashing():
+    m = run_one("scenarios/goal_nav.yaml", 100, None, ["nav.max_duration_s=3.0", "nav.min_traversability=1.01"])
+    assert m["status"] == "stopped_no_plan"
+    assert m["plans_rejected"] == m["plans"] > 0
+    assert not m["fell"] and m["distance_m"] < 0.15, "the robot stays where it is"
