@@ -167,6 +167,15 @@ def _cmd_planner_bench(a) -> int:
     return 0
 
 
+def _cmd_report(a) -> int:
+    from .report import report
+
+    path = report([Path(d) for d in a.dirs], Path(a.out) if a.out else None)
+    print(path.read_text().split("\n\n![errors]")[0])
+    print(f"wrote {path}")
+    return 0
+
+
 def _cmd_sim_server(a) -> int:
     from .bridge.server_cli import serve
 
@@ -206,6 +215,11 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     v.add_argument("--jobs", type=int, default=None, help="worker processes (default: min(cores, 2))")
     v.set_defaults(fn=_cmd_validate)
+
+    rp = sub.add_parser("report", help="Markdown report of validate outputs (several dirs: one table)")
+    rp.add_argument("dirs", nargs="+", help="validate output directories (e.g. the planner and its baselines)")
+    rp.add_argument("--out", default="", help="where report.md goes (default: the first directory)")
+    rp.set_defaults(fn=_cmd_report)
 
     s = sub.add_parser("sweep", help="grid over settings; writes OUT/sweep.csv and OUT/sweep.png")
     s.add_argument("scenario")

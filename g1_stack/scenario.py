@@ -121,6 +121,7 @@ class NavConfig:
     arrive_m: float = 0.15  # goal_nav ends this close to the (frozen) goal estimate, by the robot's own estimate
     freeze_m: float = 1.0  # the goal estimate is frozen once this close
     goal_filter_n: int = 5  # the goal estimate: median of the last n planned goals
+    stop_short_m: float = 0.2  # stop this far before the frozen goal estimate (its error is ~0.2 m; the table is behind it)
     success_m: float = 0.5  # goal_nav success radius (truth), as in the paper
     max_off_floor_m: float = 0.25  # plan check: lifted waypoints on the floor plane
     min_traversability: float = 0.5  # plan check: predicted traversable at each waypoint

@@ -169,7 +169,8 @@ def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
                 if goal_nav and np.linalg.norm(planned_goal - xy) < nav.freeze_m:
                     # near the goal the camera sees mostly the table; the planner's labels start
                     # 0.9 m out, so the goal estimate is frozen here and walked to
-                    frozen_goal = planned_goal.copy()
+                    away = xy - planned_goal
+                    frozen_goal = planned_goal + nav.stop_short_m * away / max(np.linalg.norm(away), 1e-9)
                     follower = PathFollower(np.vstack([xy[None], frozen_goal[None]]), scn.follower)
                 else:
                     follower = PathFollower(np.vstack([xy[None], pts[:, :2]]), scn.follower)
