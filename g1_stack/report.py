@@ -98,14 +98,17 @@ def _hist(data, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 3.5))
+    drawn = False
     for d, rows in data:
         key = next((k for k in ERROR_KEYS if rows[0].get(k) is not None), None)
         if key is None:
             continue
         e = [r[key] for r in rows if r.get(key) is not None]
         ax.hist(e, bins=15, alpha=0.5, label=f"{d.name} ({key})")
+        drawn = True
     ax.set(xlabel="error [m]", ylabel="seeds", title="final error per seed")
-    ax.legend(fontsize=7)
+    if drawn:
+        ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
