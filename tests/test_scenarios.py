@@ -66,7 +66,7 @@ def test_malformed_scenarios_name_the_field_and_allowed_values(tmp_path, text, m
 
 
 def test_overrides_apply_and_are_validated():
-    path = SCENARIOS[0]
+    path = Path(__file__).resolve().parents[1] / "scenarios" / "pregrasp_table.yaml"
     s = load_scenario(path, ["ik.hand_position_cost=7", "scene.params.n_distractors=[1, 1]"])
     assert s.ik.hand_position_cost == 7.0
     with pytest.raises(ScenarioError, match="ik: unknown field 'nope'"):
