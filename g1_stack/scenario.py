@@ -125,6 +125,7 @@ class NavConfig:
     success_m: float = 0.5  # goal_nav success radius (truth), as in the paper
     max_off_floor_m: float = 0.25  # plan check: lifted waypoints on the floor plane
     min_traversability: float = 0.5  # plan check: predicted traversable at each waypoint
+    footprint_half_width_m: float = 0.25  # plan check: and this far either side of the path (0: off)
     stop_after_rejects: int = 5
 
     def validate(self, path: str) -> None:

@@ -69,8 +69,10 @@ def _goal_point(scene, table, start_xy):
     return np.array(table.pos[:2]) + 1.0 * to_robot
 
 
-def _check(plan, pts: np.ndarray, cfg) -> str | None:
-    """None if the plan is usable, else why not (judged by the plan's own predictions)."""
+def _check(plan, pts: np.ndarray, cfg, T_world_cam: np.ndarray | None = None, K: np.ndarray | None = None) -> str | None:
+    """None if the plan is usable, else why not (judged by the plan's own predictions): every
+    waypoint on the floor plane and predicted traversable, and (given the camera) the robot's
+    footprint too: points ``footprint_half_width_m`` either side of the path, where in view."""
     if not np.all(np.isfinite(pts)):
         return "non-finite lift"
     if np.any(np.abs(pts[:, 2]) > cfg.max_off_floor_m):
@@ -79,6 +81,19 @@ def _check(plan, pts: np.ndarray, cfg) -> str | None:
     v = np.clip(np.round(plan.waypoints_px[:, 1]).astype(int), 0, 63)
     if np.min(plan.traversability[v, u]) < cfg.min_traversability:
         return "waypoint on predicted non-traversable ground"
+    if T_world_cam is not None and cfg.footprint_half_width_m > 0:
+        from planner.geometry import project
+
+        d = np.diff(pts[:, :2], axis=0)
+        n = np.column_stack([-d[:, 1], d[:, 0]]) / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+        mid = 0.5 * (pts[1:, :2] + pts[:-1, :2])
+        side = np.vstack([mid + cfg.footprint_half_width_m * n, mid - cfg.footprint_half_width_m * n])
+        px, depth = project(np.column_stack([side, np.zeros(len(side))]), T_world_cam, K)
+        seen = (depth > 0.1) & np.all((px >= 0) & (px <= 63), axis=1)
+        if seen.any():
+            uu, vv = np.round(px[seen]).astype(int).T
+            if np.min(plan.traversability[vv, uu]) < cfg.min_traversability:
+                return "robot footprint on predicted non-traversable ground"
     return None
 
 
@@ -149,7 +164,7 @@ def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
                 p = planner.plan(rgb, scn.task, attention=attn, seed=seed * 1000 + plans)
                 from planner.geometry import lift
                 pts = lift(p.waypoints_px, p.depths_m, T, K)
-                why = _check(p, pts, nav)
+                why = _check(p, pts, nav, T, K)
                 if len(frames) < 4 and plans % 10 == 0:
                     frames.append((rgb, p.waypoints_px.copy(), p.attention.copy()))
             plan_ms.append((time.perf_counter() - t0) * 1e3)
