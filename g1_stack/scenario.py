@@ -127,11 +127,14 @@ class NavConfig:
     min_traversability: float = 0.5  # plan check: predicted traversable at each waypoint
     footprint_half_width_m: float = 0.25  # plan check: and this far either side of the path (0: off)
     stop_after_rejects: int = 5
+    on_reject: str = "stop"  # stop: slow to a stand until a plan passes; keep: follow the previous path
 
     def validate(self, path: str) -> None:
         if self.planner not in ("diffusion", "gt_attention", "straight"):
             raise ConfigError(f"{path}.planner: {self.planner!r} is not allowed; allowed: diffusion, gt_attention, "
                               f"straight")
+        if self.on_reject not in ("stop", "keep"):
+            raise ConfigError(f"{path}.on_reject: {self.on_reject!r} is not allowed; allowed: stop, keep")
         if not 0.5 <= self.plan_hz <= 50:
             raise ConfigError(f"{path}.plan_hz: must be in [0.5, 50], got {self.plan_hz}")
 

@@ -43,6 +43,7 @@ class WalkingConfig:
 
     com_height_m: float = 0.66
     com_height_rate_m_s: float = 0.05
+    arm_abduction_rad: float = 0.0  # shoulder roll outward beyond the stand pose (0.12 and 0.25 made walk_sequence fall)
     step_height_m: float = 0.06
     preview_dt_s: float = 0.01
     preview_horizon_s: float = 1.6
@@ -130,7 +131,10 @@ class WalkingController:
         self.preview = LipmPreview(self.gains, c[:2])
         self.com_z = float(c[2])
         q_mj = pin_to_mj_qpos(self.table, est.q, self.ik_model.nq)
-        self.ik.reset(q_mj)
+        posture = q_mj.copy()  # arms held a little away from the thighs, which swing past the hands
+        for name, sign in (("left_shoulder_roll_joint", 1.0), ("right_shoulder_roll_joint", -1.0)):
+            posture[self.ik_model.joint(name).qposadr[0]] += sign * self.cfg.arm_abduction_rad
+        self.ik.reset(q_mj, posture)
         self.steps = 0
         self.swing_offset = np.zeros(2)
         self.e_xi_last = np.zeros(2)

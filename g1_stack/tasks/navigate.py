@@ -6,8 +6,9 @@ Per control tick (500 Hz): LowState -> walking controller (own odometry) -> LowC
 kinematics -> checked against the plan's own predictions (every waypoint on the floor plane,
 predicted traversable at its pixel; the paper's check without external sensors) -> the path
 follower -> the ruckig command limiter -> the walker. A rejected plan is counted and the
-previous path kept; with no usable plan for ``nav.stop_after_rejects`` plans in a row the
-robot stops and stands (reported as ``stopped_no_plan``), it never crashes.
+robot slows to a stand until a plan passes (``nav.on_reject: stop``; ``keep`` follows the
+previous path instead); with no usable plan for ``nav.stop_after_rejects`` plans in a row the
+run is reported as ``stopped_no_plan`` (the robot stands); it never crashes.
 
 ``goal_nav``: the goal estimate is the median of the last ``nav.goal_filter_n`` planned goals;
 once it is within ``nav.freeze_m`` of the robot it is frozen (the planner's labels start 0.9 m
@@ -173,8 +174,9 @@ def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
                 rejected += 1
                 rejects_in_row += 1
                 reasons[why] = reasons.get(why, 0) + 1
+                if nav.on_reject == "stop" or rejects_in_row >= nav.stop_after_rejects:
+                    follower = None  # no usable plan: slow to a stand until one comes
                 if rejects_in_row >= nav.stop_after_rejects:
-                    follower = None  # no usable plan: stop and stand
                     status = "stopped_no_plan"
             elif frozen_goal is None:
                 rejects_in_row = 0
