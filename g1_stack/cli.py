@@ -61,6 +61,13 @@ def _cmd_sweep(a) -> int:
 
 
 def _cmd_bench(a) -> int:
+    if a.what == "closed-loop":
+        from .bench import format_closed_loop_bench, run_closed_loop_bench
+
+        res = run_closed_loop_bench(Path(a.out))
+        print(format_closed_loop_bench(res))
+        print(f"wrote {Path(a.out) / 'closed_loop_bench.json'}")
+        return 0
     if a.what == "walking":
         from .tasks.walk_bench import format_walking_bench, run_walking_bench
 
@@ -231,7 +238,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(fn=_cmd_sweep)
 
     b = sub.add_parser("bench", help="timings and real-time factors: the stack (default) or the DDS bridge")
-    b.add_argument("what", nargs="?", default="stack", choices=("stack", "bridge", "walking"))
+    b.add_argument("what", nargs="?", default="stack", choices=("stack", "bridge", "walking", "closed-loop"))
     b.add_argument("--quick", action="store_true", help="walking: a short smoke version of the ladder")
     b.add_argument("--out", default="runs/bench")
     b.add_argument("--seconds", type=float, default=5.0, help="bridge: seconds of traffic per measurement")
