@@ -134,6 +134,29 @@ def test_arm_sdk_moves_an_arm_with_weight_blending(srv):
     assert latest_truth(srv).qpos[2] > 0.7
 
 
+def test_arm_sdk_as_unitree_examples_send_it_arms_only_no_mode_machine(srv):
+    """Unitree's arm_sdk examples fill only the arm joints (mode, mode_machine left 0)."""
+    reset(srv)
+    w = DataWriter(srv.dp, Topic(srv.dp, TOPIC_ARM_SDK, idl.LowCmd_))
+    time.sleep(0.3)
+    q0 = np.array(latest_truth(srv).qpos[7:36])
+    target = q0[LEFT_SHOULDER_ROLL] + 0.4
+    t0 = time.monotonic()
+    while (t := time.monotonic() - t0) < 2.5:
+        cmd = idl.zero_lowcmd()
+        for j in range(15, 29):
+            m = cmd.motor_cmd[j]
+            m.q, m.kp, m.kd = float(q0[j]), 60.0, 1.5
+        cmd.motor_cmd[LEFT_SHOULDER_ROLL].q = float(target)
+        cmd.motor_cmd[29].q = min(1.0, t / 0.5)
+        cmd.crc = codec.lowcmd_crc(_as_stack(cmd))
+        w.write(cmd)
+        time.sleep(0.01)
+    tr = latest_truth(srv)
+    assert abs(tr.qpos[7 + LEFT_SHOULDER_ROLL] - target) < 0.1
+    assert tr.qpos[2] > 0.7, "the waist (not in the command) stays the robot's: still standing"
+
+
 def _as_stack(cmd: idl.LowCmd_):
     from g1_stack.robot.messages import LowCmd
 

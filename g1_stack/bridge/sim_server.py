@@ -3,9 +3,10 @@
 - ``rt/lowstate`` at 500 Hz of wall-clock time, with Unitree's CRC;
 - ``rt/lowcmd`` obeyed only with a valid CRC and the robot's ``mode_machine``; anything else
   is dropped and counted (``cmds_dropped``), never applied;
-- ``rt/arm_sdk``: the same checks; ``motor_cmd[29].q`` (clipped to [0, 1]) blends its waist
-  and arm commands (motors 12..28) over the internal controller's; a stream that stops for
-  ``watchdog_s`` fades out over ``arm_fade_s``;
+- ``rt/arm_sdk``: the CRC checked (not ``mode_machine``: Unitree's arm_sdk examples leave it
+  0); ``motor_cmd[29].q`` (clipped to [0, 1]) blends its waist and arm commands (motors
+  12..28 that it drives, kp or kd > 0) over the internal controller's; a stream that stops
+  for ``watchdog_s`` fades out over ``arm_fade_s``;
 - a firmware-like watchdog: a ``rt/lowcmd`` stream that stops for ``watchdog_s`` leaves the
   motors in damping (kp 0, kd ``damping_kd``) until commands come back or the FSM changes;
 - the loco RPC service ``sport`` (GetFsmId, SetFsmId, SetVelocity) backed by the project's
@@ -182,16 +183,14 @@ def damping_cmd(state: LowState, kd: float, enabled: bool = True) -> LowCmd:
 
 
 def blend_arm_sdk(base: LowCmd, arm: LowCmd, w: float) -> LowCmd:
-    """Unitree's arm_sdk: ``w`` of the SDK's waist/arm command over the base command."""
-    out = LowCmd(mode_pr=base.mode_pr, mode_machine=base.mode_machine)
-    for f in ("mode", "q", "dq", "tau", "kp", "kd"):
-        getattr(out.motor_cmd, f)[:] = getattr(base.motor_cmd, f)
-    s = ARM_SLOTS
+    """Unitree's arm_sdk: ``w`` of the SDK's waist/arm command over the base command, on the
+    waist/arm motors the SDK command drives (kp or kd > 0); the others stay the base's (many
+    arm_sdk clients fill only the arm joints and leave the waist slots zero)."""
+    out = base.copy()
+    s = ARM_SLOTS[(arm.motor_cmd.kp[ARM_SLOTS] > 0) | (arm.motor_cmd.kd[ARM_SLOTS] > 0)]
     for f in ("q", "dq", "tau", "kp", "kd"):
         b, a = getattr(base.motor_cmd, f)[s], getattr(arm.motor_cmd, f)[s]
         getattr(out.motor_cmd, f)[s] = (1 - w) * b + w * a
-    out.motor_cmd.mode[s] = np.where(w > 0, np.maximum(base.motor_cmd.mode[s], arm.motor_cmd.mode[s]),
-                                     base.motor_cmd.mode[s])
     return out
 
 
@@ -250,7 +249,7 @@ class SimServer:
 
     # -- incoming commands ----------------------------------------------------------------
 
-    def _valid(self, data: bytes) -> LowCmd | None:
+    def _valid(self, data: bytes, check_mode_machine: bool = True) -> LowCmd | None:
         try:
             cmd = codec.decode_lowcmd(data)
         except codec.WireError:
@@ -259,7 +258,7 @@ class SimServer:
         if cmd.crc != codec.lowcmd_crc(cmd):
             self.n.bad_crc += 1
             return None
-        if cmd.mode_machine != self.robot.mode_machine:
+        if check_mode_machine and cmd.mode_machine != self.robot.mode_machine:
             self.n.wrong_mode_machine += 1
             return None
         return cmd
@@ -272,7 +271,8 @@ class SimServer:
                 self.n.lowcmd_ok += 1
                 self._damped_by_watchdog = False
         for data in self._arm_r.take():
-            cmd = self._valid(data)
+            # Unitree's arm_sdk examples leave mode_machine at 0: only the CRC is checked here
+            cmd = self._valid(data, check_mode_machine=False)
             if cmd is not None:
                 self._arm, self._arm_t = cmd, t
                 self.n.arm_sdk_ok += 1
