@@ -42,6 +42,12 @@ def build_pin_model() -> pin.Model:
     return pin.Model(_base_model())
 
 
+def base_yaw(q: np.ndarray) -> float:
+    """Heading of the base of a Pinocchio configuration (``q[3:7]`` quaternion xyzw) [rad]."""
+    x, y, z, w = q[3:7]
+    return float(pin.rpy.matrixToRpy(pin.Quaternion(w, x, y, z).toRotationMatrix())[2])
+
+
 def mj_to_pin(table: JointTable, qpos: np.ndarray, qvel: np.ndarray | None = None):
     """MuJoCo state -> Pinocchio (q xyzw, v with the base velocity in the base frame).
 

@@ -49,7 +49,6 @@ def step(self, st, t):
     key = (dg["phase"], dg["steps"])
     if key != state["last"]:
         state["last"] = key
-        q = st.imu_state.quaternion if hasattr(st, "imu_state") else None
         lines.append((t, f"t={t:6.2f} {dg['phase']:5s} st={dg['stance'][0]} n={dg['steps']:2d} "
                          f"cmd=({self.command[0]:+.2f},{self.command[1]:+.2f},{self.command[2]:+.2f}) "
                          f"exi=({dg['e_xi'][0]:+.3f},{dg['e_xi'][1]:+.3f}) v=({dg['com_vel'][0]:+.2f},{dg['com_vel'][1]:+.2f}) "

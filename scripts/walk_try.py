@@ -6,7 +6,6 @@ Ground truth (MuJoCo qpos, site positions) is read here for printing only.
 import argparse
 import time
 
-import mujoco
 import numpy as np
 
 from control.kinematics import build_pin_model

@@ -90,7 +90,7 @@ class BytesWriter:
         return len(self.writer.get_matched_subscriptions())
 
 
-_ANY = SampleState.Any | ViewState.Any | InstanceState.Any
+ANY_SAMPLE = SampleState.Any | ViewState.Any | InstanceState.Any
 
 
 class BytesReader:
@@ -103,7 +103,7 @@ class BytesReader:
         self.reader = DataReader(dp, self.topic, qos=Qos(Policy.History.KeepLast(depth)))
 
     def take(self, n: int = 64) -> list[bytes]:
-        ret = ddspy_take(self.reader._ref, _ANY, n)
+        ret = ddspy_take(self.reader._ref, ANY_SAMPLE, n)
         if isinstance(ret, int):
             raise DdsSetupError(f"take on {self.topic.name} failed (DDS return code {ret})")
         return [data for data, info in ret if info.valid_data]

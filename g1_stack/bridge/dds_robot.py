@@ -26,7 +26,7 @@ from cyclonedds.util import duration
 from ..robot.messages import LowCmd, LowState
 from . import codec, idl
 from .timing import LoopTimer
-from .dds import (_ANY, ARM_SDK_WEIGHT_SLOT, TOPIC_ARM_SDK, TOPIC_LOWCMD, TOPIC_LOWSTATE, TOPIC_ODOM, TOPIC_SIM_TRUTH,
+from .dds import (ANY_SAMPLE, ARM_SDK_WEIGHT_SLOT, TOPIC_ARM_SDK, TOPIC_LOWCMD, TOPIC_LOWSTATE, TOPIC_ODOM, TOPIC_SIM_TRUTH,
                   BytesReader, BytesWriter, participant)
 
 
@@ -64,7 +64,7 @@ class DdsRobot:
         self._arm_release_t: float | None = None
         self.timer = LoopTimer("control (write)", 500.0)
         self._ws = WaitSet(dp)
-        self._cond = ReadCondition(self._state_r.reader, _ANY)
+        self._cond = ReadCondition(self._state_r.reader, ANY_SAMPLE)
         self._ws.attach(self._cond)
         self.world = world
         self._odom_r = DataReader(dp, Topic(dp, TOPIC_ODOM, idl.SportModeState_))
@@ -107,11 +107,10 @@ class DdsRobot:
             cmd.motor_cmd.q[ARM_SDK_WEIGHT_SLOT] = w
         cmd.mode_machine = self._latest.mode_machine
         cmd.crc = codec.lowcmd_crc(cmd)
-        data = codec.encode_lowcmd(cmd)
         if self._cmd_w is None:
             self._record_dry(cmd)
             return
-        self._cmd_w.write(data)
+        self._cmd_w.write(codec.encode_lowcmd(cmd))
         self.cmds_sent += 1
 
     def release_arm_sdk(self) -> None:

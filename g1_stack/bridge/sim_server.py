@@ -22,17 +22,19 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from cyclonedds.pub import DataWriter
+from cyclonedds.topic import Topic
 
-from control.kinematics import build_pin_model
+from control.kinematics import base_yaw, build_pin_model
 from control.reach import ReachController
 from models.g1 import constants as C
 
-from ..robot.messages import MOTOR_MODE_ENABLED, LowCmd, LowState
+from ..robot.messages import LowCmd, LowState
 from ..robot.mujoco_backend import MujocoRobot
 from ..sim.world import World
 from . import codec, idl
@@ -43,6 +45,7 @@ from .loco_rpc import (ERR_NOT_IMPL, ERR_PARAMETER, FSM_DAMP, FSM_START, FSM_STA
                        RpcServer)
 from .timing import LoopTimer, Pacer
 
+MOTORS = np.arange(C.NUM_MOTORS)
 ARM_SLOTS = np.arange(12, 29)  # waist + arms: what rt/arm_sdk drives
 SIM_SERVICE, SIM_RESET = "sim", 1001  # simulator-only RPC: put the robot back at its start pose
 
@@ -84,7 +87,6 @@ class LocoService:
     """
 
     def __init__(self, stand: ReachController, start_xy_yaw, start_fsm: int, walker=None):
-        walker = walker or None
         self.stand = stand
         self.walker = walker
         self.fsm = start_fsm
@@ -131,8 +133,7 @@ class LocoService:
             est = self.walker.estimate if self.walker is not None and self.fsm == FSM_START else None
             est = est if est is not None else self.stand.estimate
             if est is not None:
-                yaw = pin.rpy.matrixToRpy(pin.Quaternion(est.q[6], *est.q[3:6]).toRotationMatrix())[2]
-                self.xy_yaw = (float(est.q[0]), float(est.q[1]), float(yaw))
+                self.xy_yaw = (float(est.q[0]), float(est.q[1]), base_yaw(est.q))
             self.stand.reset(state, self.xy_yaw)
             if self.walker is not None:
                 self.walker.reset(state, self.xy_yaw)
@@ -174,12 +175,8 @@ class WalkerService:
 
 
 def damping_cmd(state: LowState, kd: float, enabled: bool = True) -> LowCmd:
-    cmd = LowCmd(mode_pr=C.MODE_PR_PITCH_ROLL, mode_machine=state.mode_machine)
-    m = cmd.motor_cmd
-    m.mode[: C.NUM_MOTORS] = MOTOR_MODE_ENABLED if enabled else 0
-    m.q[: C.NUM_MOTORS] = state.motor_state.q[: C.NUM_MOTORS]
-    m.kd[: C.NUM_MOTORS] = kd
-    return cmd
+    """Damping of all 29 motors at their measured angles (the robot's FSM 1, or 0 disabled)."""
+    return LowCmd.damping(state.motor_state.q[MOTORS], kd, MOTORS, enabled, state.mode_machine)
 
 
 def blend_arm_sdk(base: LowCmd, arm: LowCmd, w: float) -> LowCmd:
@@ -196,19 +193,16 @@ def blend_arm_sdk(base: LowCmd, arm: LowCmd, w: float) -> LowCmd:
 
 class SimServer:
     def __init__(self, world: World, domain: int, iface: str | None, start_xy_yaw, config: ServerConfig | None = None,
-                 walker: "WalkerService | None | bool" = True):
+                 walker: bool = True):
         self.cfg = config or ServerConfig()
         self.world = world
-        if walker is True:
-            walker = WalkerService(world.joints, 1.0 / self.cfg.rate_hz)
+        walker = WalkerService(world.joints, 1.0 / self.cfg.rate_hz) if walker else None
         self.robot = MujocoRobot(world)
         dp = participant(domain, iface)
         self.dp = dp
         self._state_w = BytesWriter(dp, TOPIC_LOWSTATE, idl.LowState_)
         self._cmd_r = BytesReader(dp, TOPIC_LOWCMD, idl.LowCmd_)
         self._arm_r = BytesReader(dp, TOPIC_ARM_SDK, idl.LowCmd_)
-        from cyclonedds.pub import DataWriter
-        from cyclonedds.topic import Topic
         self._truth_w = DataWriter(dp, Topic(dp, TOPIC_SIM_TRUTH, idl.SimTruth_))
         self._odom_w = BytesWriter(dp, TOPIC_ODOM, idl.SportModeState_)
         stand = ReachController(build_pin_model(), world.joints, world.model, [], 1.0 / self.cfg.rate_hz)
@@ -220,6 +214,7 @@ class SimServer:
         self._start_xy_yaw = start_xy_yaw
         self.n = Counters()
         self.timer = LoopTimer("sim-server", self.cfg.rate_hz)
+        self._pacer = Pacer(self.cfg.rate_hz)
         self._lowcmd: LowCmd | None = None
         self._lowcmd_t = -1e9
         self._arm: LowCmd | None = None
@@ -342,7 +337,7 @@ class SimServer:
                 "counters": {**self.n.__dict__, "dropped": self.n.dropped,
                              "rejected_by_drivers": self.robot.rejected_cmds},
                 "lowstate_sent": self._state_w.sent, "rpc_handled": self.rpc.handled,
-                "loop": self.timer.summary(), "late_restarts": self._pacer.late if hasattr(self, "_pacer") else 0}
+                "loop": self.timer.summary(), "late_restarts": self._pacer.late}
 
     def run(self, duration_s: float | None = None, stats_path: Path | None = None, quiet: bool = False) -> dict:
         self._pacer = Pacer(self.cfg.rate_hz)

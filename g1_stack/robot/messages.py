@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from models.g1.constants import NUM_MOTOR_SLOTS
+from models.g1.constants import MODE_PR_PITCH_ROLL, NUM_MOTOR_SLOTS
 
 N = NUM_MOTOR_SLOTS
 MOTOR_MODE_DISABLED = 0  # zero torque
@@ -50,6 +50,17 @@ class LowCmd:
 
     def copy(self) -> "LowCmd":
         return copy.deepcopy(self)
+
+    @classmethod
+    def damping(cls, q: np.ndarray, kd: float, slots: np.ndarray, enabled: bool = True,
+                mode_machine: int = 0) -> "LowCmd":
+        """Unitree's damping: kp 0, ``kd`` at the angles ``q`` on ``slots`` (disabled: zero torque)."""
+        cmd = cls(mode_pr=MODE_PR_PITCH_ROLL, mode_machine=mode_machine)
+        m = cmd.motor_cmd
+        m.mode[slots] = MOTOR_MODE_ENABLED if enabled else MOTOR_MODE_DISABLED
+        m.q[slots] = q
+        m.kd[slots] = kd
+        return cmd
 
 
 @dataclass

@@ -20,7 +20,7 @@ Each intervention is counted by kind in ``counts`` and logged (first ``max_log``
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -78,6 +78,7 @@ class SafetyLayer:
         self.q_hi = np.array([j[i].q_max_rad - m for i in range(NM)], dtype=np.float32)
         self.dq_max = np.array([j[i].dq_max_rad_s for i in range(NM)], dtype=np.float32)
         self.tau_max = np.array([j[i].tau_max_nm for i in range(NM)], dtype=np.float32)
+        self._rest = np.setdiff1d(np.arange(C.NUM_MOTOR_SLOTS), self.slots)  # slots passed through as they are
         self.counts = dict.fromkeys(KINDS, 0)
         self.log: list[Intervention] = []
         self.estopped = False
@@ -199,12 +200,7 @@ class SafetyLayer:
         if count:
             self._note(kind, detail or kind)
         q = self._measured_q()
-        cmd = LowCmd(mode_pr=C.MODE_PR_PITCH_ROLL)
-        m = cmd.motor_cmd
-        m.mode[self.slots] = MOTOR_MODE_ENABLED
-        m.q[self.slots] = q
-        m.kd[self.slots] = self.cfg.damping_kd
-        self.robot.write(cmd)
+        self.robot.write(LowCmd.damping(q, self.cfg.damping_kd, self.slots))
         self._damping = True
         self._last_q = q
 
@@ -255,7 +251,6 @@ class SafetyLayer:
         o.q[s] = np.where(en, o.q[s], 0.0)
         self._last_q = qr.astype(np.float32)
         # slots beyond the G1's 29 motors pass through untouched (arm_sdk's weight lives in slot 29)
-        rest = np.setdiff1d(np.arange(C.NUM_MOTOR_SLOTS), s)
         for f in ("mode", "q", "dq", "tau", "kp", "kd"):
-            getattr(o, f)[rest] = np.nan_to_num(getattr(m, f)[rest])
+            getattr(o, f)[self._rest] = np.nan_to_num(getattr(m, f)[self._rest])
         return out

@@ -85,14 +85,17 @@ class ContactMonitor:
 
 
 class ClearanceMonitor:
-    """Minimum distance between the arms (hands included) and the tables and objects [m]."""
+    """Minimum distance between robot geoms (default: the arms, hands included) and scene items
+    of ``scene_kinds`` (default: tables and objects) [m], capped at ``max_distance_m``."""
 
-    def __init__(self, world: World, max_distance_m: float = 0.5):
+    def __init__(self, world: World, max_distance_m: float = 0.5, robot_geoms=None,
+                 scene_kinds: tuple[str, ...] = ("table", "object")):
         self.world = world
         self.distmax = max_distance_m
-        arm = np.concatenate([world.arm_geoms["left"], world.arm_geoms["right"]])
-        scene = np.concatenate([world.scene_geoms.get(k, np.zeros(0, int)) for k in ("table", "object")])
-        self.pairs = [(int(a), int(b)) for a in arm for b in scene]
+        if robot_geoms is None:
+            robot_geoms = np.concatenate([world.arm_geoms["left"], world.arm_geoms["right"]])
+        scene = np.concatenate([world.scene_geoms.get(k, np.zeros(0, int)) for k in scene_kinds])
+        self.pairs = [(int(a), int(b)) for a in robot_geoms for b in scene]
         self.min_clearance_m = float(max_distance_m)
         self._fromto = np.zeros(6)
 

@@ -28,9 +28,10 @@ import json
 import time
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
-from control.kinematics import build_pin_model
+from control.kinematics import base_yaw, build_pin_model
 from control.locomotion.commands import CommandLimiter, PathFollower
 from control.locomotion.walking import WalkingController
 
@@ -40,7 +41,7 @@ from ..sim.monitors import ContactMonitor
 from ..sim.scene import generate_scene
 from ..sim.world import build_world
 from .vision_target import camera_pose
-from .walk import _ClearanceToObstacles, _yaw_of
+from .walk import _clearance_to_obstacles
 
 
 def _face_a_table(scene, seed: int):
@@ -109,11 +110,13 @@ def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
     table = _face_a_table(scene, seed) if goal_nav else None
     world = build_world(scene)
     kin_model = build_world(scene, static_objects=True).model  # the controller's robot model for kinematics
+    kin_data = mujoco.MjData(kin_model)
     robot = make_robot(world, robot_opts, scn.safety)
     ctrl = WalkingController(build_pin_model(), world.joints, ws.control_dt_s, scn.walking)
     limiter = CommandLimiter(ws.control_dt_s, scn.command_limits)
     contacts = ContactMonitor(world)
-    clearance = _ClearanceToObstacles(world)
+    clearance = _clearance_to_obstacles(world)
+    from planner.geometry import lift
     from planner.policy import DiffusionPlanner
 
     from ..sim.camera import HeadCamera
@@ -149,8 +152,8 @@ def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
         state = robot.read()
         est = ctrl.odometry._last
         if t >= ws.stand_before_s and k % n_plan == 0 and est is not None and arrived_t is None and frozen_goal is None:
-            xy, yaw = est.q[0:2].copy(), float(_quat_yaw(est.q[3:7]))
-            T = camera_pose(kin_model, world.joints, est.q)
+            xy = est.q[0:2].copy()
+            T = camera_pose(kin_model, world.joints, est.q, kin_data)
             t0 = time.perf_counter()
             if nav.planner == "straight":
                 pts = np.column_stack([np.linspace(xy, goal_true, 8), np.zeros(8)])
@@ -163,7 +166,6 @@ def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
                     seg = cam.segmentation(robot.data)
                     attn = np.isin(seg, world.item_geoms[table.name]).astype(np.float32)
                 p = planner.plan(rgb, scn.task, attention=attn, seed=seed * 1000 + plans)
-                from planner.geometry import lift
                 pts = lift(p.waypoints_px, p.depths_m, T, K)
                 why = _check(p, pts, nav, T, K)
                 if len(frames) < 4 and plans % 10 == 0:
@@ -196,7 +198,7 @@ def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
             arrived_t, status = t, "arrived"
             follower = None
         if follower is not None and est is not None:
-            want = follower.command(est.q[0], est.q[1], float(_quat_yaw(est.q[3:7])))
+            want = follower.command(est.q[0], est.q[1], base_yaw(est.q))
         else:
             want = np.zeros(3)
         ctrl.set_command(*limiter.update(want))
@@ -252,11 +254,6 @@ def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
         np.savez(out / "trace.npz", xy=np.array(log_xy), plans=np.array(log_plan))
         _plot(scene, np.array(log_xy), np.array(log_plan), goal_true, frames, out / "nav.png")
     return metrics
-
-
-def _quat_yaw(q_xyzw) -> float:
-    x, y, z, w = q_xyzw
-    return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
 
 
 def _plot(scene, xy, plans, goal, frames, path: Path) -> None:

@@ -224,14 +224,14 @@ def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
 
 def _look(planner, camera, data, ctrl, plan_world, world, scn, seed):
     """Render the head camera, plan, lift with the estimated camera pose: the commanded target."""
+    from control.kinematics import base_yaw
+
     from .vision_target import camera_pose, vision_pregrasp_target
 
     rgb = camera.rgb(data)  # the robot's camera image (the simulator renders what the sensor sees)
     q = ctrl.estimate.q
     T = camera_pose(plan_world.model, world.joints, q)
-    x, y, z, w = q[3:7]
-    yaw = float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
-    return vision_pregrasp_target(planner, rgb, T, camera.intrinsics.K, yaw, scn.pregrasp.standoff_m, seed)
+    return vision_pregrasp_target(planner, rgb, T, camera.intrinsics.K, base_yaw(q), scn.pregrasp.standoff_m, seed)
 
 
 def _palm_truth(model: mujoco.MjModel, data: mujoco.MjData, hand: str):

@@ -27,9 +27,10 @@ class VisionInfo:
     plan_ms: float
 
 
-def camera_pose(plan_model: mujoco.MjModel, table, q_est: np.ndarray) -> np.ndarray:
-    """T_world_cam (4x4, MuJoCo camera convention) from the estimated configuration."""
-    d = mujoco.MjData(plan_model)
+def camera_pose(plan_model: mujoco.MjModel, table, q_est: np.ndarray, data: mujoco.MjData | None = None) -> np.ndarray:
+    """T_world_cam (4x4, MuJoCo camera convention) from the estimated configuration; ``data``:
+    scratch MjData of ``plan_model`` to reuse when called every planning tick."""
+    d = mujoco.MjData(plan_model) if data is None else data
     d.qpos[:] = pin_to_mj_qpos(table, q_est, plan_model.nq)
     mujoco.mj_kinematics(plan_model, d)
     mujoco.mj_camlight(plan_model, d)

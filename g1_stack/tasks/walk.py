@@ -22,17 +22,16 @@ import json
 import time
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
-from control.kinematics import build_pin_model
+from control.kinematics import base_yaw, build_pin_model
 from control.locomotion.commands import CommandLimiter, PathFollower
 from control.locomotion.walking import WalkingController
 from models.g1 import constants as C
 
 from ..robot.factory import RobotOptions, make_robot
 from ..scenario import Scenario
-from ..sim.monitors import ContactMonitor
+from ..sim.monitors import ClearanceMonitor, ContactMonitor
 from ..sim.scene import generate_scene
 from ..sim.world import build_world
 
@@ -72,25 +71,9 @@ class _SlipMonitor:
                 self.start[s] = None
 
 
-class _ClearanceToObstacles:
-    """Minimum distance between the robot's collision geoms and obstacles/walls/tables (truth)."""
-
-    def __init__(self, world, max_distance_m: float = 1.0):
-        self.world = world
-        scene = np.concatenate([world.scene_geoms.get(k, np.zeros(0, int)) for k in ("obstacle", "wall", "table")])
-        self.pairs = [(int(a), int(b)) for a in world.robot_geoms for b in scene]
-        self.distmax = max_distance_m
-        self.min_clearance_m = float(max_distance_m)
-        self._ft = np.zeros(6)
-
-    def update(self, data) -> None:
-        m = self.world.model
-        best = self.distmax
-        for a, b in self.pairs:
-            if np.linalg.norm(data.geom_xpos[a] - data.geom_xpos[b]) - m.geom_rbound[a] - m.geom_rbound[b] > best:
-                continue
-            best = min(best, mujoco.mj_geomDistance(m, data, a, b, best, self._ft))
-        self.min_clearance_m = min(self.min_clearance_m, best)
+def _clearance_to_obstacles(world) -> ClearanceMonitor:
+    """Minimum distance between any robot geom and obstacles/walls/tables (truth)."""
+    return ClearanceMonitor(world, 1.0, world.robot_geoms, ("obstacle", "wall", "table"))
 
 
 def _yaw_of(data) -> float:
@@ -147,7 +130,7 @@ def _run(scn: Scenario, seed: int, out_dir: Path | None, video: bool, path_mode:
     limiter = CommandLimiter(ws.control_dt_s, scn.command_limits)
     contacts = ContactMonitor(world)
     slip = _SlipMonitor(world)
-    clearance = _ClearanceToObstacles(world) if path_mode else None
+    clearance = _clearance_to_obstacles(world) if path_mode else None
     rec = None
     if video and out_dir is not None:
         from ..sim.video import VideoRecorder
@@ -184,7 +167,7 @@ def _run(scn: Scenario, seed: int, out_dir: Path | None, video: bool, path_mode:
         if path_mode:
             est = ctrl.odometry._last
             if t >= ws.stand_before_s and est is not None:
-                R = _quat_xyzw_to_yaw(est.q[3:7])
+                R = base_yaw(est.q)
                 want = follower.command(est.q[0], est.q[1], R)
             else:
                 want = np.zeros(3)
@@ -283,6 +266,3 @@ def _run(scn: Scenario, seed: int, out_dir: Path | None, video: bool, path_mode:
     return metrics
 
 
-def _quat_xyzw_to_yaw(q) -> float:
-    x, y, z, w = q
-    return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
