@@ -18,8 +18,12 @@ install: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
+# the headline scenario end to end: walk 2-4 m to a table where the planner points, then the
+# vision pre-grasp reach; writes runs/demo/seed_0/{video.mp4,nav.png,reach.png,metrics.json}
+# and runs/demo/report.md
 demo: $(STAMP)
-	$(BIN)/g1-stack run scenarios/pregrasp_table.yaml --seed 0 --out runs/demo --video
+	$(BIN)/g1-stack validate scenarios/walk_then_reach.yaml --seeds 0:1 --out runs/demo --video --jobs 1
+	$(BIN)/g1-stack report runs/demo
 
 clean:
 	rm -rf runs

@@ -40,7 +40,7 @@ def _cmd_run(a) -> int:
 def _cmd_validate(a) -> int:
     from .runner import format_summary, parse_seeds, validate
 
-    s = validate(a.scenario, parse_seeds(a.seeds), Path(a.out), a.set, a.jobs)
+    s = validate(a.scenario, parse_seeds(a.seeds), Path(a.out), a.set, a.jobs, a.video)
     print(format_summary(s))
     print(f"wrote {Path(a.out) / 'summary.json'}")
     return 0
@@ -114,12 +114,12 @@ def _cmd_tune_step(a) -> int:
 
 def _cmd_planner_data(a) -> int:
     from planner import TASKS
-    from planner.dataset import generate
+    from planner.dataset import SUBSETS, generate
 
     tasks = a.tasks.split(",") if a.tasks else list(TASKS)
-    bad = [t for t in tasks if t not in TASKS]
+    bad = [t for t in tasks if t not in SUBSETS]
     if bad:
-        raise ValueError(f"--tasks {bad}: allowed {', '.join(TASKS)}")
+        raise ValueError(f"--tasks {bad}: allowed {', '.join(SUBSETS)}")
     m = generate(Path(a.out), {t: range(a.first_seed, a.first_seed + a.scenes) for t in tasks},
                  {t: a.views for t in tasks}, workers=a.jobs)
     print(json.dumps(m, indent=2))
@@ -136,7 +136,8 @@ def _cmd_planner_train(a) -> int:
     if bad:
         raise ValueError(f"--ablate {bad[0]!r}: allowed {', '.join(allowed)}")
     model = PlannerConfig(**{x: False for x in a.ablate})
-    meta = train(Path(a.data), Path(a.out), TrainConfig(steps=a.steps, batch=a.batch, lr=a.lr, model=model),
+    meta = train(Path(a.data), Path(a.out), TrainConfig(steps=a.steps, batch=a.batch, lr=a.lr, model=model,
+                                                                 threads=a.threads),
                  Path(a.init) if a.init else None, tuple(a.tasks.split(",")) if a.tasks else None)
     print(json.dumps(meta, indent=2))
     print(f"wrote {a.out} and {Path(a.out).with_suffix('.losses.png')}")
@@ -221,6 +222,7 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--out", required=True)
     v.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     v.add_argument("--jobs", type=int, default=None, help="worker processes (default: min(cores, 2))")
+    v.add_argument("--video", action="store_true", help="a video.mp4 (and plots) per seed")
     v.set_defaults(fn=_cmd_validate)
 
     rp = sub.add_parser("report", help="Markdown report of validate outputs (several dirs: one table)")
@@ -297,7 +299,8 @@ def build_parser() -> argparse.ArgumentParser:
     pd.add_argument("--scenes", type=int, default=150, help="scenes per task")
     pd.add_argument("--views", type=int, default=20, help="views per scene")
     pd.add_argument("--first-seed", type=int, default=0)
-    pd.add_argument("--tasks", default="", help="comma list; default all")
+    pd.add_argument("--tasks", default="", help="comma list of subsets (explore, goal_nav, pregrasp, pregrasp_far); "
+                    "default: the three tasks")
     pd.add_argument("--jobs", type=int, default=2)
     pd.set_defaults(fn=_cmd_planner_data)
     pt = psub.add_parser("train", help="train (or fine-tune with --init) a planner checkpoint")
@@ -307,6 +310,8 @@ def build_parser() -> argparse.ArgumentParser:
     pt.add_argument("--batch", type=int, default=32)
     pt.add_argument("--lr", type=float, default=3e-4)
     pt.add_argument("--init", default="", help="checkpoint to fine-tune from")
+    pt.add_argument("--threads", type=int, default=2, help="torch threads (1 when something else runs beside it: "
+                    "two threads on a busy 2-core machine run many times slower)")
     pt.add_argument("--tasks", default="", help="train on these tasks only (comma list)")
     pt.add_argument("--ablate", action="append", default=[], help="switch a component off (repeatable): "
                     "spatial_film, depth_scale_conditioning, attention, learned_scale_weights")

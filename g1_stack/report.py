@@ -1,7 +1,8 @@
 """``g1-stack report DIR [DIR ...]``: a Markdown report of one or more ``validate`` outputs.
 
 For each directory: the paper's metrics (success rate, collision-free rate, fall rate, mean
-clearance, goal / pre-grasp error), a histogram of the error, the failed seeds with why, and
+clearance, goal / pre-grasp error; "collision-free" counts contacts with the scene, and where
+a run reports them, the robot touching itself is its own column), a histogram of the error, the failed seeds with why, and
 links to each seed's plots (``nav.png``: bird's-eye trajectory and head-camera frames with
 attention and the plan; ``reach.png``). Several directories (e.g. the planner and its
 baselines on the same seeds) become rows of one table. Writes ``DIR/report.md`` (the first
@@ -32,7 +33,7 @@ def _why(m: dict) -> str:
         return "fell"
     if m.get("collisions"):
         return f"{m['collisions']} collision(s)"
-    if m.get("status") and m["status"] not in ("arrived", "explored"):
+    if m.get("status") and m["status"] not in ("arrived", "explored", "reached"):
         return m["status"]
     for k in ERROR_KEYS:
         if m.get(k) is not None:
@@ -50,6 +51,7 @@ def table_row(name: str, rows: list[dict]) -> dict:
         "success_rate": sum(bool(r.get("success")) for r in rows) / n,
         "collision_free_rate": sum(r.get("collisions", 0) == 0 for r in rows) / n,
         "fall_rate": sum(bool(r.get("fell")) for r in rows) / n,
+        "self_contact_rate": (sum(r.get("self_contacts", 0) > 0 for r in rows) / n) if "self_contacts" in rows[0] else None,
         "min_clearance_m_mean": float(clear.mean()) if len(clear) else None,
         "error_key": err_key,
         "error_median": float(np.median(errs)) if len(errs) else None,
@@ -64,14 +66,16 @@ def report(dirs: list[Path], out: Path | None = None) -> Path:
     data = [(d, _rows(d)) for d in dirs]
     rows = [table_row(d.name, r) for d, r in data]
     lines = ["# Validation report", "",
-             "| run | scenario | n | success | collision-free | falls | mean min clearance | error (median / mean) |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "| run | scenario | n | success | collision-free | falls | self-contact | mean min clearance | "
+             "error (median / mean) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for t in rows:
         cl = f"{t['min_clearance_m_mean']:.3f} m" if t["min_clearance_m_mean"] is not None else "-"
         er = (f"{t['error_key']}: {t['error_median']:.3f} / {t['error_mean']:.3f} m" if t["error_median"] is not None
               else "-")
+        sc = f"{t['self_contact_rate']:.2f}" if t["self_contact_rate"] is not None else "-"
         lines.append(f"| {t['name']} | {t['scenario']} | {t['n']} | {t['success_rate']:.2f} | "
-                     f"{t['collision_free_rate']:.2f} | {t['fall_rate']:.2f} | {cl} | {er} |")
+                     f"{t['collision_free_rate']:.2f} | {t['fall_rate']:.2f} | {sc} | {cl} | {er} |")
     _hist(data, out / "errors.png")
     lines += ["", "![errors](errors.png)", ""]
     for d, r in data:
@@ -80,7 +84,7 @@ def report(dirs: list[Path], out: Path | None = None) -> Path:
         lines.append(f"Failed seeds ({len(failed)}): " + (", ".join(f"{m['seed']} ({_why(m)})" for m in failed) or "none"))
         lines.append("")
         for m in r[:10]:
-            for img in ("nav.png", "reach.png"):
+            for img in ("nav.png", "reach.png", "video.mp4"):
                 p = d / f"seed_{m['seed']}" / img
                 if p.is_file():
                     lines.append(f"- seed {m['seed']}: [{img}]({p.relative_to(out) if p.is_relative_to(out) else p})")

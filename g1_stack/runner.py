@@ -88,11 +88,11 @@ def format_summary(summary: dict) -> str:
 
 
 def validate(scenario_path: str, seeds: list[int], out_dir: Path, overrides: list[str] | None = None,
-             workers: int | None = None) -> dict:
+             workers: int | None = None, video: bool = False) -> dict:
     load_scenario(scenario_path, overrides)  # fail fast on a bad file before spawning workers
     out_dir.mkdir(parents=True, exist_ok=True)
     workers = workers or min(os.cpu_count() or 1, 2)
-    jobs = [(scenario_path, s, str(out_dir / f"seed_{s}"), overrides) for s in seeds]
+    jobs = [(scenario_path, s, str(out_dir / f"seed_{s}"), overrides, video) for s in seeds]
     rows = run_many(jobs, workers, f"validate {Path(scenario_path).stem}")
     summary = summarize(rows)
     summary["scenario"] = str(scenario_path)

@@ -11,7 +11,7 @@ import yaml
 
 from control.balance import BalanceConfig
 from control.ik import IkConfig
-from control.locomotion.commands import CommandLimits, PathFollowerConfig
+from control.locomotion.commands import CommandLimits, PathFollowerConfig, PoseApproachConfig
 from control.locomotion.walking import WalkingConfig
 from control.smoothing import SmoothingConfig
 
@@ -19,7 +19,7 @@ from .robot.safety import SafetyConfig
 from .config import ConfigError, apply_overrides, from_dict
 from .sim.scene import GENERATORS
 
-TASKS = ("pregrasp", "walk", "follow_path", "goal_nav", "explore")
+TASKS = ("pregrasp", "walk", "follow_path", "goal_nav", "explore", "ref_goal", "walk_then_reach")
 HANDS = ("auto", "left", "right")
 
 
@@ -113,7 +113,7 @@ class PathSpec:
 
 @dataclass
 class NavConfig:
-    """Vision navigation (goal_nav, explore): the planner in the loop."""
+    """Vision navigation (goal_nav, ref_goal, explore, walk_then_reach): the planner in the loop."""
 
     planner: str = "diffusion"  # diffusion | gt_attention (baseline) | straight (baseline: line to the true goal)
     plan_hz: float = 10.0  # of robot time
@@ -126,6 +126,7 @@ class NavConfig:
     max_off_floor_m: float = 0.25  # plan check: lifted waypoints on the floor plane
     min_traversability: float = 0.5  # plan check: predicted traversable at each waypoint
     footprint_half_width_m: float = 0.25  # plan check: and this far either side of the path (0: off)
+    min_goal_attention: float = 0.05  # goal modes: an attention peak under this is "goal not visible"
     stop_after_rejects: int = 5
     on_reject: str = "stop"  # stop: slow to a stand until a plan passes; keep: follow the previous path
 
@@ -137,6 +138,33 @@ class NavConfig:
             raise ConfigError(f"{path}.on_reject: {self.on_reject!r} is not allowed; allowed: stop, keep")
         if not 0.5 <= self.plan_hz <= 50:
             raise ConfigError(f"{path}.plan_hz: must be in [0.5, 50], got {self.plan_hz}")
+
+
+@dataclass
+class ApproachConfig:
+    """walk_then_reach: from where navigation stops to the stance for the reach. The planner in
+    pre-grasp mode locates the target object; the stance puts it where reaches start (the
+    pre-grasp training views: table edge 0.20-0.26 m ahead, object 0.26-0.38 m ahead, 0.10-0.22 m
+    aside)."""
+
+    object_forward_m: float = 0.35  # approach point ahead of the pelvis at the stance (heading frame); the
+    # object sits 0.06-0.12 m behind the table's edge, so the pelvis stays 0.23-0.29 m from it (the knees
+    # rise to a 0.6 m table top when stepping closer)
+    object_lateral_m: tuple[float, float] = (0.10, 0.17)  # |aside| of the approach point, clamped into this range
+    plan_hz: float = 5.0  # pre-grasp looks while standing still (robot time)
+    filter_n: int = 5  # the object estimate: median of the last n
+    correct_m: float = 0.05  # after a step, looking again: step again if the stance is off by more
+    max_corrections: int = 1
+    max_duration_s: float = 25.0
+    settle_s: float = 0.5  # standing still before each look and before the controller switch
+    move: PoseApproachConfig = field(default_factory=PoseApproachConfig)
+
+    def validate(self, path: str) -> None:
+        lo, hi = self.object_lateral_m
+        if not 0.0 <= lo <= hi:
+            raise ConfigError(f"{path}.object_lateral_m: need 0 <= min <= max, got {self.object_lateral_m}")
+        if not 0.1 <= self.object_forward_m <= 0.6:
+            raise ConfigError(f"{path}.object_forward_m: must be in [0.1, 0.6] m, got {self.object_forward_m}")
 
 
 @dataclass
@@ -167,6 +195,7 @@ class Scenario:
     follower: PathFollowerConfig = field(default_factory=PathFollowerConfig)
     walk_sim: WalkSim = field(default_factory=WalkSim)
     nav: NavConfig = field(default_factory=NavConfig)
+    approach: ApproachConfig = field(default_factory=ApproachConfig)
     name: str = ""
 
     def validate(self, path: str) -> None:

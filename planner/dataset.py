@@ -210,11 +210,23 @@ def _nav_sample(r: SceneRenderer, occ: Occupancy, task: str, rng, seed: int, vie
                   target_item)
 
 
-def _pregrasp_sample(r: SceneRenderer, rng, seed: int, view: int) -> Sample | None:
+# Robot poses for pre-grasp views, relative to the scene's start (table edge 0.20-0.26 m ahead):
+# x back, y across, yaw. "near": standing at the table, where the reach starts. "far": up to
+# 0.65 m further back and up to 0.35 m aside, where navigation hands over to pre-grasp (walk_then_reach),
+# so the pre-grasp mode's depth is learned over the hand-over distances too.
+PREGRASP_VIEWS = {"near": ((-0.03, 0.03), (-0.05, 0.05), (-0.15, 0.15)),
+                  "far": ((-0.65, -0.03), (-0.35, 0.35), (-0.25, 0.25))}
+# dataset subsets: shard prefix -> (task, pre-grasp view range)
+SUBSETS = {"explore": ("explore", None), "goal_nav": ("goal_nav", None), "pregrasp": ("pregrasp", "near"),
+           "pregrasp_far": ("pregrasp", "far")}
+
+
+def _pregrasp_sample(r: SceneRenderer, rng, seed: int, view: int, views: str = "near") -> Sample | None:
     from g1_stack.scenario import PregraspConfig
     from g1_stack.tasks.pregrasp import pregrasp_target
 
-    x, y, yaw = rng.uniform(-0.03, 0.03), rng.uniform(-0.05, 0.05), rng.uniform(-0.15, 0.15)
+    (x0, x1), (y0, y1), (a0, a1) = PREGRASP_VIEWS[views]
+    x, y, yaw = rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(a0, a1)
     r.scene.robot_start_xy_yaw = (x, y, yaw)
     T = r.set_view(x, y, yaw, rng)
     rgb, depth, seg = r.render()
@@ -248,16 +260,21 @@ def scene_for(task: str, seed: int):
     return generate_scene("room", RoomParams(), seed)
 
 
-def samples_from_scene(task: str, seed: int, n_views: int) -> list[Sample]:
-    """Up to ``n_views`` labelled samples of ``task`` from scene ``seed`` (deterministic)."""
-    rng = np.random.default_rng([seed, TASKS.index(task)])
+def samples_from_scene(subset: str, seed: int, n_views: int) -> list[Sample]:
+    """Up to ``n_views`` labelled samples of a subset (a task, see ``SUBSETS``) from scene
+    ``seed`` (deterministic)."""
+    if subset not in SUBSETS:
+        raise ValueError(f"dataset subset {subset!r}: allowed {', '.join(SUBSETS)}")
+    task, views = SUBSETS[subset]
+    rng = np.random.default_rng([seed, TASKS.index(task)] + ([] if views in (None, "near") else [1]))
     scene = scene_for(task, seed)
     r = SceneRenderer(scene)
     occ = Occupancy(scene) if task != "pregrasp" else None
     out = []
     try:
         for v in range(n_views * 3):
-            s = _pregrasp_sample(r, rng, seed, v) if task == "pregrasp" else _nav_sample(r, occ, task, rng, seed, v)
+            s = (_pregrasp_sample(r, rng, seed, v, views) if task == "pregrasp"
+                 else _nav_sample(r, occ, task, rng, seed, v))
             if s is not None:
                 out.append(s)
             if len(out) >= n_views:

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from . import K_WAYPOINTS
-from .dataset import SceneRenderer, _nav_sample, _pregrasp_sample, scene_for
+from .dataset import SUBSETS, SceneRenderer, _nav_sample, _pregrasp_sample, scene_for
 from .geometry import Occupancy, lift
 from .policy import DiffusionPlanner
 
@@ -44,7 +44,7 @@ def pregrasp_palm(p_surface: np.ndarray, T_world_cam: np.ndarray, standoff_m: fl
     return p_surface - standoff * approach
 
 
-def _reference_crop(r: SceneRenderer, item, rng, size: int = 32) -> np.ndarray | None:
+def reference_crop(r: SceneRenderer, item, rng, size: int = 32) -> np.ndarray | None:
     """The target seen once from another viewpoint, cropped around it (what a user would show)."""
     import cv2
 
@@ -93,15 +93,17 @@ def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, 
     from tqdm import tqdm
 
     planner = DiffusionPlanner(checkpoint)
-    rows: dict[str, list[dict]] = {"explore": [], "goal_nav": [], "ref_goal": [], "pregrasp": []}
+    rows: dict[str, list[dict]] = {"explore": [], "goal_nav": [], "ref_goal": [], "pregrasp": [], "pregrasp_far": []}
     base_rows: dict[str, dict[str, list[dict]]] = {"straight_line": {k: [] for k in rows},
                                                     "gt_attention": {k: [] for k in rows}}
     plan_times = []
     examples = []
     for seed in tqdm(seeds, desc="planner eval", unit="seed"):
         eseed = EVAL_SEED_OFFSET + seed
-        for task in ("explore", "goal_nav", "pregrasp"):
-            rng = np.random.default_rng([eseed, 7])
+        for subset in ("explore", "goal_nav", "pregrasp", "pregrasp_far"):
+            # pregrasp_far: pre-grasp views from where navigation hands over (up to 0.65 m further back)
+            task, pviews = SUBSETS[subset]
+            rng = np.random.default_rng([eseed, 7] + ([1] if pviews == "far" else []))
             scene = scene_for(task, eseed)
             r = SceneRenderer(scene)
             occ = Occupancy(scene) if task != "pregrasp" else None
@@ -110,13 +112,14 @@ def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, 
             for v in range(views * 4):
                 if got >= views:
                     break
-                s = _pregrasp_sample(r, rng, eseed, v) if task == "pregrasp" else _nav_sample(r, occ, task, rng, eseed, v)
+                s = (_pregrasp_sample(r, rng, eseed, v, pviews) if task == "pregrasp"
+                     else _nav_sample(r, occ, task, rng, eseed, v))
                 if s is None:
                     continue
                 got += 1
-                variants = [(task, None)]
+                variants = [(subset, None)]
                 if task == "goal_nav":
-                    ref = _reference_crop(r, scene.item(s.target_item), rng)
+                    ref = reference_crop(r, scene.item(s.target_item), rng)
                     if ref is not None:
                         variants.append(("ref_goal", planner.attention_from_reference(s.rgb, ref)))
                 for name, att in variants:

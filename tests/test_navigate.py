@@ -45,3 +45,25 @@ def test_no_usable_plan_stops_and_stands_without_crashing():
     assert m["status"] == "stopped_no_plan"
     assert m["plans_rejected"] == m["plans"] > 0
     assert not m["fell"] and m["distance_m"] < 0.15, "the robot stays where it is"
+
+
+def test_goal_not_visible_is_a_rejected_plan_and_the_robot_stays():
+    # an attention peak can never reach 1.01: to the navigator the goal is never in view
+    m = run_one("scenarios/goal_nav.yaml", 101, None, ["nav.max_duration_s=2.5", "nav.min_goal_attention=1.01"])
+    assert m["status"] == "stopped_no_plan"
+    assert m["reject_reasons"].get("goal not visible", 0) == m["plans"] > 0
+    assert not m["fell"] and m["distance_m"] < 0.15
+
+
+def test_ref_goal_closed_loop_walks_toward_the_object_in_the_reference_image():
+    m = run_one("scenarios/ref_goal.yaml", 100, None, ["nav.max_duration_s=4.0"])
+    assert not m["fell"] and m["collisions"] == 0
+    assert m["plans"] >= 25 and m["goal_item"] is not None
+    start, goal = np.array(m["start_xy_yaw"][:2]), np.array(m["goal_true_xy"])
+    assert m["distance_m"] > 0.3 and m["goal_error_m"] < np.linalg.norm(goal - start) - 0.2
+
+
+def test_explore_closed_loop_walks_without_touching_the_scene():
+    m = run_one("scenarios/explore.yaml", 100, None, ["nav.max_duration_s=4.0"])
+    assert not m["fell"] and m["collisions"] == 0
+    assert m["plans"] >= 25 and m["distance_m"] > 0.3

@@ -142,7 +142,7 @@ def test_reference_image_attention_finds_the_target_in_most_scenes():
     viewpoint) overlaps the target's true mask (mean IoU > 0.4). Tables match worse than the
     single-coloured obstacles (see the README)."""
     from planner.dataset import SceneRenderer, _nav_sample
-    from planner.evaluate import _reference_crop
+    from planner.evaluate import reference_crop
 
     planner = DiffusionPlanner()
     ious = []
@@ -155,7 +155,7 @@ def test_reference_image_attention_finds_the_target_in_most_scenes():
             s = _nav_sample(r, occ, "goal_nav", rng, seed, v)
             if s is None:
                 continue
-            ref = _reference_crop(r, scene.item(s.target_item), rng)
+            ref = reference_crop(r, scene.item(s.target_item), rng)
             if ref is None:
                 continue
             att = planner.attention_from_reference(s.rgb, ref) > 0.5

@@ -11,6 +11,7 @@ robot's own locomotion service.
   carrot a lookahead distance along the path, speed reduced with the distance to the goal
   (v <= sqrt(2 a d), and a proportional law at the end) and with the heading error; stops
   inside ``goal_tolerance_m`` and, when asked, turns in place to the final heading.
+- ``PoseApproach``: a short holonomic move to a pose (the stance before a reach).
 """
 
 from __future__ import annotations
@@ -148,3 +149,47 @@ class PathFollower:
         vy = cfg.lateral_gain * local[1] if cfg.lateral_gain > 0 else 0.0
         wz = float(np.clip(cfg.k_heading * e_head, -cfg.max_wz_rad_s, cfg.max_wz_rad_s))
         return np.array([vx, vy, wz])
+
+
+@dataclass
+class PoseApproachConfig:
+    max_speed_m_s: float = 0.15  # short, precise moves: slow
+    max_vy_m_s: float = 0.12
+    max_wz_rad_s: float = 0.3
+    k_pos: float = 1.0  # [1/s]
+    k_yaw: float = 1.0  # [1/s]
+    pos_tolerance_m: float = 0.03
+    yaw_tolerance_rad: float = 0.05
+
+
+class PoseApproach:
+    """A short holonomic move to a pose (x, y, yaw) in the world (odometry) frame: proportional
+    (vx, vy, wz) in the heading frame, saturated; for the last few decimetres before a reach,
+    where pure pursuit (which turns to walk forward) would arrive with the wrong heading."""
+
+    def __init__(self, goal_xy, goal_yaw: float, cfg: PoseApproachConfig | None = None):
+        self.cfg = cfg or PoseApproachConfig()
+        self.goal = np.asarray(goal_xy, float)[:2].copy()
+        self.goal_yaw = float(goal_yaw)
+        self.done = False
+
+    def errors(self, x: float, y: float, yaw: float) -> tuple[np.ndarray, float]:
+        """Goal offset in the heading frame (2,) and heading error [rad]."""
+        dp = self.goal - np.array([x, y])
+        c, s = np.cos(yaw), np.sin(yaw)
+        e_yaw = float(np.arctan2(np.sin(self.goal_yaw - yaw), np.cos(self.goal_yaw - yaw)))
+        return np.array([c * dp[0] + s * dp[1], -s * dp[0] + c * dp[1]]), e_yaw
+
+    def command(self, x: float, y: float, yaw: float) -> np.ndarray:
+        cfg = self.cfg
+        local, e_yaw = self.errors(x, y, yaw)
+        if np.linalg.norm(local) < cfg.pos_tolerance_m and abs(e_yaw) < cfg.yaw_tolerance_rad:
+            self.done = True
+        if self.done:
+            return np.zeros(3)
+        v = cfg.k_pos * local
+        n = np.linalg.norm(v)
+        if n > cfg.max_speed_m_s:
+            v *= cfg.max_speed_m_s / n
+        return np.array([v[0], float(np.clip(v[1], -cfg.max_vy_m_s, cfg.max_vy_m_s)),
+                         float(np.clip(cfg.k_yaw * e_yaw, -cfg.max_wz_rad_s, cfg.max_wz_rad_s))])

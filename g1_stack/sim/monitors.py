@@ -81,7 +81,18 @@ class ContactMonitor:
 
     @property
     def collisions(self) -> int:
+        """Every contact event but the fall itself: the scene's and the robot's own (self)."""
         return sum(1 for e in self.events if e.kind != "floor")
+
+    @property
+    def scene_collisions(self) -> int:
+        """Contacts with the scene (tables, objects, walls, obstacles): what navigation counts."""
+        return sum(1 for e in self.events if e.kind not in ("floor", "self"))
+
+    @property
+    def self_contacts(self) -> int:
+        """The robot touching itself (e.g. a hand brushing a thigh while walking)."""
+        return sum(1 for e in self.events if e.kind == "self")
 
 
 class ClearanceMonitor:

@@ -120,7 +120,9 @@ class TableParams:
     object_depth_m: tuple[float, float] = (0.06, 0.12)  # from the table's front edge
     object_lateral_m: tuple[float, float] = (0.10, 0.22)  # |y| of the target
     n_distractors: tuple[int, int] = (0, 2)
-    walls: bool = False
+    walls: bool = False  # a room around the robot and the table (1.5 m margin behind and beside)
+    robot_lateral_m: tuple[float, float] = (0.0, 0.0)  # start offset across the table's axis
+    robot_yaw_rad: tuple[float, float] = (0.0, 0.0)  # start heading away from facing the table
 
     def validate(self, path: str) -> None:
         bad = [s for s in self.object_shapes if s not in SHAPES]
@@ -207,7 +209,10 @@ def _table_scene(p: TableParams, rng: np.random.Generator, seed: int) -> Scene:
         placed.append((x, y, r))
     scene.target = "obj0"
     if p.walls:
-        _add_walls(scene, (6.0, 6.0))
+        far = dist + depth
+        _add_walls(scene, (far + 3.0, max(width + 3.0, 6.0)), centre_xy=(far / 2, 0.0))
+    if p.robot_lateral_m != (0.0, 0.0) or p.robot_yaw_rad != (0.0, 0.0):  # drawn last: other scenes unchanged
+        scene.robot_start_xy_yaw = (0.0, _u(rng, p.robot_lateral_m), _u(rng, p.robot_yaw_rad))
     return scene
 
 
@@ -230,11 +235,13 @@ def _course_scene(p: CourseParams, rng: np.random.Generator, seed: int) -> Scene
     return scene
 
 
-def _add_walls(scene: Scene, size_xy) -> None:
+def _add_walls(scene: Scene, size_xy, centre_xy=(0.0, 0.0)) -> None:
     lx, ly = size_xy[0] / 2, size_xy[1] / 2
+    cx, cy = centre_xy
     rgba = (0.8, 0.78, 0.72, 1.0)
     for i, (x, y, hx, hy) in enumerate(((lx, 0, 0.05, ly), (-lx, 0, 0.05, ly), (0, ly, lx, 0.05), (0, -ly, lx, 0.05))):
-        scene.items.append(SceneItem(f"wall{i}", "wall", (x, y, 0.0), 0.0, [SceneGeom("box", (hx, hy, 1.0), (0, 0, 1.0), rgba)]))
+        scene.items.append(SceneItem(f"wall{i}", "wall", (cx + x, cy + y, 0.0), 0.0,
+                                     [SceneGeom("box", (hx, hy, 1.0), (0, 0, 1.0), rgba)]))
 
 
 def _room_scene(p: RoomParams, rng: np.random.Generator, seed: int) -> Scene:

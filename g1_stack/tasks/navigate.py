@@ -17,6 +17,13 @@ robot (by its own estimate) is within ``nav.arrive_m`` of it and stands; success
 the goal point of the table the robot faces at the start (``GOAL_STANDOFF_M`` from its
 footprint, on the robot's side, as in the planner's labels), no collision, no fall.
 ``explore`` walks for ``nav.max_duration_s``; success: no collision, no fall.
+``ref_goal``: as ``goal_nav``, toward the object shown once in a reference image (rendered
+from another viewpoint, cropped around the object): the attention is matched from the reference
+(``DiffusionPlanner.attention_from_reference``) and the planner runs in goal mode with it.
+
+A plan whose goal cannot be seen (attention peak under ``nav.min_goal_attention``) is not
+planned at all: it is counted as rejected ("goal not visible") and the robot stops as for
+any rejected plan.
 
 Baselines on the same scenes (``nav.planner``): ``diffusion`` (default), ``gt_attention``
 (the same planner fed the true attention mask), ``straight`` (a straight line to the true goal).
@@ -34,6 +41,8 @@ import numpy as np
 from control.kinematics import base_yaw, build_pin_model
 from control.locomotion.commands import CommandLimiter, PathFollower
 from control.locomotion.walking import WalkingController
+
+from planner.geometry import lift
 
 from ..robot.factory import RobotOptions, make_robot
 from ..scenario import Scenario
@@ -57,6 +66,41 @@ def _face_a_table(scene, seed: int):
     return t
 
 
+def _pick_reference_goal(scene, seed: int):
+    """ref_goal: an obstacle or table at least ``REF_MIN_DISTANCE_M`` away and in view from the
+    start (faced, jittered), and its reference image: the object seen once from another
+    viewpoint, cropped around it, as a user would show it. Returns (item, reference rgb)."""
+    from planner.dataset import SceneRenderer
+    from planner.evaluate import reference_crop
+
+    x, y, _ = scene.robot_start_xy_yaw
+    rng = np.random.default_rng([seed, 78])
+    cands = [it for it in scene.items if it.kind in ("table", "obstacle")
+             and np.hypot(it.pos[0] - x, it.pos[1] - y) >= REF_MIN_DISTANCE_M]
+    if not cands:
+        raise ValueError(f"ref_goal: no obstacle or table {REF_MIN_DISTANCE_M} m or more from the start in this scene")
+    r = SceneRenderer(scene)
+    try:
+        for i in rng.permutation(len(cands)):
+            it = cands[i]
+            yaw = float(np.arctan2(it.pos[1] - y, it.pos[0] - x) + rng.uniform(-0.2, 0.2))
+            r.set_view(x, y, yaw)
+            seen = np.isin(r.render()[2], r.world.item_geoms[it.name]).sum()
+            if seen < REF_MIN_PIXELS:
+                continue
+            ref = reference_crop(r, it, rng)
+            if ref is not None:
+                scene.robot_start_xy_yaw = (x, y, yaw)
+                return it, ref
+    finally:
+        r.close()
+    raise ValueError("ref_goal: no candidate goal object is in view from the start in this scene")
+
+
+REF_MIN_DISTANCE_M = 1.5
+REF_MIN_PIXELS = 15
+
+
 def _goal_point(scene, table, start_xy):
     from planner.dataset import GOAL_STANDOFF_M
     from planner.geometry import Occupancy
@@ -69,6 +113,11 @@ def _goal_point(scene, table, start_xy):
         if occ.clearance(p)[0] >= GOAL_STANDOFF_M:
             return p
     return np.array(table.pos[:2]) + 1.0 * to_robot
+
+
+def goal_visible(attention: np.ndarray, cfg) -> bool:
+    """Can the planner see a goal: the attention map's peak reaches ``cfg.min_goal_attention``."""
+    return bool(np.isfinite(attention).all() and float(np.max(attention)) >= cfg.min_goal_attention)
 
 
 def _check(plan, pts: np.ndarray, cfg, T_world_cam: np.ndarray | None = None, K: np.ndarray | None = None) -> str | None:
@@ -99,6 +148,112 @@ def _check(plan, pts: np.ndarray, cfg, T_world_cam: np.ndarray | None = None, K:
     return None
 
 
+class VisionNavigator:
+    """Planner -> lift -> check -> goal estimate -> path follower, one planning tick at a time.
+
+    ``mode``: ``goal_nav`` (attention predicted from RGB, or given by ``attention_fn``) or
+    ``explore``. ``attention_fn(rgb, data)`` returns the attention map to condition on (ground
+    truth for the baseline, matched from a reference image for ``ref_goal``) or None. ``command``
+    gives the (vx, vy, wz) to send; ``arrived`` is set once the frozen goal is reached.
+    """
+
+    def __init__(self, scn: Scenario, mode: str, planner, camera, kin_model, joints, seed: int,
+                 attention_fn=None, straight_goal=None):
+        self.scn, self.nav, self.mode = scn, scn.nav, mode
+        self.planner, self.cam, self.K = planner, camera, camera.intrinsics.K
+        self.kin_model, self.kin_data, self.joints = kin_model, mujoco.MjData(kin_model), joints
+        self.seed, self.attention_fn, self.straight_goal = seed, attention_fn, straight_goal
+        self.follower = None
+        self.planned_goal = self.frozen_goal = None
+        self.recent_goals: list[np.ndarray] = []
+        self.plans = self.rejected = self.rejects_in_row = 0
+        self.reasons: dict[str, int] = {}
+        self.plan_ms: list[float] = []
+        self.frames: list = []
+        self.log_plan: list = []
+        self.stopped_no_plan = False
+        self.arrived_t = None
+
+    @property
+    def planning(self) -> bool:
+        return self.arrived_t is None and self.frozen_goal is None
+
+    def plan_tick(self, t: float, est, data) -> None:
+        """One planning step on the current head-camera image (``data``: what the camera renders)."""
+        nav = self.nav
+        xy = est.q[0:2].copy()
+        T = camera_pose(self.kin_model, self.joints, est.q, self.kin_data)
+        t0 = time.perf_counter()
+        if self.straight_goal is not None:
+            pts = np.column_stack([np.linspace(xy, self.straight_goal, 8), np.zeros(8)])
+            why = None
+        else:
+            rgb = self.cam.rgb(data)  # the head camera's image (rendered by the simulator)
+            attn = self.attention_fn(rgb, data) if self.attention_fn is not None else None
+            if attn is not None and self.mode == "goal_nav" and not goal_visible(attn, nav):
+                p, why = None, "goal not visible"
+            else:
+                p = self.planner.plan(rgb, self.mode, attention=attn, seed=self.seed * 1000 + self.plans)
+                pts = lift(p.waypoints_px, p.depths_m, T, self.K)
+                why = _check(p, pts, nav, T, self.K)
+                if why is None and self.mode == "goal_nav" and not goal_visible(p.attention, nav):
+                    why = "goal not visible"
+            if len(self.frames) < 4 and self.plans % 10 == 0:
+                self.frames.append((rgb, None if p is None else p.waypoints_px.copy(),
+                                    None if p is None else p.attention.copy(),
+                                    f"head camera, plan {self.plans}" + (f" ({why})" if why else "")))
+        self.plan_ms.append((time.perf_counter() - t0) * 1e3)
+        self.plans += 1
+        if why is not None:
+            self.rejected += 1
+            self.rejects_in_row += 1
+            self.reasons[why] = self.reasons.get(why, 0) + 1
+            if nav.on_reject == "stop" or self.rejects_in_row >= nav.stop_after_rejects:
+                self.follower = None  # no usable plan: slow to a stand until one comes
+            if self.rejects_in_row >= nav.stop_after_rejects:
+                self.stopped_no_plan = True
+            return
+        self.rejects_in_row = 0
+        self.recent_goals.append(pts[-1, :2])
+        self.planned_goal = np.median(np.array(self.recent_goals[-nav.goal_filter_n:]), axis=0)
+        self.log_plan.append((t, *pts[-1, :2]))
+        if self.mode == "goal_nav" and np.linalg.norm(self.planned_goal - xy) < nav.freeze_m:
+            # near the goal the camera sees mostly the goal; the planner's labels start 0.9 m
+            # out, so the goal estimate is frozen here and walked to
+            away = xy - self.planned_goal
+            self.frozen_goal = self.planned_goal + nav.stop_short_m * away / max(np.linalg.norm(away), 1e-9)
+            self.follower = PathFollower(np.vstack([xy[None], self.frozen_goal[None]]), self.scn.follower)
+        else:
+            self.follower = PathFollower(np.vstack([xy[None], pts[:, :2]]), self.scn.follower)
+
+    def command(self, t: float, est) -> np.ndarray:
+        """(vx, vy, wz) in the heading frame; marks the arrival at the frozen goal."""
+        if self.frozen_goal is not None and self.arrived_t is None and \
+                np.linalg.norm(est.q[0:2] - self.frozen_goal) < self.nav.arrive_m:
+            self.arrived_t = t
+            self.follower = None
+        if self.follower is None:
+            return np.zeros(3)
+        return self.follower.command(est.q[0], est.q[1], base_yaw(est.q))
+
+    def report(self) -> dict:
+        return {"plans": self.plans, "plans_rejected": self.rejected, "reject_reasons": dict(self.reasons),
+                "plan_ms_mean": round(float(np.mean(self.plan_ms)), 2) if self.plan_ms else None,
+                "planned_goal_xy": None if self.planned_goal is None else [float(v) for v in self.planned_goal]}
+
+
+def nav_attention(scn: Scenario, planner, world, goal_item, reference) -> object:
+    """The attention source for ``nav.planner`` and the task (None: predicted from RGB)."""
+    if scn.nav.planner == "gt_attention" and goal_item is not None:
+        from ..sim.camera import HeadCamera
+        seg_cam = HeadCamera(world.model)
+        ids = world.item_geoms[goal_item.name]
+        return lambda rgb, data: np.isin(seg_cam.segmentation(data), ids).astype(np.float32)
+    if reference is not None:
+        return lambda rgb, data: planner.attention_from_reference(rgb, reference)
+    return None
+
+
 def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: bool = False, viewer: bool = False,
                  robot_opts: RobotOptions | None = None) -> dict:
     wall0 = time.perf_counter()
@@ -106,26 +261,30 @@ def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
         raise ValueError(f"task {scn.task}: runs on the in-process simulator (it renders the head camera)")
     nav, ws = scn.nav, scn.walk_sim
     scene = generate_scene(scn.scene.kind, scn.scene.params_obj, seed)
-    goal_nav = scn.task == "goal_nav"
-    table = _face_a_table(scene, seed) if goal_nav else None
+    goal_directed = scn.task in ("goal_nav", "ref_goal")
+    reference = None
+    if scn.task == "ref_goal":
+        goal_item, reference = _pick_reference_goal(scene, seed)
+    else:
+        goal_item = _face_a_table(scene, seed) if goal_directed else None
     world = build_world(scene)
     kin_model = build_world(scene, static_objects=True).model  # the controller's robot model for kinematics
-    kin_data = mujoco.MjData(kin_model)
     robot = make_robot(world, robot_opts, scn.safety)
     ctrl = WalkingController(build_pin_model(), world.joints, ws.control_dt_s, scn.walking)
     limiter = CommandLimiter(ws.control_dt_s, scn.command_limits)
     contacts = ContactMonitor(world)
     clearance = _clearance_to_obstacles(world)
-    from planner.geometry import lift
     from planner.policy import DiffusionPlanner
 
     from ..sim.camera import HeadCamera
     # one torch thread: beside the controller (numpy/BLAS, pinocchio) two threads starve each other on 2 cores
     planner = DiffusionPlanner(threads=1) if nav.planner != "straight" else None
     cam = HeadCamera(world.model)
-    K = cam.intrinsics.K
     start = scene.robot_start_xy_yaw
-    goal_true = _goal_point(scene, table, start[:2]) if goal_nav else None
+    goal_true = _goal_point(scene, goal_item, start[:2]) if goal_directed else None
+    navigator = VisionNavigator(scn, "goal_nav" if goal_directed else "explore", planner, cam, kin_model,
+                                world.joints, seed, nav_attention(scn, planner, world, goal_item, reference),
+                                goal_true if nav.planner == "straight" else None)
     ctrl.reset(robot.read(), start)
     rec = None
     if video and out_dir is not None:
@@ -134,73 +293,18 @@ def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
 
     n_plan = max(1, int(round(1.0 / (nav.plan_hz * ws.control_dt_s))))
     n_metrics = max(1, int(round(ws.metrics_dt_s / ws.control_dt_s)))
-    follower = None
-    planned_goal = frozen_goal = None
-    recent_goals: list[np.ndarray] = []
-    plans = rejected = rejects_in_row = 0
-    reasons: dict[str, int] = {}
-    plan_ms: list[float] = []
-    frames = []
-    status = "timeout" if goal_nav else "explored"
-    arrived_t = None
-    log_xy, log_plan = [], []
+    log_xy = []
     loop_wall = 0.0
+    fell = False
     k = 0
     while robot.time_s < nav.max_duration_s - 1e-9:
         tl = time.perf_counter()
         t = robot.time_s
         state = robot.read()
         est = ctrl.odometry._last
-        if t >= ws.stand_before_s and k % n_plan == 0 and est is not None and arrived_t is None and frozen_goal is None:
-            xy = est.q[0:2].copy()
-            T = camera_pose(kin_model, world.joints, est.q, kin_data)
-            t0 = time.perf_counter()
-            if nav.planner == "straight":
-                pts = np.column_stack([np.linspace(xy, goal_true, 8), np.zeros(8)])
-                why = None
-                p = None
-            else:
-                rgb = cam.rgb(robot.data)  # the head camera's image (rendered by the simulator)
-                attn = None
-                if nav.planner == "gt_attention" and goal_nav:
-                    seg = cam.segmentation(robot.data)
-                    attn = np.isin(seg, world.item_geoms[table.name]).astype(np.float32)
-                p = planner.plan(rgb, scn.task, attention=attn, seed=seed * 1000 + plans)
-                pts = lift(p.waypoints_px, p.depths_m, T, K)
-                why = _check(p, pts, nav, T, K)
-                if len(frames) < 4 and plans % 10 == 0:
-                    frames.append((rgb, p.waypoints_px.copy(), p.attention.copy()))
-            plan_ms.append((time.perf_counter() - t0) * 1e3)
-            plans += 1
-            if why is not None:
-                rejected += 1
-                rejects_in_row += 1
-                reasons[why] = reasons.get(why, 0) + 1
-                if nav.on_reject == "stop" or rejects_in_row >= nav.stop_after_rejects:
-                    follower = None  # no usable plan: slow to a stand until one comes
-                if rejects_in_row >= nav.stop_after_rejects:
-                    status = "stopped_no_plan"
-            elif frozen_goal is None:
-                rejects_in_row = 0
-                recent_goals.append(pts[-1, :2])
-                planned_goal = np.median(np.array(recent_goals[-nav.goal_filter_n:]), axis=0)
-                log_plan.append((t, *pts[-1, :2]))
-                if goal_nav and np.linalg.norm(planned_goal - xy) < nav.freeze_m:
-                    # near the goal the camera sees mostly the table; the planner's labels start
-                    # 0.9 m out, so the goal estimate is frozen here and walked to
-                    away = xy - planned_goal
-                    frozen_goal = planned_goal + nav.stop_short_m * away / max(np.linalg.norm(away), 1e-9)
-                    follower = PathFollower(np.vstack([xy[None], frozen_goal[None]]), scn.follower)
-                else:
-                    follower = PathFollower(np.vstack([xy[None], pts[:, :2]]), scn.follower)
-        if frozen_goal is not None and arrived_t is None and est is not None and \
-                np.linalg.norm(est.q[0:2] - frozen_goal) < nav.arrive_m:
-            arrived_t, status = t, "arrived"
-            follower = None
-        if follower is not None and est is not None:
-            want = follower.command(est.q[0], est.q[1], base_yaw(est.q))
-        else:
-            want = np.zeros(3)
+        if t >= ws.stand_before_s and k % n_plan == 0 and est is not None and navigator.planning:
+            navigator.plan_tick(t, est, robot.data)
+        want = navigator.command(t, est) if est is not None else np.zeros(3)
         ctrl.set_command(*limiter.update(want))
         robot.write(ctrl.step(state, t))
         robot.advance(ws.control_dt_s)
@@ -213,33 +317,36 @@ def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
             rec.maybe_capture(robot.data, robot.data.xpos[1])
         k += 1
         if contacts.fell:
-            status = "fell"
+            fell = True
             break
-        if arrived_t is not None and ctrl.standing and t - arrived_t > 1.0:
+        if navigator.arrived_t is not None and ctrl.standing and t - navigator.arrived_t > 1.0:
             break
     if rec is not None:
         rec.close()
     cam.close()
-    xy_end = robot.data.qpos[0:2].copy()
-    fell = bool(contacts.fell)
-    goal_err = float(np.linalg.norm(xy_end - goal_true)) if goal_nav else None
-    if goal_nav:
-        success = bool(not fell and contacts.collisions == 0 and goal_err <= nav.success_m)
+    if fell:
+        status = "fell"
+    elif navigator.arrived_t is not None:
+        status = "arrived"
+    elif navigator.stopped_no_plan:
+        status = "stopped_no_plan"
     else:
-        success = bool(not fell and contacts.collisions == 0)
+        status = "timeout" if goal_directed else "explored"
+    xy_end = robot.data.qpos[0:2].copy()
+    goal_err = float(np.linalg.norm(xy_end - goal_true)) if goal_directed else None
+    env_hits = contacts.scene_collisions
+    success = bool(not fell and env_hits == 0 and (goal_err is None or goal_err <= nav.success_m))
     sim_t = robot.time_s
     metrics = {
         "scenario": scn.name, "task": scn.task, "seed": seed, "planner": nav.planner, "success": success,
-        "status": status, "fell": fell, "collisions": contacts.collisions,
+        "status": status, "fell": fell, "collisions": env_hits, "self_contacts": contacts.self_contacts,
         "min_clearance_m": round(clearance.min_clearance_m, 4),
         "goal_error_m": None if goal_err is None else round(goal_err, 4),
         "goal_true_xy": None if goal_true is None else [float(v) for v in goal_true],
-        "planned_goal_xy": None if planned_goal is None else [float(v) for v in planned_goal],
-        "goal_table": table.name if table is not None else None,
+        "goal_item": goal_item.name if goal_item is not None else None,
         "distance_m": round(float(np.sum(np.linalg.norm(np.diff(np.array(log_xy), axis=0), axis=1))), 3)
         if len(log_xy) > 1 else 0.0,
-        "plans": plans, "plans_rejected": rejected, "reject_reasons": reasons,
-        "plan_ms_mean": round(float(np.mean(plan_ms)), 2) if plan_ms else None,
+        **navigator.report(),
         "plan_hz_sim": nav.plan_hz,
         "real_time_factor": round(sim_t / max(loop_wall, 1e-9), 3),
         "wall_time_s": round(time.perf_counter() - wall0, 3), "sim_time_s": round(sim_t, 3),
@@ -251,8 +358,10 @@ def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
-        np.savez(out / "trace.npz", xy=np.array(log_xy), plans=np.array(log_plan))
-        _plot(scene, np.array(log_xy), np.array(log_plan), goal_true, frames, out / "nav.png")
+        np.savez(out / "trace.npz", xy=np.array(log_xy), plans=np.array(navigator.log_plan))
+        if reference is not None:
+            navigator.frames.insert(0, (reference, None, None, "reference image (shown once)"))
+        _plot(scene, np.array(log_xy), np.array(navigator.log_plan), goal_true, navigator.frames[:4], out / "nav.png")
     return metrics
 
 
@@ -285,12 +394,14 @@ def _plot(scene, xy, plans, goal, frames, path: Path) -> None:
     a.set_aspect("equal")
     a.legend(fontsize=7)
     a.set_title("bird's-eye view")
-    for i, (rgb, px, attn) in enumerate(frames):
+    for i, (rgb, px, attn, title) in enumerate(frames):
         b = ax[i + 1]
         b.imshow(rgb)
-        b.imshow(attn, alpha=0.35, cmap="magma")
-        b.plot(px[:, 0], px[:, 1], "c.-")
-        b.set_title(f"head camera, plan {i * 10}")
+        if attn is not None:
+            b.imshow(attn, alpha=0.35, cmap="magma")
+        if px is not None:
+            b.plot(px[:, 0], px[:, 1], "c.-")
+        b.set_title(title, fontsize=8)
         b.axis("off")
     fig.tight_layout()
     fig.savefig(path, dpi=90)

@@ -38,18 +38,20 @@ class PreGraspTarget:
     approach_world: np.ndarray  # (3,)
 
 
-def pregrasp_target(scene: Scene, cfg: PregraspConfig) -> PreGraspTarget:
+def pregrasp_target(scene: Scene, cfg: PregraspConfig, robot_xy_yaw=None) -> PreGraspTarget:
     """Palm beside the target, facing it, ``standoff_m`` from its surface, fingers forward.
 
-    The approach is horizontal and lateral in the robot's start frame: the right hand
-    approaches from the object's right (+y), the left hand from its left (-y).
+    The approach is horizontal and lateral in the robot's frame (its start pose, or
+    ``robot_xy_yaw`` where it stands to reach): the right hand approaches from the object's
+    right (+y), the left hand from its left (-y).
     """
     obj = scene.item(scene.target)
     c = np.array(obj.pos, dtype=float)
-    _, _, yaw = scene.robot_start_xy_yaw
+    robot_xy_yaw = scene.robot_start_xy_yaw if robot_xy_yaw is None else robot_xy_yaw
+    _, _, yaw = robot_xy_yaw
     fwd = np.array([np.cos(yaw), np.sin(yaw), 0.0])
     left = np.array([-np.sin(yaw), np.cos(yaw), 0.0])
-    y_in_robot = float((c[:2] - np.array(scene.robot_start_xy_yaw[:2])) @ left[:2])
+    y_in_robot = float((c[:2] - np.array(robot_xy_yaw[:2])) @ left[:2])
     hand = cfg.hand if cfg.hand != "auto" else ("right" if y_in_robot < 0 else "left")
     approach = left if hand == "right" else -left
     p = c - approach * (obj.half_extent_xy_m() + cfg.standoff_m)

@@ -51,11 +51,20 @@ def vision_pregrasp_target(planner, rgb: np.ndarray, T_world_cam: np.ndarray, K:
     plan = planner.plan(rgb, "pregrasp", seed=seed)
     ms = (time.perf_counter() - t0) * 1e3
     p_surface = lift(plan.waypoints_px[-1:], plan.depths_m[-1:], T_world_cam, K)[0]
+    target = target_from_surface_point(p_surface, T_world_cam[:3, 3], heading_yaw, standoff_m)
+    return target, VisionInfo(float(plan.score), [float(x) for x in p_surface], ms)
+
+
+def target_from_surface_point(p_surface: np.ndarray, viewer_pos: np.ndarray, heading_yaw: float,
+                              standoff_m: float) -> PreGraspTarget:
+    """The palm pose for an approach point on the object's surface: the hand on the object's side
+    (seen from ``viewer_pos`` along the heading), the palm ``standoff_m`` back along the lateral
+    approach, fingers along the heading."""
     fwd = np.array([np.cos(heading_yaw), np.sin(heading_yaw), 0.0])
     left = np.array([-np.sin(heading_yaw), np.cos(heading_yaw), 0.0])
-    lateral = float((p_surface - T_world_cam[:3, 3]) @ left)
+    lateral = float((np.asarray(p_surface) - np.asarray(viewer_pos)) @ left)
     hand = "right" if lateral < 0 else "left"
     approach = left if hand == "right" else -left
-    p = p_surface - standoff_m * approach
+    p = np.asarray(p_surface, float) - standoff_m * approach
     R = np.column_stack([fwd, approach, np.cross(fwd, approach)])
-    return PreGraspTarget(hand, p, R, approach), VisionInfo(float(plan.score), [float(x) for x in p_surface], ms)
+    return PreGraspTarget(hand, p, R, approach)

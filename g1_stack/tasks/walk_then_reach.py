@@ -1,0 +1,320 @@
+"""Walk, then reach: the G1 starts 2-4 m from a table, walks to it where the diffusion planner
+points, steps into a reaching stance located by the planner, and reaches the pre-grasp pose
+of the object its head camera sees. One process, closed loop, the robot's own estimates only.
+
+Phases (``metrics["phases"]``), each switched by the planner's context alone (task mode,
+depth scale, attention), as the paper does:
+
+1. ``navigate``: the walker at 500 Hz; at ``nav.plan_hz`` the planner in goal mode (metres,
+   attention predicted from RGB: the table) through ``VisionNavigator`` (check, goal filter,
+   freeze, path follower) until the robot stands at the frozen goal.
+2. ``approach``: the mode switch: the robot turns to the heading it walked in (the goal lies on
+   the line to the table's centre), stands, and the planner runs in pre-grasp mode
+   (centimetres, attention on the object) ``approach.filter_n`` times; the median lifted
+   approach point gives the stance that puts the object where reaches start
+   (``approach.object_forward_m`` ahead, ``approach.object_lateral_m`` aside); ``PoseApproach``
+   steps there; it looks again from the stance and steps again while the stance is off by more
+   than ``approach.correct_m`` (``StanceApproach``).
+3. ``reach``: the controller switch: the walker hands over to the whole-body reach controller
+   (standing balance, started from the walker's odometry pose); the last looks from the stance
+   give the palm target; whole-body IK + ruckig execute it.
+
+Success: the palm within ``success.pos_tol_m`` / ``success.ori_tol_rad`` of the pre-grasp pose
+from the object's true pose (in the robot's frame where it reaches), no contact with the scene
+in the whole episode, no fall. Known gap: the IK's collision model of the table and object is
+the planning world (their true geometry), as in ``pregrasp_vision``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from control.ik.whole_body import rotation_error_rad
+from control.kinematics import base_yaw, build_pin_model
+from control.locomotion.commands import CommandLimiter, PoseApproach
+from control.locomotion.walking import WalkingController
+from control.reach import ReachController
+from planner.geometry import lift
+
+from ..robot.factory import RobotOptions, make_robot
+from ..scenario import Scenario
+from ..sim.monitors import ClearanceMonitor, ContactMonitor
+from ..sim.scene import generate_scene
+from ..sim.world import build_world
+from .navigate import VisionNavigator, _goal_point, _plot
+from .pregrasp import _palm_truth, _plot_trace, pregrasp_target
+from .vision_target import camera_pose, target_from_surface_point
+from .walk import _clearance_to_obstacles, _yaw_of
+
+
+def stance_for(p_object, robot_xy, heading_yaw: float, forward_m: float, lateral_m: tuple[float, float]) -> np.ndarray:
+    """Base (x, y) that puts ``p_object`` ``forward_m`` ahead and aside of the robot facing
+    ``heading_yaw``: on the side it is on now (seen from ``robot_xy``), the offset clamped into
+    ``lateral_m``."""
+    fwd = np.array([np.cos(heading_yaw), np.sin(heading_yaw)])
+    left = np.array([-fwd[1], fwd[0]])
+    p = np.asarray(p_object, float)[:2]
+    lat = float((p - np.asarray(robot_xy, float)[:2]) @ left)
+    lat_c = (1.0 if lat >= 0 else -1.0) * float(np.clip(abs(lat), *lateral_m))
+    return p - forward_m * fwd - lat_c * left
+
+
+class StanceApproach:
+    """Phase 2: turn to the heading, look (standing still, ``filter_n`` pre-grasp plans, median),
+    step to the stance, look again; step again while the stance is off by more than
+    ``correct_m`` (at most ``max_corrections`` times); then ``ready``, with ``p_obj`` the last
+    looks' median approach point on the object and ``viewer`` where the camera was."""
+
+    def __init__(self, cfg, xy, heading: float):
+        self.cfg, self.heading = cfg, float(heading)
+        self.move = PoseApproach(xy, heading, cfg.move)  # first: turn in place
+        self.sub = "move"
+        self.still_since: float | None = None
+        self.batch: list[np.ndarray] = []
+        self.log: list[tuple] = []  # (t, x, y, surface point xyz) of every look
+        self.stance: np.ndarray | None = None
+        self.p_obj: np.ndarray | None = None
+        self.viewer: np.ndarray | None = None
+        self.corrections = 0
+        self.ready = False
+
+    def wants_look(self, t: float) -> bool:
+        return self.sub == "look"
+
+    def add_look(self, t: float, p_surface: np.ndarray, xy: np.ndarray, cam_pos: np.ndarray) -> None:
+        self.log.append((t, *xy, *p_surface))
+        if not np.all(np.isfinite(p_surface)):
+            return  # an unusable look is dropped (counted in the log), the next one is taken
+        self.batch.append(np.asarray(p_surface, float))
+        if len(self.batch) < self.cfg.filter_n:
+            return
+        self.p_obj, self.viewer = np.median(np.array(self.batch), axis=0), np.asarray(cam_pos, float)
+        self.batch = []
+        stance = stance_for(self.p_obj, xy, self.heading, self.cfg.object_forward_m, self.cfg.object_lateral_m)
+        first = self.stance is None
+        if first or (np.linalg.norm(stance - xy) > self.cfg.correct_m and self.corrections < self.cfg.max_corrections):
+            self.corrections += 0 if first else 1
+            self.stance = stance
+            self.move = PoseApproach(stance, self.heading, self.cfg.move)
+            self.sub, self.still_since = "move", None
+        else:
+            self.sub, self.ready = "done", True
+
+    def command(self, t: float, x: float, y: float, yaw: float, standing: bool) -> np.ndarray:
+        if self.sub != "move":
+            return np.zeros(3)
+        v = self.move.command(x, y, yaw)
+        if self.move.done and standing:
+            self.still_since = t if self.still_since is None else self.still_since
+            if t - self.still_since >= self.cfg.settle_s:
+                self.sub = "look"
+        return v
+
+
+def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, video: bool = False,
+                        viewer: bool = False, robot_opts: RobotOptions | None = None) -> dict:
+    wall0 = time.perf_counter()
+    if robot_opts is not None and robot_opts.backend != "sim":
+        raise ValueError(f"task {scn.task}: runs on the in-process simulator (it renders the head camera)")
+    if scn.scene.kind != "table":
+        raise ValueError(f"task walk_then_reach: scene.kind must be 'table' (a table with the target object), "
+                         f"got {scn.scene.kind!r}")
+    nav, ws, ap = scn.nav, scn.walk_sim, scn.approach
+    scene = generate_scene(scn.scene.kind, scn.scene.params_obj, seed)
+    table = scene.item("table0")
+    world = build_world(scene)
+    plan_world = build_world(scene, static_objects=True)  # the controller's model: kinematics, IK
+    kin_model = plan_world.model
+    robot = make_robot(world, robot_opts, scn.safety)
+    walker = WalkingController(build_pin_model(), world.joints, ws.control_dt_s, scn.walking)
+    limiter = CommandLimiter(ws.control_dt_s, scn.command_limits)
+    contacts = ContactMonitor(world)
+    clearance = _clearance_to_obstacles(world)
+    from planner.policy import DiffusionPlanner
+
+    from ..sim.camera import HeadCamera
+    planner = DiffusionPlanner(threads=1)  # one thread beside the controller (see navigate.py)
+    cam = HeadCamera(world.model)
+    K = cam.intrinsics.K
+    start = scene.robot_start_xy_yaw
+    goal_true = _goal_point(scene, table, start[:2])
+    navigator = VisionNavigator(scn, "goal_nav", planner, cam, kin_model, world.joints, seed)
+    walker.reset(robot.read(), start)
+    rec = None
+    if video and out_dir is not None:
+        from ..sim.video import VideoRecorder
+        rec = VideoRecorder(world.model, Path(out_dir) / "video.mp4")
+
+    dt = ws.control_dt_s
+    n_plan = max(1, int(round(1.0 / (nav.plan_hz * dt))))
+    n_look = max(1, int(round(1.0 / (ap.plan_hz * dt))))
+    n_metrics = max(1, int(round(ws.metrics_dt_s / dt)))
+    t_limit = nav.max_duration_s + ap.max_duration_s + scn.sim.max_duration_s
+    phase, phase_t0 = "navigate", 0.0
+    phases: dict[str, float] = {"navigate": 0.0}
+    look_frames: list = []
+    approach = heading = nav_start_xy = None
+    reach = reach_clear = ik_res = target = truth_target = None
+    settled_since = settle_time = None
+    status = "timeout"
+    log_xy, trace = [], []
+    loop_wall = 0.0
+    k = 0
+    while robot.time_s < t_limit - 1e-9:
+        tl = time.perf_counter()
+        t = robot.time_s
+        state = robot.read()
+        if phase in ("navigate", "approach"):
+            est = walker.odometry._last
+            want = np.zeros(3)
+            if phase == "navigate" and est is not None:
+                if t >= ws.stand_before_s and k % n_plan == 0 and navigator.planning:
+                    navigator.plan_tick(t, est, robot.data)
+                if nav_start_xy is None and t >= ws.stand_before_s:
+                    nav_start_xy = est.q[0:2].copy()
+                want = navigator.command(t, est)
+                if navigator.arrived_t is not None and walker.standing and t - navigator.arrived_t > ap.settle_s:
+                    phase, phase_t0, phases["approach"] = "approach", t, t  # mode switch: pre-grasp context
+                    # face the way the robot walked to the table (the goal lies on the line to its
+                    # centre), turning in place first so the object is in view for the looks
+                    d = navigator.frozen_goal - nav_start_xy
+                    heading = float(np.arctan2(d[1], d[0]))
+                    approach = StanceApproach(ap, est.q[0:2], heading)
+                elif t - phase_t0 > nav.max_duration_s:
+                    status = "nav_timeout"
+                    break
+            if phase == "approach" and est is not None:
+                if approach.wants_look(t) and k % n_look == 0:
+                    T = camera_pose(kin_model, world.joints, est.q, navigator.kin_data)
+                    rgb = cam.rgb(robot.data)
+                    plan = planner.plan(rgb, "pregrasp", seed=seed * 1000 + len(approach.log))
+                    p_s = lift(plan.waypoints_px[-1:], plan.depths_m[-1:], T, K)[0]
+                    if len(look_frames) < 3 and len(approach.log) % ap.filter_n == 0:
+                        look_frames.append((rgb, plan.waypoints_px.copy(), plan.attention.copy(),
+                                            f"pre-grasp mode, look {len(approach.log) + 1}"))
+                    approach.add_look(t, p_s, est.q[0:2], T[:3, 3])
+                want = approach.command(t, est.q[0], est.q[1], base_yaw(est.q), walker.standing)
+                if approach.ready:
+                    # controller switch: the walker hands over to the whole-body reach controller
+                    phase, phase_t0, phases["reach"] = "reach", t, t
+                    reach = ReachController(build_pin_model(), world.joints, plan_world.model,
+                                            [int(g) for kk in ("table", "object")
+                                             for g in plan_world.scene_geoms.get(kk, [])],
+                                            scn.sim.control_dt_s, scn.ik, scn.balance, scn.smoothing)
+                    reach.reset(state, (float(est.q[0]), float(est.q[1]), base_yaw(est.q)))
+                    reach_clear = ClearanceMonitor(world)
+                    truth_target = pregrasp_target(scene, scn.pregrasp, (*robot.data.qpos[0:2], _yaw_of(robot.data)))
+                    # the palm target: the last looks' median approach point, seen from the stance
+                    target = target_from_surface_point(approach.p_obj, approach.viewer, base_yaw(est.q),
+                                                       scn.pregrasp.standoff_m)
+                elif t - phase_t0 > ap.max_duration_s:
+                    status = "approach_timeout"
+                    break
+            if phase != "reach":
+                walker.set_command(*limiter.update(want))
+                cmd = walker.step(state, t)
+        if phase == "reach":
+            t_r = t - phase_t0
+            if ik_res is None and t_r >= scn.sim.stand_before_s:
+                look_frames.append((cam.rgb(robot.data), None, None, "at the stance, reaching"))
+                ik_res = reach.plan_reach(target.p_world, target.R_world, target.hand, t)
+            cmd = reach.step(state, t)
+        robot.write(cmd)
+        robot.advance(dt)
+        contacts.update(robot.data)
+        if k % n_metrics == 0:
+            clearance.update(robot.data)
+            log_xy.append(robot.data.qpos[0:2].copy())
+            if reach_clear is not None:
+                reach_clear.update(robot.data)
+                if target is not None:
+                    trace.append((t, *_palm_truth(world.model, robot.data, target.hand)[0],
+                                  *reach.last_balance.cop_world, *reach.last_balance.dcm_world))
+        loop_wall += time.perf_counter() - tl
+        if rec is not None:
+            rec.maybe_capture(robot.data, robot.data.xpos[1] + np.array([0.1, 0.0, -0.1]))
+        k += 1
+        if contacts.fell:
+            status = "fell"
+            break
+        if ik_res is not None and reach.path_done:
+            _, _, speed = reach.palm_estimate(target.hand)
+            if speed < scn.sim.settle_speed_m_s:
+                settled_since = t if settled_since is None else settled_since
+                if t - settled_since >= scn.sim.settle_hold_s:
+                    settle_time, status = t, "reached"
+                    break
+            else:
+                settled_since = None
+        if phase == "reach" and t - phase_t0 > scn.sim.max_duration_s:
+            status = "reach_not_settled" if ik_res is not None else "reach_timeout"
+            break
+    if rec is not None:
+        rec.close()
+    cam.close()
+
+    fell = bool(contacts.fell)
+    pos_err = ori_err = None
+    if target is not None:
+        p_palm, R_palm = _palm_truth(world.model, robot.data, target.hand)
+        pos_err = float(np.linalg.norm(p_palm - truth_target.p_world))
+        ori_err = float(np.pi) if target.hand != truth_target.hand else rotation_error_rad(truth_target.R_world, R_palm)
+    env_hits = contacts.scene_collisions
+    success = bool(pos_err is not None and pos_err <= scn.success.pos_tol_m and ori_err <= scn.success.ori_tol_rad
+                   and env_hits == 0 and not fell and status == "reached")
+    stance_err = None
+    if approach is not None and approach.stance is not None and "reach" in phases:
+        # where the stance should have been, from the true object (the robot's estimate of the
+        # object is the planner's): how well the approach put the robot where reaches start
+        true_stance = stance_for(np.array(scene.item(scene.target).pos), robot.data.qpos[0:2], heading,
+                                 ap.object_forward_m, ap.object_lateral_m)
+        stance_err = float(np.linalg.norm(true_stance - robot.data.qpos[0:2]))
+    sim_t = robot.time_s
+    obj = scene.item(scene.target)
+    metrics = {
+        "scenario": scn.name, "task": scn.task, "seed": seed, "success": success, "status": status, "fell": fell,
+        "collisions": env_hits, "self_contacts": contacts.self_contacts,
+        "min_clearance_m": round(clearance.min_clearance_m, 4),
+        "reach_min_clearance_m": None if reach_clear is None else round(reach_clear.min_clearance_m, 4),
+        "hand_pos_error_m": None if pos_err is None else round(pos_err, 5),
+        "hand_ori_error_rad": None if ori_err is None else round(ori_err, 5),
+        "target_error_m": None if target is None else round(float(np.linalg.norm(target.p_world - truth_target.p_world)), 5),
+        "hand": None if target is None else target.hand,
+        "ik_reachable": bool(ik_res.reachable) if ik_res else False,
+        "ik_reason": ik_res.reason if ik_res else "not_planned",
+        "phases": {kk: round(v, 3) for kk, v in phases.items()},
+        "settle_time_s": None if settle_time is None else round(settle_time, 3),
+        "start_distance_m": round(float(table.pos[0] - table.geoms[0].size[0] - start[0]), 3),
+        "nav_goal_error_m": None if navigator.frozen_goal is None else
+        round(float(np.linalg.norm(navigator.frozen_goal - goal_true)), 4),
+        "approach_looks": 0 if approach is None else len(approach.log),
+        "approach_corrections": 0 if approach is None else approach.corrections,
+        "object_estimate_error_m": None if approach is None or approach.p_obj is None else
+        round(float(np.linalg.norm(approach.p_obj[:2] - np.array(obj.pos[:2]))), 4),
+        "stance_error_m": None if stance_err is None else round(stance_err, 4),
+        "heading_error_rad": round(abs(_yaw_of(robot.data) - table.yaw_rad), 4),  # vs facing the table squarely
+        **navigator.report(),
+        "distance_m": round(float(np.sum(np.linalg.norm(np.diff(np.array(log_xy), axis=0), axis=1))), 3)
+        if len(log_xy) > 1 else 0.0,
+        "real_time_factor": round(sim_t / max(loop_wall, 1e-9), 3),
+        "wall_time_s": round(time.perf_counter() - wall0, 3), "sim_time_s": round(sim_t, 3),
+        "collision_events": [e.as_dict() for e in contacts.events[:20]],
+        "safety": robot.report() if hasattr(robot, "report") else None,
+        "start_xy_yaw": [float(v) for v in start],
+        "target_object": {"name": obj.name, "shape": obj.geoms[0].shape, "pos_world_m": list(obj.pos)},
+    }
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
+        np.savez(out / "trace.npz", xy=np.array(log_xy), plans=np.array(navigator.log_plan), reach=np.array(trace),
+                 looks=np.array([] if approach is None else approach.log))
+        frames = (navigator.frames[:2] + look_frames)[:5]
+        _plot(scene, np.array(log_xy), np.array(navigator.log_plan), goal_true, frames, out / "nav.png")
+        if target is not None and trace:
+            _plot_trace(np.array(trace), truth_target, out / "reach.png")
+    return metrics

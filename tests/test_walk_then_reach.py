@@ -1,0 +1,51 @@
+"""Walk, then reach: the stance geometry and the pose approach (closed forms), and a short
+closed-loop episode through all three phases (navigation -> pre-grasp mode -> reach)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from control.locomotion.commands import PoseApproach, PoseApproachConfig
+from g1_stack.runner import run_one
+from g1_stack.tasks.walk_then_reach import stance_for
+
+
+@pytest.mark.parametrize("heading", [0.0, 0.7, -2.5])
+def test_stance_puts_the_object_ahead_and_aside_in_the_heading_frame(heading):
+    fwd = np.array([np.cos(heading), np.sin(heading)])
+    left = np.array([-fwd[1], fwd[0]])
+    robot = np.array([0.3, -0.2])
+    for aside, expect in ((0.5, 0.17), (0.12, 0.12), (0.02, 0.10), (-0.3, -0.17), (-0.11, -0.11)):
+        obj = robot + 0.9 * fwd + aside * left
+        st = stance_for(obj, robot, heading, 0.32, (0.10, 0.17))
+        rel = obj - st
+        assert rel @ fwd == pytest.approx(0.32, abs=1e-9)
+        assert rel @ left == pytest.approx(expect, abs=1e-9), "the side kept, the offset clamped into the range"
+
+
+def test_pose_approach_commands_toward_the_pose_saturates_and_stops():
+    cfg = PoseApproachConfig(max_speed_m_s=0.15, max_vy_m_s=0.12, k_pos=1.0, k_yaw=1.0)
+    pa = PoseApproach([1.1, 0.05], 0.2, cfg)
+    v = pa.command(1.0, 0.0, 0.0)  # 0.1 m ahead, 0.05 m left, 0.2 rad to turn left
+    assert v == pytest.approx([0.1, 0.05, 0.2])
+    far = PoseApproach([3.0, 4.0], 0.0, cfg).command(0.0, 0.0, 0.0)
+    assert np.hypot(far[0], far[1]) <= 0.15 + 1e-12 and abs(far[1]) <= 0.12 + 1e-12
+    # in the heading frame: a goal to the robot's left when it faces +y is at world -x
+    side = PoseApproach([-0.1, 0.0], np.pi / 2, cfg).command(0.0, 0.0, np.pi / 2)
+    assert side == pytest.approx([0.0, 0.1, 0.0], abs=1e-12)
+    done = PoseApproach([0.01, 0.0], 0.0, cfg)
+    assert np.all(done.command(0.0, 0.0, 0.01) == 0.0) and done.done
+
+
+@pytest.mark.slow
+def test_walk_then_reach_switches_modes_and_controllers_in_order():
+    # a table 1.2-1.3 m ahead: a short walk, then the pre-grasp looks, the stance and the reach
+    m = run_one("scenarios/walk_then_reach.yaml", 3, None,
+                ["scene.params.table_distance_m=[1.2,1.3]", "scene.params.robot_lateral_m=[0.0,0.0]"])
+    assert not m["fell"] and m["collisions"] == 0
+    ph = m["phases"]
+    assert 0.0 == ph["navigate"] < ph["approach"] < ph["reach"], "navigate -> pre-grasp mode -> reach controller"
+    assert m["plans"] >= 3 and m["approach_looks"] >= 5, "goal-mode plans, then pre-grasp-mode looks"
+    assert m["status"] == "reached" and m["ik_reachable"]
+    assert m["hand_pos_error_m"] < 0.05, "the palm near the pre-grasp pose from the object's true pose"
