@@ -43,7 +43,22 @@ class WalkingConfig:
 
     com_height_m: float = 0.66
     com_height_rate_m_s: float = 0.05
+    # Arm posture the reference holds while walking: offsets from the stand pose taken at reset (shoulder pitch 0.2,
+    # roll +-0.2, elbow 1.28, the hands hanging beside the hip links ~2 cm away). With no offsets the hand boxes touch
+    # the hip pitch/roll links while walking and turning (mj_geomDistance, scripts/arm_clearance.py: walk_sequence
+    # min -0.2 mm, 5 % of samples under 1 cm; explore seeds 100-119: self contacts on 101, 103, 109, 110). Default:
+    # the hands turned outward (shoulder yaw 0.4, wrist yaw 0.3): walk_sequence min clearance 4.5 cm, vel/yaw-rate RMS
+    # 0.077/0.137 (before 0.077/0.142); explore 100-119: no self contact, success 0.70 -> 0.80, but falls 1 -> 2
+    # (101, 113) and hand-obstacle contacts on 3 seeds (before 2): the hand boxes' outer edges sit 10 cm further
+    # out (y 0.28 -> 0.38 m from the pelvis in the stand pose). walk_sequence at 0.45 m/s is marginal to any arm
+    # change: it fell with elbow flex 0.58-0.78 (shoulder pitch -0.1/-0.2), wrist/shoulder yaw 0.2/0.3 and
+    # 0.35/0.45; wrist yaw 0.4-0.6 alone gave yaw-rate RMS 0.185-0.189; elbow flex 0.1-0.4 left the clearance ~0.
     arm_abduction_rad: float = 0.0  # shoulder roll outward beyond the stand pose (0.12 and 0.25 made walk_sequence fall)
+    arm_shoulder_pitch_rad: float = 0.0  # added to both shoulder pitches (negative: upper arms forward)
+    arm_elbow_flex_rad: float = 0.0  # elbow flexion beyond the stand pose (the G1 elbow flexes toward negative angles)
+    arm_shoulder_yaw_rad: float = 0.4  # shoulder yaw, hands turned outward (left +, right -)
+    arm_wrist_yaw_rad: float = 0.3  # wrist yaw, hands tilted outward about the forearm's forward axis (left +, right -)
+    arm_posture_ramp_s: float = 0.5  # the arm offsets blend in (smoothstep) over this time after reset
     step_height_m: float = 0.06
     preview_dt_s: float = 0.01
     preview_horizon_s: float = 1.6
@@ -131,10 +146,18 @@ class WalkingController:
         self.preview = LipmPreview(self.gains, c[:2])
         self.com_z = float(c[2])
         q_mj = pin_to_mj_qpos(self.table, est.q, self.ik_model.nq)
-        posture = q_mj.copy()  # arms held a little away from the thighs, which swing past the hands
-        for name, sign in (("left_shoulder_roll_joint", 1.0), ("right_shoulder_roll_joint", -1.0)):
-            posture[self.ik_model.joint(name).qposadr[0]] += sign * self.cfg.arm_abduction_rad
-        self.ik.reset(q_mj, posture)
+        posture = q_mj.copy()  # arms held away from the hip links and thighs, which swing past the hands
+        cfg = self.cfg
+        for side, sign in (("left", 1.0), ("right", -1.0)):
+            for joint, offset in (("shoulder_roll", sign * cfg.arm_abduction_rad),
+                                  ("shoulder_pitch", cfg.arm_shoulder_pitch_rad),
+                                  ("shoulder_yaw", sign * cfg.arm_shoulder_yaw_rad),
+                                  ("wrist_yaw", sign * cfg.arm_wrist_yaw_rad),
+                                  ("elbow", -cfg.arm_elbow_flex_rad)):
+                posture[self.ik_model.joint(f"{side}_{joint}_joint").qposadr[0]] += offset
+        self.posture_from, self.posture_to = q_mj.copy(), posture
+        self.t_reset = 0.0
+        self.ik.reset(q_mj, posture if cfg.arm_posture_ramp_s <= 0 else q_mj)
         self.steps = 0
         self.swing_offset = np.zeros(2)
         self.e_xi_last = np.zeros(2)
@@ -183,6 +206,11 @@ class WalkingController:
 
     def step(self, state: LowState, t_s: float) -> LowCmd:
         cfg = self.cfg
+        if self.t_reset < cfg.arm_posture_ramp_s:
+            self.t_reset += self.dt
+            a = min(self.t_reset / cfg.arm_posture_ramp_s, 1.0)
+            a = a * a * (3.0 - 2.0 * a)
+            self.ik.set_posture(self.posture_from + a * (self.posture_to - self.posture_from))
         est = self.odometry.update(state)
         m, d = self.m, self.d
         pin.computeJointJacobians(m, d, est.q)
