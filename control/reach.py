@@ -52,6 +52,7 @@ class ReachController:
         self.com_ref = np.zeros(3)
         self.hold_q = np.zeros(C.NUM_MOTORS)
         self.last_ik: IkResult | None = None
+        self._still_since: float | None = None
 
     # -- lifecycle -----------------------------------------------------------------------
 
@@ -121,6 +122,15 @@ class ReachController:
     @property
     def path_done(self) -> bool:
         return self._path_q is not None and self.smoother.finished
+
+    def settled(self, t_s: float, hand: str, speed_m_s: float, hold_s: float) -> bool:
+        """True once the path is done and the palm (by the estimate) has moved slower than
+        ``speed_m_s`` for ``hold_s``."""
+        if not self.path_done or self.palm_estimate(hand)[2] >= speed_m_s:
+            self._still_since = None
+            return False
+        self._still_since = t_s if self._still_since is None else self._still_since
+        return t_s - self._still_since >= hold_s
 
     def palm_estimate(self, hand: str) -> tuple[np.ndarray, np.ndarray, float]:
         """Estimated palm position (3,), rotation (3, 3) and speed [m/s] from the last LowState."""

@@ -138,6 +138,8 @@ CLOSED_LOOP_RUNS = (  # (scenario, seed, overrides): each as a user runs it, sho
     ("scenarios/pregrasp_vision.yaml", 100, []),
     ("scenarios/goal_nav.yaml", 100, ["nav.max_duration_s=8.0"]),
     ("scenarios/explore.yaml", 100, ["nav.max_duration_s=8.0"]),
+    ("scenarios/ref_goal.yaml", 100, ["nav.max_duration_s=8.0"]),
+    ("scenarios/walk_then_reach.yaml", 1000, []),
     ("scenarios/walk_velocity.yaml", 0, []),
 )
 
@@ -165,7 +167,7 @@ def run_closed_loop_bench(out_dir: Path) -> dict:
         m = run_one(scenario, seed, None, overrides)
         rtf = m["real_time_factor"]
         loop_wall = m["sim_time_s"] / max(rtf, 1e-9)
-        plans = m.get("plans") or (1 if m.get("vision") else 0)
+        plans = (m.get("plans") or (1 if m.get("vision") else 0)) + m.get("approach_looks", 0)
         bare = _bare_physics_rtf(scenario, seed)
         rows.append({"scenario": Path(scenario).stem, "seed": seed, "overrides": overrides,
                      "sim_time_s": m["sim_time_s"], "real_time_factor": rtf,

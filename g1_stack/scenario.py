@@ -46,6 +46,7 @@ class PregraspConfig:
     standoff_m: float = 0.08  # palm centre to the object's surface along the approach axis
     palm_above_table_m: float = 0.075  # lowest palm-centre height above the table top
     target: str = "truth"  # truth: from the object's true pose; vision: the diffusion planner on the head camera
+    looks: int = 1  # vision: plans of the image whose median approach point is the target
 
     def validate(self, path: str) -> None:
         if self.target not in ("truth", "vision"):
@@ -125,10 +126,13 @@ class NavConfig:
     success_m: float = 0.5  # goal_nav success radius (truth), as in the paper
     max_off_floor_m: float = 0.25  # plan check: lifted waypoints on the floor plane
     min_traversability: float = 0.5  # plan check: predicted traversable at each waypoint
-    footprint_half_width_m: float = 0.25  # plan check: and this far either side of the path (0: off)
+    footprint_half_width_m: float = 0.35  # plan check: and this far either side of the path (the hands reach 0.28 m; 0: off)
     min_goal_attention: float = 0.05  # goal modes: an attention peak under this is "goal not visible"
     stop_after_rejects: int = 5
-    on_reject: str = "stop"  # stop: slow to a stand until a plan passes; keep: follow the previous path
+    on_reject: str = "stop"  # stop: after keep_rejects, slow to a stand until plans pass; keep: follow the previous path
+    keep_rejects: int = 2  # rejections in a row through which the last accepted path is still followed
+    resume_accepts: int = 2  # after a stop, plans in a row that must pass before walking on
+    search_turn_rad_s: float = 0.0  # explore: turn in place at this rate while no plan passes (0: stand)
 
     def validate(self, path: str) -> None:
         if self.planner not in ("diffusion", "gt_attention", "straight"):

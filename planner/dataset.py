@@ -344,8 +344,10 @@ def load_dir(data_dir: Path) -> dict[str, np.ndarray]:
     paths = sorted(p for p in Path(data_dir).glob("*.npz") if not p.name.endswith(".tmp.npz"))
     if not paths:
         raise FileNotFoundError(f"no dataset shards in {data_dir}; make them with `g1-stack planner data --out {data_dir}`")
+    parts["subset"] = []  # the shard's subset (explore, goal_nav, pregrasp, pregrasp_far) per sample
     for p in paths:
         with np.load(p) as z:
             for f in FIELDS:
                 parts[f].append(z[f])
+            parts["subset"].append(np.full(len(z["task"]), p.stem.rsplit("_", 1)[0]))
     return {f: np.concatenate(v) for f, v in parts.items()}

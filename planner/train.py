@@ -76,8 +76,10 @@ def train(data_dir: Path, out_path: Path, cfg: TrainConfig, init_checkpoint: Pat
         keep = np.isin(d["task"], [TASKS.index(t) for t in tasks])
         d = {k: v[keep] for k, v in d.items()}
     n = len(d["task"])
+    init_meta = None
     if init_checkpoint is not None:
-        net, _ = load_checkpoint(init_checkpoint, ema=False)
+        net, ck0 = load_checkpoint(init_checkpoint, ema=False)
+        init_meta = ck0.get("meta")
     else:
         net = PlannerNet(cfg.model)
     ema = copy.deepcopy(net).requires_grad_(False)
@@ -106,7 +108,12 @@ def train(data_dir: Path, out_path: Path, cfg: TrainConfig, init_checkpoint: Pat
             bar.set_postfix(loss=f"{float(ls['total']):.3f}")
     train_s = time.time() - t0
     meta = {"train_steps": cfg.steps, "batch": cfg.batch, "samples": n, "train_time_s": round(train_s, 1),
-            "tasks": list(tasks or TASKS), "data_dir": str(data_dir)}
+            "tasks": list(tasks or TASKS), "data_dir": str(data_dir),
+            "subsets": {k: int(v) for k, v in zip(*np.unique(d["subset"], return_counts=True))} if "subset" in d else None}
+    if init_meta:  # fine-tuned: the lineage and the totals
+        meta["continued_from"] = init_meta
+        meta["total_train_steps"] = int(init_meta.get("total_train_steps", init_meta["train_steps"])) + cfg.steps
+        meta["total_train_time_s"] = round(float(init_meta.get("total_train_time_s", init_meta["train_time_s"])) + train_s, 1)
     save_checkpoint(out_path, ema, meta, history)
     _plot_losses(history, out_path.with_suffix(".losses.png"))
     return meta

@@ -67,3 +67,13 @@ def test_explore_closed_loop_walks_without_touching_the_scene():
     m = run_one("scenarios/explore.yaml", 100, None, ["nav.max_duration_s=4.0"])
     assert not m["fell"] and m["collisions"] == 0
     assert m["plans"] >= 25 and m["distance_m"] > 0.3
+
+
+def test_explore_with_no_usable_plan_turns_in_place_to_search():
+    m = run_one("scenarios/explore.yaml", 100, None, ["nav.max_duration_s=4.0", "nav.min_traversability=1.01"])
+    assert m["status"] == "stopped_no_plan" and m["no_plan_stops"] == 1
+    assert not m["fell"] and m["collisions"] == 0
+    start, end = np.array(m["start_xy_yaw"]), np.array(m["end_xy_yaw"])
+    assert np.linalg.norm(end[:2] - start[:2]) < 0.15, "it stays where it is ..."
+    turned = abs(np.arctan2(np.sin(end[2] - start[2]), np.cos(end[2] - start[2])))
+    assert turned > 0.2, "... and turns to look for a usable plan"

@@ -44,20 +44,19 @@ class WalkingConfig:
     com_height_m: float = 0.66
     com_height_rate_m_s: float = 0.05
     # Arm posture the reference holds while walking: offsets from the stand pose taken at reset (shoulder pitch 0.2,
-    # roll +-0.2, elbow 1.28, the hands hanging beside the hip links ~2 cm away). With no offsets the hand boxes touch
+    # roll +-0.2, elbow 1.28, the hands hanging beside the hip links ~2 cm away). With no offsets the hand boxes brush
     # the hip pitch/roll links while walking and turning (mj_geomDistance, scripts/arm_clearance.py: walk_sequence
-    # min -0.2 mm, 5 % of samples under 1 cm; explore seeds 100-119: self contacts on 101, 103, 109, 110). Default:
-    # the hands turned outward (shoulder yaw 0.4, wrist yaw 0.3): walk_sequence min clearance 4.5 cm, vel/yaw-rate RMS
-    # 0.077/0.137 (before 0.077/0.142); explore 100-119: no self contact, success 0.70 -> 0.80, but falls 1 -> 2
-    # (101, 113) and hand-obstacle contacts on 3 seeds (before 2): the hand boxes' outer edges sit 10 cm further
-    # out (y 0.28 -> 0.38 m from the pelvis in the stand pose). walk_sequence at 0.45 m/s is marginal to any arm
-    # change: it fell with elbow flex 0.58-0.78 (shoulder pitch -0.1/-0.2), wrist/shoulder yaw 0.2/0.3 and
-    # 0.35/0.45; wrist yaw 0.4-0.6 alone gave yaw-rate RMS 0.185-0.189; elbow flex 0.1-0.4 left the clearance ~0.
+    # min -0.2 mm; counted as self contacts). Hands turned outward (shoulder yaw 0.4, wrist yaw 0.3) clear them
+    # (walk_sequence min 4.5 cm, vel/yaw-rate RMS 0.077/0.137) but reach 10 cm further out (hand box edge 0.28 ->
+    # 0.38 m from the pelvis): in explore (4 seeds with hand-obstacle contacts or falls, footprint check 0.35 m) 2/4
+    # collision-free against 4/4 with the hands in, so the offsets default to 0. walk_sequence at 0.45 m/s is
+    # marginal to any arm change: it fell with elbow flex 0.58-0.78 (shoulder pitch -0.1/-0.2) and with wrist/
+    # shoulder yaw 0.2/0.3 and 0.35/0.45.
     arm_abduction_rad: float = 0.0  # shoulder roll outward beyond the stand pose (0.12 and 0.25 made walk_sequence fall)
     arm_shoulder_pitch_rad: float = 0.0  # added to both shoulder pitches (negative: upper arms forward)
     arm_elbow_flex_rad: float = 0.0  # elbow flexion beyond the stand pose (the G1 elbow flexes toward negative angles)
-    arm_shoulder_yaw_rad: float = 0.4  # shoulder yaw, hands turned outward (left +, right -)
-    arm_wrist_yaw_rad: float = 0.3  # wrist yaw, hands tilted outward about the forearm's forward axis (left +, right -)
+    arm_shoulder_yaw_rad: float = 0.0  # shoulder yaw, hands turned outward (left +, right -)
+    arm_wrist_yaw_rad: float = 0.0  # wrist yaw, hands tilted outward about the forearm's forward axis (left +, right -)
     arm_posture_ramp_s: float = 0.5  # the arm offsets blend in (smoothstep) over this time after reset
     step_height_m: float = 0.06
     preview_dt_s: float = 0.01
@@ -145,6 +144,7 @@ class WalkingController:
         self.tick = 0
         self.preview = LipmPreview(self.gains, c[:2])
         self.com_z = float(c[2])
+        self.com_z_goal = self.cfg.com_height_m
         q_mj = pin_to_mj_qpos(self.table, est.q, self.ik_model.nq)
         posture = q_mj.copy()  # arms held away from the hip links and thighs, which swing past the hands
         cfg = self.cfg
@@ -173,6 +173,15 @@ class WalkingController:
     def set_posture(self, qpos: np.ndarray) -> None:
         """Arm/waist posture the reference holds (MuJoCo qpos of the G1; legs only weakly)."""
         self.ik.set_posture(qpos)
+
+    def set_com_height(self, z_m: float | None) -> None:
+        """CoM height to move to at ``com_height_rate_m_s`` (None: the walking height). Meant for
+        standing (e.g. taller for a camera view); the gait's preview gains assume the walking height."""
+        self.com_z_goal = self.cfg.com_height_m if z_m is None else float(z_m)
+
+    @property
+    def com_height_reached(self) -> bool:
+        return abs(self.com_z - self.com_z_goal) < 1e-3
 
     @property
     def standing(self) -> bool:
@@ -234,7 +243,7 @@ class WalkingController:
         w = np.sqrt(GRAVITY / cfg.com_height_m)
         zmp_ref = c_ref - cdd_ref / w**2
         dz = cfg.com_height_rate_m_s * self.dt
-        self.com_z += float(np.clip(cfg.com_height_m - self.com_z, -dz, dz))
+        self.com_z += float(np.clip(self.com_z_goal - self.com_z, -dz, dz))
 
         # feet: planted poses and the swing trajectory
         soles = {}

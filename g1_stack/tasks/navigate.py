@@ -5,10 +5,12 @@ Per control tick (500 Hz): LowState -> walking controller (own odometry) -> LowC
 ``goal_nav`` or ``explore``) -> lifted with the camera pose from the controller's own
 kinematics -> checked against the plan's own predictions (every waypoint on the floor plane,
 predicted traversable at its pixel; the paper's check without external sensors) -> the path
-follower -> the ruckig command limiter -> the walker. A rejected plan is counted and the
-robot slows to a stand until a plan passes (``nav.on_reject: stop``; ``keep`` follows the
-previous path instead); with no usable plan for ``nav.stop_after_rejects`` plans in a row the
-run is reported as ``stopped_no_plan`` (the robot stands); it never crashes.
+follower -> the ruckig command limiter -> the walker. A rejected plan is counted; the robot
+follows the last accepted path through ``nav.keep_rejects`` rejections in a row, then slows to
+a stand until ``nav.resume_accepts`` plans in a row pass (``nav.on_reject: stop``; ``keep``
+follows the previous path until ``nav.stop_after_rejects``); with no usable plan for
+``nav.stop_after_rejects`` plans in a row the run is reported as ``stopped_no_plan`` (the
+robot stands); it never crashes.
 
 ``goal_nav``: the goal estimate is the median of the last ``nav.goal_filter_n`` planned goals;
 once it is within ``nav.freeze_m`` of the robot it is frozen (the planner's labels start 0.9 m
@@ -16,7 +18,9 @@ from the goal; closer, the camera sees mostly the table) and walked to; the run 
 robot (by its own estimate) is within ``nav.arrive_m`` of it and stands; success: the true base position within ``nav.success_m`` of
 the goal point of the table the robot faces at the start (``GOAL_STANDOFF_M`` from its
 footprint, on the robot's side, as in the planner's labels), no collision, no fall.
-``explore`` walks for ``nav.max_duration_s``; success: no collision, no fall.
+``explore`` walks for ``nav.max_duration_s``; with no usable plan for
+``nav.stop_after_rejects`` plans in a row it turns in place (``nav.search_turn_rad_s``) until
+a plan passes; success: no collision, no fall.
 ``ref_goal``: as ``goal_nav``, toward the object shown once in a reference image (rendered
 from another viewpoint, cropped around the object): the attention is matched from the reference
 (``DiffusionPlanner.attention_from_reference``) and the planner runs in goal mode with it.
@@ -50,7 +54,7 @@ from ..sim.monitors import ContactMonitor
 from ..sim.scene import generate_scene
 from ..sim.world import build_world
 from .vision_target import camera_pose
-from .walk import _clearance_to_obstacles
+from .walk import _clearance_to_obstacles, _yaw_of
 
 
 def _face_a_table(scene, seed: int):
@@ -166,13 +170,19 @@ class VisionNavigator:
         self.follower = None
         self.planned_goal = self.frozen_goal = None
         self.recent_goals: list[np.ndarray] = []
-        self.plans = self.rejected = self.rejects_in_row = 0
+        self.plans = self.rejected = self.rejects_in_row = self.accepts_in_row = 0
+        self.halted = False  # stopped after rejections, until nav.resume_accepts plans in a row pass
         self.reasons: dict[str, int] = {}
         self.plan_ms: list[float] = []
         self.frames: list = []
         self.log_plan: list = []
-        self.stopped_no_plan = False
+        self.no_plan_stops = 0  # times nav.stop_after_rejects plans in a row were rejected
         self.arrived_t = None
+
+    @property
+    def stopped_no_plan(self) -> bool:
+        """Standing now because the last ``nav.stop_after_rejects`` plans were all rejected."""
+        return self.rejects_in_row >= self.nav.stop_after_rejects
 
     @property
     def planning(self) -> bool:
@@ -207,13 +217,19 @@ class VisionNavigator:
         if why is not None:
             self.rejected += 1
             self.rejects_in_row += 1
+            self.accepts_in_row = 0
             self.reasons[why] = self.reasons.get(why, 0) + 1
-            if nav.on_reject == "stop" or self.rejects_in_row >= nav.stop_after_rejects:
-                self.follower = None  # no usable plan: slow to a stand until one comes
-            if self.rejects_in_row >= nav.stop_after_rejects:
-                self.stopped_no_plan = True
+            # the last accepted path was checked: it is followed through a few rejections (stop and
+            # go at the planning rate unsettles the gait); then the robot slows to a stand
+            keep = nav.keep_rejects if nav.on_reject == "stop" else nav.stop_after_rejects - 1
+            if self.rejects_in_row > keep:
+                self.follower = None
+                self.halted = True
+            if self.rejects_in_row == nav.stop_after_rejects:
+                self.no_plan_stops += 1
             return
         self.rejects_in_row = 0
+        self.accepts_in_row += 1
         self.recent_goals.append(pts[-1, :2])
         self.planned_goal = np.median(np.array(self.recent_goals[-nav.goal_filter_n:]), axis=0)
         self.log_plan.append((t, *pts[-1, :2]))
@@ -223,7 +239,8 @@ class VisionNavigator:
             away = xy - self.planned_goal
             self.frozen_goal = self.planned_goal + nav.stop_short_m * away / max(np.linalg.norm(away), 1e-9)
             self.follower = PathFollower(np.vstack([xy[None], self.frozen_goal[None]]), self.scn.follower)
-        else:
+        elif not self.halted or self.accepts_in_row >= nav.resume_accepts:  # halted: resume on a few good plans
+            self.halted = False
             self.follower = PathFollower(np.vstack([xy[None], pts[:, :2]]), self.scn.follower)
 
     def command(self, t: float, est) -> np.ndarray:
@@ -233,11 +250,16 @@ class VisionNavigator:
             self.arrived_t = t
             self.follower = None
         if self.follower is None:
+            if self.mode == "explore" and self.stopped_no_plan and self.nav.search_turn_rad_s:
+                # exploring with no usable plan in view: turn in place until one passes (the
+                # footprint does not move; the turn direction alternates with each stop)
+                return np.array([0.0, 0.0, self.nav.search_turn_rad_s * (1 if self.no_plan_stops % 2 else -1)])
             return np.zeros(3)
         return self.follower.command(est.q[0], est.q[1], base_yaw(est.q))
 
     def report(self) -> dict:
         return {"plans": self.plans, "plans_rejected": self.rejected, "reject_reasons": dict(self.reasons),
+                "no_plan_stops": self.no_plan_stops,
                 "plan_ms_mean": round(float(np.mean(self.plan_ms)), 2) if self.plan_ms else None,
                 "planned_goal_xy": None if self.planned_goal is None else [float(v) for v in self.planned_goal]}
 
@@ -353,6 +375,7 @@ def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
         "collision_events": [e.as_dict() for e in contacts.events[:20]],
         "safety": robot.report() if hasattr(robot, "report") else None,
         "start_xy_yaw": [float(v) for v in start],
+        "end_xy_yaw": [float(v) for v in (*robot.data.qpos[0:2], _yaw_of(robot.data))],  # truth
     }
     if out_dir is not None:
         out = Path(out_dir)

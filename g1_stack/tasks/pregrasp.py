@@ -103,7 +103,6 @@ def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
     planning = None
     n_metrics = max(1, int(round(scn.sim.metrics_dt_s / scn.sim.control_dt_s)))
     ik_res = None
-    settled_since = None
     settle_time = None
     trace = []
     loop_wall = 0.0
@@ -142,15 +141,9 @@ def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
         k += 1
         if contacts.fell:
             break
-        if ik_res is not None and ctrl.path_done:
-            _, _, speed = ctrl.palm_estimate(target.hand)
-            if speed < scn.sim.settle_speed_m_s:
-                settled_since = t if settled_since is None else settled_since
-                if t - settled_since >= scn.sim.settle_hold_s:
-                    settle_time = t
-                    break
-            else:
-                settled_since = None
+        if ik_res is not None and ctrl.settled(t, target.hand, scn.sim.settle_speed_m_s, scn.sim.settle_hold_s):
+            settle_time = t
+            break
     if pool is not None:
         pool.shutdown(wait=True)
         sys.setswitchinterval(switch)
@@ -233,7 +226,8 @@ def _look(planner, camera, data, ctrl, plan_world, world, scn, seed):
     rgb = camera.rgb(data)  # the robot's camera image (the simulator renders what the sensor sees)
     q = ctrl.estimate.q
     T = camera_pose(plan_world.model, world.joints, q)
-    return vision_pregrasp_target(planner, rgb, T, camera.intrinsics.K, base_yaw(q), scn.pregrasp.standoff_m, seed)
+    return vision_pregrasp_target(planner, rgb, T, camera.intrinsics.K, base_yaw(q), scn.pregrasp.standoff_m, seed,
+                                  scn.pregrasp.looks)
 
 
 def _palm_truth(model: mujoco.MjModel, data: mujoco.MjData, hand: str):

@@ -42,17 +42,23 @@ def camera_pose(plan_model: mujoco.MjModel, table, q_est: np.ndarray, data: mujo
 
 
 def vision_pregrasp_target(planner, rgb: np.ndarray, T_world_cam: np.ndarray, K: np.ndarray, heading_yaw: float,
-                           standoff_m: float, seed: int = 0) -> tuple[PreGraspTarget, VisionInfo]:
+                           standoff_m: float, seed: int = 0, looks: int = 1) -> tuple[PreGraspTarget, VisionInfo]:
+    """The palm target from ``looks`` pre-grasp plans of one image (each its own diffusion
+    samples): the median of their lifted approach points, backed off by the stand-off."""
     import time
 
     from planner.geometry import lift
 
     t0 = time.perf_counter()
-    plan = planner.plan(rgb, "pregrasp", seed=seed)
-    ms = (time.perf_counter() - t0) * 1e3
-    p_surface = lift(plan.waypoints_px[-1:], plan.depths_m[-1:], T_world_cam, K)[0]
+    points, scores = [], []
+    for i in range(max(1, looks)):
+        plan = planner.plan(rgb, "pregrasp", seed=seed * 100 + i if looks > 1 else seed)
+        points.append(lift(plan.waypoints_px[-1:], plan.depths_m[-1:], T_world_cam, K)[0])
+        scores.append(float(plan.score))
+    ms = (time.perf_counter() - t0) * 1e3 / max(1, looks)
+    p_surface = np.median(np.array(points), axis=0)
     target = target_from_surface_point(p_surface, T_world_cam[:3, 3], heading_yaw, standoff_m)
-    return target, VisionInfo(float(plan.score), [float(x) for x in p_surface], ms)
+    return target, VisionInfo(float(np.median(scores)), [float(x) for x in p_surface], ms)
 
 
 def target_from_surface_point(p_surface: np.ndarray, viewer_pos: np.ndarray, heading_yaw: float,

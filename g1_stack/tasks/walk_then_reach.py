@@ -21,8 +21,10 @@ depth scale, attention), as the paper does:
 
 Success: the palm within ``success.pos_tol_m`` / ``success.ori_tol_rad`` of the pre-grasp pose
 from the object's true pose (in the robot's frame where it reaches), no contact with the scene
-in the whole episode, no fall. Known gap: the IK's collision model of the table and object is
-the planning world (their true geometry), as in ``pregrasp_vision``.
+in the whole episode, no fall. The reach's collision model is built from the looks
+(``perceived_scene``): a table top under the approach point and the object behind it, in the
+robot's odometry frame (after walking, that frame has drifted from the world by several
+centimetres; a model from the true geometry would sit off by as much).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ import json
 import time
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from control.ik.whole_body import rotation_error_rad
@@ -43,7 +46,7 @@ from planner.geometry import lift
 from ..robot.factory import RobotOptions, make_robot
 from ..scenario import Scenario
 from ..sim.monitors import ClearanceMonitor, ContactMonitor
-from ..sim.scene import generate_scene
+from ..sim.scene import Scene, SceneGeom, SceneItem, generate_scene, make_table
 from ..sim.world import build_world
 from .navigate import VisionNavigator, _goal_point, _plot
 from .pregrasp import _palm_truth, _plot_trace, pregrasp_target
@@ -64,16 +67,20 @@ def stance_for(p_object, robot_xy, heading_yaw: float, forward_m: float, lateral
 
 
 class StanceApproach:
-    """Phase 2: turn to the heading, look (standing still, ``filter_n`` pre-grasp plans, median),
-    step to the stance, look again; step again while the stance is off by more than
-    ``correct_m`` (at most ``max_corrections`` times); then ``ready``, with ``p_obj`` the last
-    looks' median approach point on the object and ``viewer`` where the camera was."""
+    """Phase 2: turn to the heading; stand tall (the CoM at the stand keyframe's height: the
+    camera where the planner's training views put it; at the walking height a look's error
+    doubles, measured); look (``filter_n`` pre-grasp plans, median); lower, step to the stance,
+    stand tall, look again; step again while the stance is off by more than ``correct_m`` (at
+    most ``max_corrections`` times); then ``ready`` (standing tall), with ``p_obj`` the last
+    looks' median approach point on the object and ``viewer`` where the camera was.
+
+    Sub-phases: move -> rise -> look -> (lower -> move -> rise -> look)* -> done."""
 
     def __init__(self, cfg, xy, heading: float):
         self.cfg, self.heading = cfg, float(heading)
         self.move = PoseApproach(xy, heading, cfg.move)  # first: turn in place
         self.sub = "move"
-        self.still_since: float | None = None
+        self.since: float | None = None
         self.batch: list[np.ndarray] = []
         self.log: list[tuple] = []  # (t, x, y, surface point xyz) of every look
         self.stance: np.ndarray | None = None
@@ -81,6 +88,11 @@ class StanceApproach:
         self.viewer: np.ndarray | None = None
         self.corrections = 0
         self.ready = False
+
+    @property
+    def tall(self) -> bool:
+        """Whether the walker should stand at the look height now."""
+        return self.sub in ("rise", "look", "done")
 
     def wants_look(self, t: float) -> bool:
         return self.sub == "look"
@@ -100,18 +112,19 @@ class StanceApproach:
             self.corrections += 0 if first else 1
             self.stance = stance
             self.move = PoseApproach(stance, self.heading, self.cfg.move)
-            self.sub, self.still_since = "move", None
+            self.sub, self.since = "lower", None
         else:
             self.sub, self.ready = "done", True
 
-    def command(self, t: float, x: float, y: float, yaw: float, standing: bool) -> np.ndarray:
-        if self.sub != "move":
-            return np.zeros(3)
-        v = self.move.command(x, y, yaw)
-        if self.move.done and standing:
-            self.still_since = t if self.still_since is None else self.still_since
-            if t - self.still_since >= self.cfg.settle_s:
-                self.sub = "look"
+    def command(self, t: float, x: float, y: float, yaw: float, standing: bool, height_reached: bool) -> np.ndarray:
+        """(vx, vy, wz); ``standing``: the walker stands; ``height_reached``: its CoM is at the
+        height asked for (``tall``)."""
+        v = self.move.command(x, y, yaw) if self.sub == "move" else np.zeros(3)
+        ok = (self.sub == "move" and self.move.done and standing) or (self.sub in ("rise", "lower") and height_reached)
+        if ok:
+            self.since = t if self.since is None else self.since
+            if t - self.since >= (self.cfg.settle_s if self.sub != "lower" else 0.0):
+                self.sub, self.since = {"move": "rise", "rise": "look", "lower": "move"}[self.sub], None
         return v
 
 
@@ -143,6 +156,7 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
     start = scene.robot_start_xy_yaw
     goal_true = _goal_point(scene, table, start[:2])
     navigator = VisionNavigator(scn, "goal_nav", planner, cam, kin_model, world.joints, seed)
+    look_com_z = _stand_keyframe_com_height(kin_model)
     walker.reset(robot.read(), start)
     rec = None
     if video and out_dir is not None:
@@ -158,8 +172,8 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
     phases: dict[str, float] = {"navigate": 0.0}
     look_frames: list = []
     approach = heading = nav_start_xy = None
-    reach = reach_clear = ik_res = target = truth_target = None
-    settled_since = settle_time = None
+    reach = reach_clear = ik_res = target = truth_target = base_at_switch = None
+    settle_time = None
     status = "timeout"
     log_xy, trace = [], []
     loop_wall = 0.0
@@ -197,17 +211,22 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
                         look_frames.append((rgb, plan.waypoints_px.copy(), plan.attention.copy(),
                                             f"pre-grasp mode, look {len(approach.log) + 1}"))
                     approach.add_look(t, p_s, est.q[0:2], T[:3, 3])
-                want = approach.command(t, est.q[0], est.q[1], base_yaw(est.q), walker.standing)
+                walker.set_com_height(look_com_z if approach.tall else None)
+                want = approach.command(t, est.q[0], est.q[1], base_yaw(est.q), walker.standing,
+                                        walker.com_height_reached)
                 if approach.ready:
                     # controller switch: the walker hands over to the whole-body reach controller
                     phase, phase_t0, phases["reach"] = "reach", t, t
-                    reach = ReachController(build_pin_model(), world.joints, plan_world.model,
-                                            [int(g) for kk in ("table", "object")
-                                             for g in plan_world.scene_geoms.get(kk, [])],
+                    # the reach's collision model: a table and the object as the looks see them, in
+                    # the robot's own (odometry) frame, where its estimate and the target live
+                    seen = build_world(perceived_scene(approach.p_obj, approach.viewer, approach.heading), static_objects=True)
+                    reach = ReachController(build_pin_model(), world.joints, seen.model,
+                                            [int(g) for kk in ("table", "object") for g in seen.scene_geoms.get(kk, [])],
                                             scn.sim.control_dt_s, scn.ik, scn.balance, scn.smoothing)
                     reach.reset(state, (float(est.q[0]), float(est.q[1]), base_yaw(est.q)))
                     reach_clear = ClearanceMonitor(world)
                     truth_target = pregrasp_target(scene, scn.pregrasp, (*robot.data.qpos[0:2], _yaw_of(robot.data)))
+                    base_at_switch = (est.q[0:3].copy(), base_yaw(est.q), robot.data.qpos[0:3].copy(), _yaw_of(robot.data))
                     # the palm target: the last looks' median approach point, seen from the stance
                     target = target_from_surface_point(approach.p_obj, approach.viewer, base_yaw(est.q),
                                                        scn.pregrasp.standoff_m)
@@ -241,15 +260,9 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
         if contacts.fell:
             status = "fell"
             break
-        if ik_res is not None and reach.path_done:
-            _, _, speed = reach.palm_estimate(target.hand)
-            if speed < scn.sim.settle_speed_m_s:
-                settled_since = t if settled_since is None else settled_since
-                if t - settled_since >= scn.sim.settle_hold_s:
-                    settle_time, status = t, "reached"
-                    break
-            else:
-                settled_since = None
+        if ik_res is not None and reach.settled(t, target.hand, scn.sim.settle_speed_m_s, scn.sim.settle_hold_s):
+            settle_time, status = t, "reached"
+            break
         if phase == "reach" and t - phase_t0 > scn.sim.max_duration_s:
             status = "reach_not_settled" if ik_res is not None else "reach_timeout"
             break
@@ -282,8 +295,15 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
         "reach_min_clearance_m": None if reach_clear is None else round(reach_clear.min_clearance_m, 4),
         "hand_pos_error_m": None if pos_err is None else round(pos_err, 5),
         "hand_ori_error_rad": None if ori_err is None else round(ori_err, 5),
-        "target_error_m": None if target is None else round(float(np.linalg.norm(target.p_world - truth_target.p_world)), 5),
+        # the commanded palm target vs the true one, each relative to the robot (estimated base vs
+        # true base at the switch): what vision got wrong, without the odometry's drift
+        "target_error_m": None if target is None else round(_relative_error(target.p_world, truth_target.p_world,
+                                                                            base_at_switch), 5),
         "hand": None if target is None else target.hand,
+        "target_hand_pos_world_m": None if truth_target is None else [float(x) for x in truth_target.p_world],
+        "commanded_hand_pos_world_m": None if target is None else [float(x) for x in target.p_world],
+        "estimated_minus_true_base_xy_m": [float(x) for x in (walker.odometry._last.q[0:2] - robot.data.qpos[0:2])]
+        if phase != "reach" else [float(x) for x in (reach.estimate.q[0:2] - robot.data.qpos[0:2])],
         "ik_reachable": bool(ik_res.reachable) if ik_res else False,
         "ik_reason": ik_res.reason if ik_res else "not_planned",
         "phases": {kk: round(v, 3) for kk, v in phases.items()},
@@ -318,3 +338,53 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
         if target is not None and trace:
             _plot_trace(np.array(trace), truth_target, out / "reach.png")
     return metrics
+
+
+def _stand_keyframe_com_height(model) -> float:
+    """CoM height of the robot model's "stand" keyframe (the pose of the planner's training views)."""
+    d = mujoco.MjData(model)
+    d.qpos[:] = model.key_qpos[model.key("stand").id]
+    mujoco.mj_kinematics(model, d)
+    mujoco.mj_comPos(model, d)
+    return float(d.subtree_com[1][2])
+
+
+# the perceived table and object around a pre-grasp approach point (see perceived_scene)
+TABLE_TOP_BELOW_POINT_M = 0.065  # approach points are >= 0.075 m above the top (planner/dataset.py labels)
+TABLE_EDGE_BEHIND_POINT_M = 0.14  # objects stand 0.06-0.12 m behind the edge (+ radius): the edge is assumed nearer
+OBJECT_RADIUS_M = 0.035
+
+
+def perceived_scene(p_surface: np.ndarray, viewer_xy: np.ndarray, heading_yaw: float) -> Scene:
+    """A table and the object as a pre-grasp look sees them: the top ``TABLE_TOP_BELOW_POINT_M``
+    under the approach point, its front edge ``TABLE_EDGE_BEHIND_POINT_M`` nearer than the point
+    (both on the safe side of the labels' ranges), and a cylinder of radius ``OBJECT_RADIUS_M``
+    just beyond the point along the palm's approach (the hand on the object's side, seen from
+    ``viewer_xy``, reaches it from outside: the object lies toward the robot's mid-line), all
+    facing ``heading_yaw``."""
+    fwd = np.array([np.cos(heading_yaw), np.sin(heading_yaw)])
+    left = np.array([-fwd[1], fwd[0]])
+    p = np.asarray(p_surface, float)
+    top = float(p[2] - TABLE_TOP_BELOW_POINT_M)
+    depth, width = 0.6, 1.4
+    centre = p[:2] + (depth / 2 - TABLE_EDGE_BEHIND_POINT_M) * fwd
+    sc = Scene("perceived", 0)
+    sc.items.append(make_table("table0", centre, float(heading_yaw), depth, width, top, (0.5, 0.5, 0.5, 1.0)))
+    lateral = float((p[:2] - np.asarray(viewer_xy, float)[:2]) @ left)
+    c = p[:2] - OBJECT_RADIUS_M * (1.0 if lateral >= 0 else -1.0) * left
+    hh = 0.05
+    sc.items.append(SceneItem("obj0", "object", (float(c[0]), float(c[1]), top + hh), 0.0,
+                              [SceneGeom("cylinder", (OBJECT_RADIUS_M, hh))]))
+    return sc
+
+
+def _relative_error(p_cmd, p_true, base_at_switch) -> float:
+    """|p_cmd relative to the estimated base - p_true relative to the true base| (yaw-aligned)."""
+    q_est, yaw_est, q_true, yaw_true = base_at_switch
+
+    def rel(p, q, yaw):
+        c, s = np.cos(yaw), np.sin(yaw)
+        d = np.asarray(p, float) - q
+        return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])
+
+    return float(np.linalg.norm(rel(p_cmd, q_est, yaw_est) - rel(p_true, q_true, yaw_true)))
