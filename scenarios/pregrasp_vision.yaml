@@ -17,7 +17,6 @@ pregrasp:
   hand: auto
   standoff_m: 0.08
   target: vision
-  looks: 5                      # the median approach point of 5 plans of the image
 sim:
   max_duration_s: 12.0
 success:

@@ -70,7 +70,8 @@ def test_explore_closed_loop_walks_without_touching_the_scene():
 
 
 def test_explore_with_no_usable_plan_turns_in_place_to_search():
-    m = run_one("scenarios/explore.yaml", 100, None, ["nav.max_duration_s=4.0", "nav.min_traversability=1.01"])
+    m = run_one("scenarios/explore.yaml", 100, None, ["nav.max_duration_s=4.0", "nav.min_traversability=1.01",
+                                                      "nav.search_turn_rad_s=0.3"])
     assert m["status"] == "stopped_no_plan" and m["no_plan_stops"] == 1
     assert not m["fell"] and m["collisions"] == 0
     start, end = np.array(m["start_xy_yaw"]), np.array(m["end_xy_yaw"])

@@ -350,7 +350,7 @@ def _stand_keyframe_com_height(model) -> float:
 
 
 # the perceived table and object around a pre-grasp approach point (see perceived_scene)
-TABLE_TOP_BELOW_POINT_M = 0.065  # approach points are >= 0.075 m above the top (planner/dataset.py labels)
+TABLE_TOP_BELOW_POINT_M = 0.045  # approach points are >= 0.075 m above the top (labels); 3 cm of that is kept as margin for the looks' height error
 TABLE_EDGE_BEHIND_POINT_M = 0.14  # objects stand 0.06-0.12 m behind the edge (+ radius): the edge is assumed nearer
 OBJECT_RADIUS_M = 0.035
 
