@@ -21,6 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig
 
+from .gait import rot, wrap
+
 
 @dataclass
 class CommandLimits:
@@ -132,16 +134,14 @@ class PathFollower:
         d_goal = float(np.linalg.norm(self.goal - p))
         if self.done or d_goal < cfg.goal_tolerance_m:
             if self.final_heading is not None and cfg.align_final_heading:
-                e = np.arctan2(np.sin(self.final_heading - yaw), np.cos(self.final_heading - yaw))
+                e = wrap(self.final_heading - yaw)
                 if abs(e) > cfg.heading_tolerance_rad:
                     self.done = True
                     return np.array([0.0, 0.0, float(np.clip(cfg.k_heading * e, -cfg.max_wz_rad_s, cfg.max_wz_rad_s))])
             self.done = True
             return np.zeros(3)
         carrot = self._carrot(p)
-        dp = carrot - p
-        c, s = np.cos(yaw), np.sin(yaw)
-        local = np.array([c * dp[0] + s * dp[1], -s * dp[0] + c * dp[1]])
+        local = rot(yaw).T @ (carrot - p)  # the carrot in the heading frame
         e_head = float(np.arctan2(local[1], local[0]))
         speed = min(cfg.cruise_speed_m_s, np.sqrt(2 * cfg.decel_m_s2 * d_goal), cfg.k_goal * d_goal)
         speed *= max(0.0, np.cos(e_head)) ** 2  # turn first when the path is behind or beside
@@ -175,10 +175,7 @@ class PoseApproach:
 
     def errors(self, x: float, y: float, yaw: float) -> tuple[np.ndarray, float]:
         """Goal offset in the heading frame (2,) and heading error [rad]."""
-        dp = self.goal - np.array([x, y])
-        c, s = np.cos(yaw), np.sin(yaw)
-        e_yaw = float(np.arctan2(np.sin(self.goal_yaw - yaw), np.cos(self.goal_yaw - yaw)))
-        return np.array([c * dp[0] + s * dp[1], -s * dp[0] + c * dp[1]]), e_yaw
+        return rot(yaw).T @ (self.goal - np.array([x, y])), wrap(self.goal_yaw - yaw)
 
     def command(self, x: float, y: float, yaw: float) -> np.ndarray:
         cfg = self.cfg

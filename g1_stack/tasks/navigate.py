@@ -192,12 +192,12 @@ class VisionNavigator:
         """One planning step on the current head-camera image (``data``: what the camera renders)."""
         nav = self.nav
         xy = est.q[0:2].copy()
-        T = camera_pose(self.kin_model, self.joints, est.q, self.kin_data)
         t0 = time.perf_counter()
         if self.straight_goal is not None:
             pts = np.column_stack([np.linspace(xy, self.straight_goal, 8), np.zeros(8)])
             why = None
         else:
+            T = camera_pose(self.kin_model, self.joints, est.q, self.kin_data)
             rgb = self.cam.rgb(data)  # the head camera's image (rendered by the simulator)
             attn = self.attention_fn(rgb, data) if self.attention_fn is not None else None
             if attn is not None and self.mode == "goal_nav" and not goal_visible(attn, nav):
@@ -206,7 +206,7 @@ class VisionNavigator:
                 p = self.planner.plan(rgb, self.mode, attention=attn, seed=self.seed * 1000 + self.plans)
                 pts = lift(p.waypoints_px, p.depths_m, T, self.K)
                 why = _check(p, pts, nav, T, self.K)
-                if why is None and self.mode == "goal_nav" and not goal_visible(p.attention, nav):
+                if why is None and attn is None and self.mode == "goal_nav" and not goal_visible(p.attention, nav):
                     why = "goal not visible"
             if len(self.frames) < 4 and self.plans % 10 == 0:
                 self.frames.append((rgb, None if p is None else p.waypoints_px.copy(),
@@ -264,13 +264,11 @@ class VisionNavigator:
                 "planned_goal_xy": None if self.planned_goal is None else [float(v) for v in self.planned_goal]}
 
 
-def nav_attention(scn: Scenario, planner, world, goal_item, reference) -> object:
+def nav_attention(scn: Scenario, planner, camera, world, goal_item, reference) -> object:
     """The attention source for ``nav.planner`` and the task (None: predicted from RGB)."""
     if scn.nav.planner == "gt_attention" and goal_item is not None:
-        from ..sim.camera import HeadCamera
-        seg_cam = HeadCamera(world.model)
         ids = world.item_geoms[goal_item.name]
-        return lambda rgb, data: np.isin(seg_cam.segmentation(data), ids).astype(np.float32)
+        return lambda rgb, data: np.isin(camera.segmentation(data), ids).astype(np.float32)
     if reference is not None:
         return lambda rgb, data: planner.attention_from_reference(rgb, reference)
     return None
@@ -305,7 +303,7 @@ def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
     start = scene.robot_start_xy_yaw
     goal_true = _goal_point(scene, goal_item, start[:2]) if goal_directed else None
     navigator = VisionNavigator(scn, "goal_nav" if goal_directed else "explore", planner, cam, kin_model,
-                                world.joints, seed, nav_attention(scn, planner, world, goal_item, reference),
+                                world.joints, seed, nav_attention(scn, planner, cam, world, goal_item, reference),
                                 goal_true if nav.planner == "straight" else None)
     ctrl.reset(robot.read(), start)
     rec = None

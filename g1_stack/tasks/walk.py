@@ -26,6 +26,7 @@ import numpy as np
 
 from control.kinematics import base_yaw, build_pin_model
 from control.locomotion.commands import CommandLimiter, PathFollower
+from control.locomotion.gait import rot
 from control.locomotion.walking import WalkingController
 from models.g1 import constants as C
 
@@ -188,11 +189,8 @@ def _run(scn: Scenario, seed: int, out_dir: Path | None, video: bool, path_mode:
             slip.update(robot.data)
             if clearance is not None:
                 clearance.update(robot.data)
-            yaw = _yaw_of(robot.data)
-            c, s = np.cos(yaw), np.sin(yaw)
-            vw = robot.data.qvel[0:2]
             log_t.append(robot.time_s)
-            log_v.append([c * vw[0] + s * vw[1], -s * vw[0] + c * vw[1], robot.data.qvel[5]])
+            log_v.append([*(rot(_yaw_of(robot.data)).T @ robot.data.qvel[0:2]), robot.data.qvel[5]])  # heading frame
             log_cmd.append(want.copy())
             log_xy.append(robot.data.qpos[0:2].copy())
             e = ctrl.odometry._last

@@ -39,6 +39,7 @@ import numpy as np
 from control.ik.whole_body import rotation_error_rad
 from control.kinematics import base_yaw, build_pin_model
 from control.locomotion.commands import CommandLimiter, PoseApproach
+from control.locomotion.gait import rot, wrap
 from control.locomotion.walking import WalkingController
 from control.reach import ReachController
 from planner.geometry import lift
@@ -58,8 +59,7 @@ def stance_for(p_object, robot_xy, heading_yaw: float, forward_m: float, lateral
     """Base (x, y) that puts ``p_object`` ``forward_m`` ahead and aside of the robot facing
     ``heading_yaw``: on the side it is on now (seen from ``robot_xy``), the offset clamped into
     ``lateral_m``."""
-    fwd = np.array([np.cos(heading_yaw), np.sin(heading_yaw)])
-    left = np.array([-fwd[1], fwd[0]])
+    fwd, left = rot(heading_yaw).T
     p = np.asarray(p_object, float)[:2]
     lat = float((p - np.asarray(robot_xy, float)[:2]) @ left)
     lat_c = (1.0 if lat >= 0 else -1.0) * float(np.clip(abs(lat), *lateral_m))
@@ -94,7 +94,9 @@ class StanceApproach:
         """Whether the walker should stand at the look height now."""
         return self.sub in ("rise", "look", "done")
 
-    def wants_look(self, t: float) -> bool:
+    @property
+    def looking(self) -> bool:
+        """Whether pre-grasp looks are wanted now (standing tall and still)."""
         return self.sub == "look"
 
     def add_look(self, t: float, p_surface: np.ndarray, xy: np.ndarray, cam_pos: np.ndarray) -> None:
@@ -202,7 +204,7 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
                     status = "nav_timeout"
                     break
             if phase == "approach" and est is not None:
-                if approach.wants_look(t) and k % n_look == 0:
+                if approach.looking and k % n_look == 0:
                     T = camera_pose(kin_model, world.joints, est.q, navigator.kin_data)
                     rgb = cam.rgb(robot.data)
                     plan = planner.plan(rgb, "pregrasp", seed=seed * 1000 + len(approach.log))
@@ -316,7 +318,7 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
         "object_estimate_error_m": None if approach is None or approach.p_obj is None else
         round(float(np.linalg.norm(approach.p_obj[:2] - np.array(obj.pos[:2]))), 4),
         "stance_error_m": None if stance_err is None else round(stance_err, 4),
-        "heading_error_rad": round(abs(_yaw_of(robot.data) - table.yaw_rad), 4),  # vs facing the table squarely
+        "heading_error_rad": round(abs(wrap(_yaw_of(robot.data) - table.yaw_rad)), 4),  # vs facing the table squarely
         **navigator.report(),
         "distance_m": round(float(np.sum(np.linalg.norm(np.diff(np.array(log_xy), axis=0), axis=1))), 3)
         if len(log_xy) > 1 else 0.0,
@@ -362,8 +364,7 @@ def perceived_scene(p_surface: np.ndarray, viewer_xy: np.ndarray, heading_yaw: f
     just beyond the point along the palm's approach (the hand on the object's side, seen from
     ``viewer_xy``, reaches it from outside: the object lies toward the robot's mid-line), all
     facing ``heading_yaw``."""
-    fwd = np.array([np.cos(heading_yaw), np.sin(heading_yaw)])
-    left = np.array([-fwd[1], fwd[0]])
+    fwd, left = rot(heading_yaw).T
     p = np.asarray(p_surface, float)
     top = float(p[2] - TABLE_TOP_BELOW_POINT_M)
     depth, width = 0.6, 1.4
@@ -383,8 +384,7 @@ def _relative_error(p_cmd, p_true, base_at_switch) -> float:
     q_est, yaw_est, q_true, yaw_true = base_at_switch
 
     def rel(p, q, yaw):
-        c, s = np.cos(yaw), np.sin(yaw)
         d = np.asarray(p, float) - q
-        return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])
+        return np.array([*(rot(yaw).T @ d[:2]), d[2]])
 
     return float(np.linalg.norm(rel(p_cmd, q_est, yaw_est) - rel(p_true, q_true, yaw_true)))
