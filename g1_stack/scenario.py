@@ -39,6 +39,23 @@ class SceneConfig:
 
 
 @dataclass
+class DepthCameraConfig:
+    """The head camera's depth stream (a D435 on the G1) as the simulator renders it, with an
+    assumed D435-like error model (tasks/tabletop.py)."""
+
+    size_px: int = 128  # square depth image (the D435 streams up to 848x480)
+    sigma_at_1m_m: float = 0.003  # depth noise sigma = this * z^2
+    dropout: float = 0.02  # fraction of pixels without depth
+
+    def validate(self, path: str) -> None:
+        if not 16 <= self.size_px <= 512:
+            raise ConfigError(f"{path}.size_px: must be in [16, 512], got {self.size_px}")
+        if self.sigma_at_1m_m < 0 or not 0 <= self.dropout < 1:
+            raise ConfigError(f"{path}: sigma_at_1m_m must be >= 0 and dropout in [0, 1), "
+                              f"got {self.sigma_at_1m_m}, {self.dropout}")
+
+
+@dataclass
 class PregraspConfig:
     """Where the palm goes: beside the target, palm facing it, ``standoff_m`` from its surface."""
 
@@ -47,10 +64,17 @@ class PregraspConfig:
     palm_above_table_m: float = 0.075  # lowest palm-centre height above the table top
     target: str = "truth"  # truth: from the object's true pose; vision: the diffusion planner on the head camera
     looks: int = 1  # vision: plans of the image whose median approach point is the target
+    # vision: "depth": the head camera's depth stream measures the table top and the object around
+    # the planner's approach point, and the target is built from that geometry (tasks/tabletop.py);
+    # "none": the planner's approach point alone
+    refine: str = "none"
+    depth: DepthCameraConfig = field(default_factory=lambda: DepthCameraConfig())
 
     def validate(self, path: str) -> None:
         if self.target not in ("truth", "vision"):
             raise ConfigError(f"{path}.target: {self.target!r} is not allowed; allowed: truth, vision")
+        if self.refine not in ("none", "depth"):
+            raise ConfigError(f"{path}.refine: {self.refine!r} is not allowed; allowed: none, depth")
         if self.hand not in HANDS:
             raise ConfigError(f"{path}.hand: {self.hand!r} is not allowed; allowed: {', '.join(HANDS)}")
         if not 0.0 < self.standoff_m < 0.5:

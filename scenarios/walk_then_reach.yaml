@@ -22,9 +22,12 @@ nav: {planner: diffusion, plan_hz: 10, max_duration_s: 30, freeze_m: 1.0, arrive
 follower: {cruise_speed_m_s: 0.25, goal_tolerance_m: 0.1}
 approach: {object_forward_m: 0.35, object_lateral_m: [0.10, 0.17], plan_hz: 5, correct_m: 0.04, max_corrections: 2,
            move: {pos_tolerance_m: 0.02}, max_duration_s: 40}
-pregrasp: {hand: auto, standoff_m: 0.08, target: vision}
-# the arm's last approach keeps 3 cm (not 1.5) from the table and object seen by the looks: their
-# height is known to 2-3 cm, and the reach tracks its planned path to about 1-2 cm
-ik: {final_clearance_m: 0.03}
+# the planner finds the object and its approach point (2-7 cm off in height at a walked-to stance);
+# the head camera's depth stream measures the table top and the object's sides around that point
+# (g1_stack/tasks/tabletop.py), and the target and the reach's collision model come from that
+pregrasp: {hand: auto, standoff_m: 0.08, target: vision, refine: depth}
+# the hand rises from beside the hip past the table's edge: 8 cm (not 5) on the way, as the
+# executed hand runs up to 3 cm ahead of and below the planned path there (measured, seed 1005)
+ik: {min_clearance_m: 0.08}
 sim: {max_duration_s: 12.0, stand_before_s: 0.5}
 success: {pos_tol_m: 0.03, ori_tol_rad: 0.15}

@@ -59,6 +59,22 @@ def test_perceived_table_and_object_sit_where_the_approach_point_says(side):
     assert obj.pos[2] - obj.half_height_m() == pytest.approx(table.top_z_m), "standing on the top"
 
 
+def test_perceived_scene_from_a_depth_measurement_uses_the_measured_geometry():
+    from g1_stack.tasks.tabletop import TableTop
+
+    heading = -0.3
+    fwd, left = np.array([np.cos(heading), np.sin(heading)]), np.array([-np.sin(heading), np.cos(heading)])
+    c = np.array([*(0.4 * fwd - 0.15 * left), 0.70])
+    m = TableTop(0.66, 0.28, c, 0.032, 500, 80)
+    sc = perceived_scene(m.surface_point(-1.0, heading, 0.075), np.zeros(2), heading, m)
+    table, obj = sc.item("table0"), sc.item("obj0")
+    assert table.top_z_m == pytest.approx(0.66)
+    edge = np.array(table.pos[:2]) - table.geoms[0].size[0] * fwd
+    assert edge @ fwd == pytest.approx(0.28)
+    assert np.allclose(obj.pos[:2], c[:2]) and obj.geoms[0].size[0] == pytest.approx(0.032)
+    assert obj.pos[2] - obj.half_height_m() == pytest.approx(0.66), "standing on the measured top"
+
+
 @pytest.mark.slow
 def test_walk_then_reach_switches_modes_and_controllers_in_order():
     # the table 2.0-2.1 m ahead: goal-mode navigation, the pre-grasp-mode looks and stance, the

@@ -226,8 +226,26 @@ def _look(planner, camera, data, ctrl, plan_world, world, scn, seed):
     rgb = camera.rgb(data)  # the robot's camera image (the simulator renders what the sensor sees)
     q = ctrl.estimate.q
     T = camera_pose(plan_world.model, world.joints, q)
-    return vision_pregrasp_target(planner, rgb, T, camera.intrinsics.K, base_yaw(q), scn.pregrasp.standoff_m, seed,
-                                  scn.pregrasp.looks)
+    target, info = vision_pregrasp_target(planner, rgb, T, camera.intrinsics.K, base_yaw(q), scn.pregrasp.standoff_m,
+                                          seed, scn.pregrasp.looks)
+    if scn.pregrasp.refine == "depth":  # the head camera's depth stream measures the table and the object
+        from ..sim.camera import HeadCamera
+        from .tabletop import refine_with_depth
+        from .vision_target import target_from_surface_point
+
+        cfg = scn.pregrasp.depth
+        depth_cam = HeadCamera(world.model, cfg.size_px, cfg.size_px)
+        try:
+            p, top = refine_with_depth(np.array(info.surface_point_world), depth_cam.depth(data), T,
+                                       depth_cam.intrinsics.K, base_yaw(q), cfg, scn.pregrasp.palm_above_table_m,
+                                       np.random.default_rng(seed + 7_000_000))
+        finally:
+            depth_cam.close()
+        info.depth_refined = top is not None
+        info.planner_surface_point_world = info.surface_point_world
+        info.surface_point_world = [float(x) for x in p]
+        target = target_from_surface_point(p, T[:3, 3], base_yaw(q), scn.pregrasp.standoff_m)
+    return target, info
 
 
 def _palm_truth(model: mujoco.MjModel, data: mujoco.MjData, hand: str):

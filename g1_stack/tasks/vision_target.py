@@ -25,6 +25,8 @@ class VisionInfo:
     plan_score: float
     surface_point_world: list
     plan_ms: float
+    depth_refined: bool = False  # the target from the depth stream's geometry (pregrasp.refine: depth)
+    planner_surface_point_world: list | None = None  # the planner's own point, when refined
 
 
 def camera_pose(plan_model: mujoco.MjModel, table, q_est: np.ndarray, data: mujoco.MjData | None = None) -> np.ndarray:

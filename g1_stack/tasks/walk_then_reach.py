@@ -51,6 +51,7 @@ from ..sim.scene import Scene, SceneGeom, SceneItem, generate_scene, make_table
 from ..sim.world import build_world
 from .navigate import VisionNavigator, _goal_point, _plot
 from .pregrasp import _palm_truth, _plot_trace, pregrasp_target
+from .tabletop import TableTop, median_tabletop, refine_with_depth
 from .vision_target import camera_pose, target_from_surface_point
 from .walk import _clearance_to_obstacles, _yaw_of
 
@@ -86,6 +87,8 @@ class StanceApproach:
         self.stance: np.ndarray | None = None
         self.p_obj: np.ndarray | None = None
         self.viewer: np.ndarray | None = None
+        self.batch_top: list[TableTop] = []
+        self.table_top: TableTop | None = None  # the last looks' depth measurement (median), if any
         self.corrections = 0
         self.ready = False
 
@@ -99,15 +102,20 @@ class StanceApproach:
         """Whether pre-grasp looks are wanted now (standing tall and still)."""
         return self.sub == "look"
 
-    def add_look(self, t: float, p_surface: np.ndarray, xy: np.ndarray, cam_pos: np.ndarray) -> None:
+    def add_look(self, t: float, p_surface: np.ndarray, xy: np.ndarray, cam_pos: np.ndarray,
+                 top: TableTop | None = None) -> None:
+        """One look: its approach point and, with depth refinement, its table-top measurement."""
         self.log.append((t, *xy, *p_surface))
         if not np.all(np.isfinite(p_surface)):
             return  # an unusable look is dropped (counted in the log), the next one is taken
         self.batch.append(np.asarray(p_surface, float))
+        if top is not None:
+            self.batch_top.append(top)
         if len(self.batch) < self.cfg.filter_n:
             return
         self.p_obj, self.viewer = np.median(np.array(self.batch), axis=0), np.asarray(cam_pos, float)
-        self.batch = []
+        self.table_top = median_tabletop(self.batch_top)
+        self.batch, self.batch_top = [], []
         stance = stance_for(self.p_obj, xy, self.heading, self.cfg.object_forward_m, self.cfg.object_lateral_m)
         first = self.stance is None
         if first or (np.linalg.norm(stance - xy) > self.cfg.correct_m and self.corrections < self.cfg.max_corrections):
@@ -155,6 +163,11 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
     planner = DiffusionPlanner(threads=1)  # one thread beside the controller (see navigate.py)
     cam = HeadCamera(world.model)
     K = cam.intrinsics.K
+    refine = scn.pregrasp.refine == "depth"
+    dcfg = scn.pregrasp.depth
+    depth_cam = HeadCamera(world.model, dcfg.size_px, dcfg.size_px) if refine else None
+    depth_rng = np.random.default_rng(seed + 7_000_000)
+    n_refined = 0
     start = scene.robot_start_xy_yaw
     goal_true = _goal_point(scene, table, start[:2])
     navigator = VisionNavigator(scn, "goal_nav", planner, cam, kin_model, world.joints, seed)
@@ -209,10 +222,15 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
                     rgb = cam.rgb(robot.data)
                     plan = planner.plan(rgb, "pregrasp", seed=seed * 1000 + len(approach.log))
                     p_s = lift(plan.waypoints_px[-1:], plan.depths_m[-1:], T, K)[0]
+                    top = None
+                    if refine:  # the depth stream measures the table and the object around the planner's point
+                        p_s, top = refine_with_depth(p_s, depth_cam.depth(robot.data), T, depth_cam.intrinsics.K,
+                                                     approach.heading, dcfg, scn.pregrasp.palm_above_table_m, depth_rng)
+                        n_refined += top is not None
                     if len(look_frames) < 3 and len(approach.log) % ap.filter_n == 0:
                         look_frames.append((rgb, plan.waypoints_px.copy(), plan.attention.copy(),
                                             f"pre-grasp mode, look {len(approach.log) + 1}"))
-                    approach.add_look(t, p_s, est.q[0:2], T[:3, 3])
+                    approach.add_look(t, p_s, est.q[0:2], T[:3, 3], top)
                 walker.set_com_height(look_com_z if approach.tall else None)
                 want = approach.command(t, est.q[0], est.q[1], base_yaw(est.q), walker.standing,
                                         walker.com_height_reached)
@@ -221,7 +239,8 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
                     phase, phase_t0, phases["reach"] = "reach", t, t
                     # the reach's collision model: a table and the object as the looks see them, in
                     # the robot's own (odometry) frame, where its estimate and the target live
-                    seen = build_world(perceived_scene(approach.p_obj, approach.viewer, approach.heading), static_objects=True)
+                    seen = build_world(perceived_scene(approach.p_obj, approach.viewer, approach.heading,
+                                                       approach.table_top), static_objects=True)
                     reach = ReachController(build_pin_model(), world.joints, seen.model,
                                             [int(g) for kk in ("table", "object") for g in seen.scene_geoms.get(kk, [])],
                                             scn.sim.control_dt_s, scn.ik, scn.balance, scn.smoothing)
@@ -271,6 +290,8 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
     if rec is not None:
         rec.close()
     cam.close()
+    if depth_cam is not None:
+        depth_cam.close()
 
     fell = bool(contacts.fell)
     pos_err = ori_err = None
@@ -314,6 +335,9 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
         "nav_goal_error_m": None if navigator.frozen_goal is None else
         round(float(np.linalg.norm(navigator.frozen_goal - goal_true)), 4),
         "approach_looks": 0 if approach is None else len(approach.log),
+        "depth_refine": refine, "looks_refined": n_refined,
+        "table_top_error_m": None if approach is None or approach.table_top is None else
+        round(approach.table_top.top_z_m - table.top_z_m, 4),
         "approach_corrections": 0 if approach is None else approach.corrections,
         "object_estimate_error_m": None if approach is None or approach.p_obj is None else
         round(float(np.linalg.norm(approach.p_obj[:2] - np.array(obj.pos[:2]))), 4),
@@ -357,25 +381,35 @@ TABLE_EDGE_BEHIND_POINT_M = 0.14  # objects stand 0.06-0.12 m behind the edge (+
 OBJECT_RADIUS_M = 0.035
 
 
-def perceived_scene(p_surface: np.ndarray, viewer_xy: np.ndarray, heading_yaw: float) -> Scene:
-    """A table and the object as a pre-grasp look sees them: the top ``TABLE_TOP_BELOW_POINT_M``
-    under the approach point, its front edge ``TABLE_EDGE_BEHIND_POINT_M`` nearer than the point
-    (both on the safe side of the labels' ranges), and a cylinder of radius ``OBJECT_RADIUS_M``
-    just beyond the point along the palm's approach (the hand on the object's side, seen from
-    ``viewer_xy``, reaches it from outside: the object lies toward the robot's mid-line), all
-    facing ``heading_yaw``."""
+def perceived_scene(p_surface: np.ndarray, viewer_xy: np.ndarray, heading_yaw: float,
+                    measured: TableTop | None = None) -> Scene:
+    """A table and the object as the pre-grasp looks see them, facing ``heading_yaw``.
+
+    With a depth measurement (``measured``): the top at its measured height and near edge, the
+    object a cylinder at its measured centre, half-width and height. From the planner's approach
+    point alone: the top ``TABLE_TOP_BELOW_POINT_M`` under it, its front edge
+    ``TABLE_EDGE_BEHIND_POINT_M`` nearer (both on the safe side of the labels' ranges), and a
+    cylinder of radius ``OBJECT_RADIUS_M`` just beyond the point along the palm's approach (the
+    hand on the object's side, seen from ``viewer_xy``, reaches it from outside: the object lies
+    toward the robot's mid-line)."""
     fwd, left = rot(heading_yaw).T
     p = np.asarray(p_surface, float)
-    top = float(p[2] - TABLE_TOP_BELOW_POINT_M)
     depth, width = 0.6, 1.4
-    centre = p[:2] + (depth / 2 - TABLE_EDGE_BEHIND_POINT_M) * fwd
+    if measured is not None:
+        top = measured.top_z_m
+        centre = (measured.edge_fwd_m + depth / 2) * fwd + float(p[:2] @ left) * left
+        c, radius = measured.object_center[:2], max(measured.object_half_width_m, 0.01)
+        hh = max(measured.object_center[2] - top, 0.01)
+    else:
+        top = float(p[2] - TABLE_TOP_BELOW_POINT_M)
+        centre = p[:2] + (depth / 2 - TABLE_EDGE_BEHIND_POINT_M) * fwd
+        lateral = float((p[:2] - np.asarray(viewer_xy, float)[:2]) @ left)
+        c = p[:2] - OBJECT_RADIUS_M * (1.0 if lateral >= 0 else -1.0) * left
+        radius, hh = OBJECT_RADIUS_M, 0.05
     sc = Scene("perceived", 0)
     sc.items.append(make_table("table0", centre, float(heading_yaw), depth, width, top, (0.5, 0.5, 0.5, 1.0)))
-    lateral = float((p[:2] - np.asarray(viewer_xy, float)[:2]) @ left)
-    c = p[:2] - OBJECT_RADIUS_M * (1.0 if lateral >= 0 else -1.0) * left
-    hh = 0.05
     sc.items.append(SceneItem("obj0", "object", (float(c[0]), float(c[1]), top + hh), 0.0,
-                              [SceneGeom("cylinder", (OBJECT_RADIUS_M, hh))]))
+                              [SceneGeom("cylinder", (radius, hh))]))
     return sc
 
 

@@ -1,0 +1,95 @@
+"""Depth refinement of the pre-grasp target: the table top and the object measured from the
+head camera's depth stream, checked against the generated scene's true geometry; the noise
+model's statistics; the task's pre-grasp rule applied to the measurement."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from g1_stack.scenario import DepthCameraConfig, PregraspConfig
+from g1_stack.sim.camera import HeadCamera
+from g1_stack.sim.scene import TableParams, generate_scene
+from g1_stack.sim.world import build_world
+from g1_stack.tasks.pregrasp import pregrasp_target
+from g1_stack.tasks.tabletop import TableTop, depth_points, measure_tabletop, noisy_depth, refine_with_depth
+from models.g1 import constants as C
+
+
+def _view(seed: int, size: int = 128):
+    """The stand keyframe's head-camera depth of a table scene, and the true camera pose."""
+    scene = generate_scene("table", TableParams(n_distractors=(0, 0)), seed)
+    world = build_world(scene)
+    m = world.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = m.key_qpos[m.key("stand").id]
+    mujoco.mj_forward(m, d)
+    cam = HeadCamera(m, size, size)
+    depth = cam.depth(d)
+    K = cam.intrinsics.K
+    cam.close()
+    cid = m.camera(C.HEAD_CAMERA).id
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = d.cam_xmat[cid].reshape(3, 3), d.cam_xpos[cid]
+    return scene, depth, T, K
+
+
+@pytest.mark.parametrize("seed", [3, 11])
+def test_measured_table_and_object_match_the_scene(seed):
+    scene, depth, T, K = _view(seed)
+    table, obj = scene.item("table0"), scene.item(scene.target)
+    hint = np.array(obj.pos) + np.array([0.03, -0.02, 0.05])  # a planner point a few cm off
+    m = measure_tabletop(depth_points(noisy_depth(depth, 0.003, 0.02, np.random.default_rng(seed)), T, K), hint, 0.0)
+    assert m is not None
+    assert m.top_z_m == pytest.approx(table.top_z_m, abs=0.003)
+    assert m.edge_fwd_m == pytest.approx(table.pos[0] - table.geoms[0].size[0], abs=0.01)
+    assert np.linalg.norm(m.object_center[:2] - np.array(obj.pos[:2])) < 0.012
+    assert m.object_half_width_m == pytest.approx(obj.half_extent_xy_m(), abs=0.01)
+
+
+@pytest.mark.parametrize("seed", [3, 11])
+def test_refined_target_is_the_tasks_pregrasp_pose_from_the_measured_geometry(seed):
+    """The planner's point 4 cm too low and 2 cm aside: the refined palm target lands within
+    1.5 cm of the pose the task defines from the object's true pose."""
+    from g1_stack.tasks.vision_target import target_from_surface_point
+
+    scene, depth, T, K = _view(seed)
+    truth = pregrasp_target(scene, PregraspConfig())
+    planner_point = truth.p_world + 0.08 * truth.approach_world + np.array([0.0, 0.02, -0.04])
+    p, top = refine_with_depth(planner_point, depth, T, K, 0.0, DepthCameraConfig(), 0.075, np.random.default_rng(0))
+    assert top is not None
+    tgt = target_from_surface_point(p, T[:3, 3], 0.0, 0.08)
+    assert tgt.hand == truth.hand
+    assert np.linalg.norm(tgt.p_world - truth.p_world) < 0.015
+    assert tgt.p_world[2] == pytest.approx(scene.item("table0").top_z_m + 0.075, abs=0.004)
+
+
+def test_no_table_near_the_point_keeps_the_planners_point():
+    _, depth, T, K = _view(3)
+    far = np.array([5.0, 5.0, 0.7])
+    assert measure_tabletop(depth_points(depth, T, K), far, 0.0) is None
+    p, top = refine_with_depth(far, depth, T, K, 0.0, DepthCameraConfig(), 0.075, np.random.default_rng(0))
+    assert top is None and np.array_equal(p, far)
+    p, top = refine_with_depth(np.full(3, np.nan), depth, T, K, 0.0, DepthCameraConfig(), 0.075, np.random.default_rng(0))
+    assert top is None, "an unusable planner point is passed through, not refined"
+
+
+def test_depth_noise_grows_with_the_square_of_the_distance_and_drops_pixels():
+    rng = np.random.default_rng(0)
+    z = np.full((200, 200), 2.0)
+    n = noisy_depth(z, 0.003, 0.1, rng)
+    kept = n > 0
+    assert kept.mean() == pytest.approx(0.9, abs=0.01)
+    assert np.std(n[kept] - 2.0) == pytest.approx(0.003 * 4.0, rel=0.05)
+
+
+def test_surface_point_follows_the_pregrasp_rule():
+    m = TableTop(0.65, 0.3, np.array([0.5, -0.15, 0.69]), 0.03, 100, 50)
+    for heading in (0.0, 0.6):
+        left = np.array([-np.sin(heading), np.cos(heading)])
+        p = m.surface_point(-1.0, heading, 0.075)
+        assert np.allclose(p[:2], m.object_center[:2] - 0.03 * left)
+        assert p[2] == pytest.approx(0.65 + 0.075), "small objects: the palm at 7.5 cm over the top"
+    tall = TableTop(0.65, 0.3, np.array([0.5, -0.15, 0.75]), 0.03, 100, 50)
+    assert tall.surface_point(1.0, 0.0, 0.075)[2] == pytest.approx(0.75), "tall objects: at their centre height"
