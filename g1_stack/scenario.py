@@ -145,6 +145,12 @@ class NavConfig:
     max_duration_s: float = 30.0
     arrive_m: float = 0.15  # goal_nav ends this close to the (frozen) goal estimate, by the robot's own estimate
     freeze_m: float = 1.0  # the goal estimate is frozen once this close
+    # near the goal estimate (within near_goal_m) with no plan passing the check (near a table the
+    # footprint check sees the table): "freeze": the last goal estimate is frozen and walked to
+    # blind; "stop": the robot counts as arrived where it stands (walk_then_reach: the approach,
+    # with its own looks, takes over); "none": it keeps standing until plans pass
+    near_goal_no_plan: str = "none"
+    near_goal_m: float = 1.6
     goal_filter_n: int = 5  # the goal estimate: median of the last n planned goals
     stop_short_m: float = 0.2  # stop this far before the frozen goal estimate (its error is ~0.2 m; the table is behind it)
     success_m: float = 0.5  # goal_nav success radius (truth), as in the paper
@@ -164,6 +170,9 @@ class NavConfig:
                               f"straight")
         if self.on_reject not in ("stop", "keep"):
             raise ConfigError(f"{path}.on_reject: {self.on_reject!r} is not allowed; allowed: stop, keep")
+        if self.near_goal_no_plan not in ("none", "freeze", "stop"):
+            raise ConfigError(f"{path}.near_goal_no_plan: {self.near_goal_no_plan!r} is not allowed; "
+                              f"allowed: none, freeze, stop")
         if not 0.5 <= self.plan_hz <= 50:
             raise ConfigError(f"{path}.plan_hz: must be in [0.5, 50], got {self.plan_hz}")
 
@@ -182,10 +191,17 @@ class ApproachConfig:
     plan_hz: float = 5.0  # pre-grasp looks while standing still (robot time)
     filter_n: int = 5  # the object estimate: median of the last n
     correct_m: float = 0.05  # after a step, looking again: step again if the stance is off by more
+    correct_yaw_rad: float = 0.08  # ... or its heading (square_to_table)
     max_corrections: int = 1
     max_duration_s: float = 25.0
     settle_s: float = 0.5  # standing still before each look and before the controller switch
     move: PoseApproachConfig = field(default_factory=PoseApproachConfig)
+    # with pregrasp.refine: depth, looks that see no object on the table (the depth stream finds
+    # none near the planner's point) turn the robot in place to search, toward the side where more of
+    # the table shows, this far, at most max_searches times (alternating sides)
+    search_turn_rad: float = 0.6
+    max_searches: int = 2
+    square_to_table: bool = True  # step to the stance facing the measured table edge squarely
 
     def validate(self, path: str) -> None:
         lo, hi = self.object_lateral_m

@@ -18,7 +18,7 @@ scene:
     walls: true
     robot_lateral_m: [-0.2, 0.2]
     robot_yaw_rad: [-0.15, 0.15]
-nav: {planner: diffusion, plan_hz: 10, max_duration_s: 30, freeze_m: 1.0, arrive_m: 0.15, stop_short_m: 0.1}
+nav: {planner: diffusion, plan_hz: 10, max_duration_s: 30, freeze_m: 1.0, near_goal_no_plan: stop, arrive_m: 0.15, stop_short_m: 0.1}
 follower: {cruise_speed_m_s: 0.25, goal_tolerance_m: 0.1}
 approach: {object_forward_m: 0.35, object_lateral_m: [0.10, 0.17], plan_hz: 5, correct_m: 0.04, max_corrections: 2,
            move: {pos_tolerance_m: 0.02}, max_duration_s: 40}

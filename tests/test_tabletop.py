@@ -65,14 +65,26 @@ def test_refined_target_is_the_tasks_pregrasp_pose_from_the_measured_geometry(se
     assert tgt.p_world[2] == pytest.approx(scene.item("table0").top_z_m + 0.075, abs=0.004)
 
 
-def test_no_table_near_the_point_keeps_the_planners_point():
-    _, depth, T, K = _view(3)
-    far = np.array([5.0, 5.0, 0.7])
-    assert measure_tabletop(depth_points(depth, T, K), far, 0.0) is None
+def test_no_object_near_the_point_keeps_the_planners_point_and_still_finds_the_table():
+    scene, depth, T, K = _view(3)
+    far = np.array([5.0, 5.0, 0.2])  # a planner point far off, on no surface
+    m = measure_tabletop(depth_points(depth, T, K), far, 0.0)
+    assert m is not None and not m.has_object
+    assert m.top_z_m == pytest.approx(scene.item("table0").top_z_m, abs=0.003), "the top from all points in view"
+    assert m.normal_yaw_rad == pytest.approx(0.0, abs=0.05), "the table faces the robot squarely (yaw 0)"
     p, top = refine_with_depth(far, depth, T, K, 0.0, DepthCameraConfig(), 0.075, np.random.default_rng(0))
-    assert top is None and np.array_equal(p, far)
+    assert not top.has_object and np.array_equal(p, far)
     p, top = refine_with_depth(np.full(3, np.nan), depth, T, K, 0.0, DepthCameraConfig(), 0.075, np.random.default_rng(0))
     assert top is None, "an unusable planner point is passed through, not refined"
+
+
+def test_edge_normal_of_a_turned_table():
+    """Seen 0.3 rad turned (the heading off the table's normal), the measured edge normal is the
+    table's true yaw (0) to within 2 degrees."""
+    _, depth, T, K = _view(11)
+    pts = depth_points(depth, T, K)
+    m = measure_tabletop(pts, pts[np.argmax(pts[:, 2])], 0.3)
+    assert m.normal_yaw_rad == pytest.approx(0.0, abs=0.035)
 
 
 def test_depth_noise_grows_with_the_square_of_the_distance_and_drops_pixels():

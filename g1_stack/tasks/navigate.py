@@ -178,6 +178,7 @@ class VisionNavigator:
         self.log_plan: list = []
         self.no_plan_stops = 0  # times nav.stop_after_rejects plans in a row were rejected
         self.arrived_t = None
+        self.frozen_halted = False  # the goal was frozen while no plan passed (nav.freeze_halted_m)
 
     @property
     def stopped_no_plan(self) -> bool:
@@ -227,6 +228,11 @@ class VisionNavigator:
                 self.halted = True
             if self.rejects_in_row == nav.stop_after_rejects:
                 self.no_plan_stops += 1
+            if self.mode == "goal_nav" and self.halted and self.planned_goal is not None and \
+                    nav.near_goal_no_plan != "none" and np.linalg.norm(self.planned_goal - xy) < nav.near_goal_m:
+                self._freeze(xy)  # near the goal with no plan passing: the last goal estimate is final
+                if nav.near_goal_no_plan == "stop":
+                    self.arrived_t, self.follower = t, None
             return
         self.rejects_in_row = 0
         self.accepts_in_row += 1
@@ -236,12 +242,16 @@ class VisionNavigator:
         if self.mode == "goal_nav" and np.linalg.norm(self.planned_goal - xy) < nav.freeze_m:
             # near the goal the camera sees mostly the goal; the planner's labels start 0.9 m
             # out, so the goal estimate is frozen here and walked to
-            away = xy - self.planned_goal
-            self.frozen_goal = self.planned_goal + nav.stop_short_m * away / max(np.linalg.norm(away), 1e-9)
-            self.follower = PathFollower(np.vstack([xy[None], self.frozen_goal[None]]), self.scn.follower)
+            self._freeze(xy)
         elif not self.halted or self.accepts_in_row >= nav.resume_accepts:  # halted: resume on a few good plans
             self.halted = False
             self.follower = PathFollower(np.vstack([xy[None], pts[:, :2]]), self.scn.follower)
+
+    def _freeze(self, xy: np.ndarray) -> None:
+        away = xy - self.planned_goal
+        self.frozen_goal = self.planned_goal + self.nav.stop_short_m * away / max(np.linalg.norm(away), 1e-9)
+        self.follower = PathFollower(np.vstack([xy[None], self.frozen_goal[None]]), self.scn.follower)
+        self.frozen_halted = self.halted
 
     def command(self, t: float, est) -> np.ndarray:
         """(vx, vy, wz) in the heading frame; marks the arrival at the frozen goal."""
@@ -259,7 +269,7 @@ class VisionNavigator:
 
     def report(self) -> dict:
         return {"plans": self.plans, "plans_rejected": self.rejected, "reject_reasons": dict(self.reasons),
-                "no_plan_stops": self.no_plan_stops,
+                "no_plan_stops": self.no_plan_stops, "goal_frozen_while_halted": self.frozen_halted,
                 "plan_ms_mean": round(float(np.mean(self.plan_ms)), 2) if self.plan_ms else None,
                 "planned_goal_xy": None if self.planned_goal is None else [float(v) for v in self.planned_goal]}
 

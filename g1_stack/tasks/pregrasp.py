@@ -241,7 +241,7 @@ def _look(planner, camera, data, ctrl, plan_world, world, scn, seed):
                                        np.random.default_rng(seed + 7_000_000))
         finally:
             depth_cam.close()
-        info.depth_refined = top is not None
+        info.depth_refined = top is not None and top.has_object
         info.planner_surface_point_world = info.surface_point_world
         info.surface_point_world = [float(x) for x in p]
         target = target_from_surface_point(p, T[:3, 3], base_yaw(q), scn.pregrasp.standoff_m)

@@ -38,10 +38,16 @@ class TableTop:
 
     top_z_m: float  # table top height
     edge_fwd_m: float  # the top's near edge, as a coordinate along the heading (fwd . xy)
-    object_center: np.ndarray  # (3,) x, y (from the sides and the front) and z (half-way up)
+    object_center: np.ndarray | None  # (3,) x, y (from the sides and the front) and z (half-way up); None: not seen
     object_half_width_m: float  # half its extent across the heading
     n_top: int
     n_object: int
+    top_centroid_xy: np.ndarray | None = None  # (2,) of the visible top
+    normal_yaw_rad: float | None = None  # the top's near edge's normal, away from the robot (None: too little edge)
+
+    @property
+    def has_object(self) -> bool:
+        return self.object_center is not None
 
     def surface_point(self, lateral_sign: float, heading_yaw: float, palm_above_table_m: float) -> np.ndarray:
         """The point where the palm's lateral approach meets the object's side, at palm height:
@@ -70,59 +76,116 @@ def depth_points(depth: np.ndarray, T_world_cam: np.ndarray, K: np.ndarray, max_
     return lift(px, depth[ok], T_world_cam, K)
 
 
-def measure_tabletop(points: np.ndarray, p_hint: np.ndarray, heading_yaw: float, top_search_m: tuple[float, float] = (-0.20, 0.05),
-                     top_radius_m: float = 0.30, object_radius_m: float = 0.10) -> TableTop | None:
-    """The table top and the object near ``p_hint`` (the planner's approach point), or None when
-    the image does not show enough of either (the caller keeps the planner's point).
+def _plane_mode(pts: np.ndarray) -> np.ndarray | None:
+    """The points within 1 cm of the densest 5 mm height bin (a horizontal surface seen from above)."""
+    if len(pts) < MIN_TOP_POINTS:
+        return None
+    bins = np.arange(pts[:, 2].min(), pts[:, 2].max() + 0.01, 0.005)
+    if len(bins) < 2:
+        bins = np.array([pts[:, 2].min() - 0.005, pts[:, 2].max() + 0.005])
+    hist, edges = np.histogram(pts[:, 2], bins)
+    k = int(np.argmax(hist))
+    top = pts[np.abs(pts[:, 2] - 0.5 * (edges[k] + edges[k + 1])) < 0.01]
+    return top if len(top) >= MIN_TOP_POINTS else None
+
+
+def _edge_line(top_pts: np.ndarray, heading_yaw: float) -> tuple[float, float] | None:
+    """The near edge as a line fwd = a * lateral + b in the heading frame: the near-most top
+    point (1st percentile) of each 2 cm strip across the heading, the line through two of them
+    with the most strips within 1 cm (where the image's border, not the edge, bounds the top,
+    the strips fall off that line), refitted to those; None if under 0.2 m of edge shows."""
+    fwd, left = rot(heading_yaw).T
+    f, lat = top_pts[:, :2] @ fwd, top_pts[:, :2] @ left
+    strips = np.floor(lat / 0.02).astype(int)
+    ls, fs = [], []
+    for s in np.unique(strips):
+        m = strips == s
+        if m.sum() >= 3:
+            ls.append(float(np.mean(lat[m])))
+            fs.append(float(np.percentile(f[m], 1)))
+    if len(ls) < 8:
+        return None
+    ls, fs = np.array(ls), np.array(fs)
+    best = None
+    for i in range(len(ls)):
+        for j in range(i + 4, len(ls)):
+            a = (fs[j] - fs[i]) / (ls[j] - ls[i])
+            inl = np.abs(fs - (fs[i] + a * (ls - ls[i]))) < 0.01
+            if best is None or inl.sum() > best.sum():
+                best = inl
+    if best is None or best.sum() < 8 or np.ptp(ls[best]) < 0.2:
+        return None
+    a, b = np.polyfit(ls[best], fs[best], 1)
+    return float(a), float(b)
+
+
+def measure_tabletop(points: np.ndarray, p_hint: np.ndarray, heading_yaw: float,
+                     top_search_m: tuple[float, float] = (-0.20, 0.05), top_radius_m: float = 0.30,
+                     object_radius_m: float = 0.10, object_search_m: float = 0.30) -> TableTop | None:
+    """The table top and the object near ``p_hint`` (the planner's approach point); None when
+    no table top is in view, ``object_center`` None when no object is seen on it.
 
     Top: the densest 5 mm height bin of the points within ``top_radius_m`` (horizontally) whose
     height is within ``top_search_m`` of the hint's (seen from above, a table top is the
-    largest horizontal surface there), refined to the median of the points within 1 cm; its
-    near edge: the 2nd percentile of those points along the heading. Object: the points more
-    than 8 mm above the top within ``object_radius_m`` of the hint; across the heading its
-    2nd..98th percentiles are its sides; its centre lies one half-width behind its front-most
-    point (round and square objects, the task's shapes); its centre height half-way between
-    the top and its highest point."""
+    largest horizontal surface there), or, when the hint is too far off for that, of all the
+    points 0.3-1.5 m high; refined to the median of the points within 1 cm; its near edge: the
+    line fitted to all the top in view (``_edge_line``) where the hint is, its normal from that
+    line (without one, the 2nd percentile of the top's points along the heading). Object: the points more than 8 mm above the top within
+    ``object_radius_m`` of the hint, or else those within ``object_radius_m`` of the object
+    point nearest the hint inside ``object_search_m``; across the heading their 2nd..98th
+    percentiles are its sides; its centre lies one half-width behind its front-most point
+    (round and square objects, the task's shapes); its centre height half-way between the top
+    and its highest point."""
     p_hint = np.asarray(p_hint, float)
     fwd, left = rot(heading_yaw).T
-    dxy = points[:, :2] - p_hint[:2]
-    r = np.linalg.norm(dxy, axis=1)
+    r = np.linalg.norm(points[:, :2] - p_hint[:2], axis=1)
     dz = points[:, 2] - p_hint[2]
-    near = points[(r < top_radius_m) & (dz > top_search_m[0]) & (dz < top_search_m[1])]
-    if len(near) < MIN_TOP_POINTS:
-        return None
-    bins = np.arange(near[:, 2].min(), near[:, 2].max() + 0.01, 0.005)
-    if len(bins) < 2:
-        bins = np.array([near[:, 2].min() - 0.005, near[:, 2].max() + 0.005])
-    hist, edges = np.histogram(near[:, 2], bins)
-    z0 = 0.5 * (edges[np.argmax(hist)] + edges[np.argmax(hist) + 1])
-    top_pts = near[np.abs(near[:, 2] - z0) < 0.01]
-    if len(top_pts) < MIN_TOP_POINTS:
+    top_pts = _plane_mode(points[(r < top_radius_m) & (dz > top_search_m[0]) & (dz < top_search_m[1])])
+    if top_pts is None:
+        top_pts = _plane_mode(points[(points[:, 2] > 0.3) & (points[:, 2] < 1.5)])
+    if top_pts is None:
         return None
     top = float(np.median(top_pts[:, 2]))
-    edge = float(np.percentile(top_pts[:, :2] @ fwd, 2))
-    sel = (r < object_radius_m) & (points[:, 2] > top + 0.008) & (points[:, 2] < top + 0.30)
-    obj = points[sel]
+    whole = points[np.abs(points[:, 2] - top) < 0.01]  # all of the top in view, for its edge
+    line = _edge_line(whole, heading_yaw)
+    if line is None:
+        edge, normal = float(np.percentile(top_pts[:, :2] @ fwd, 2)), None
+    else:  # the edge where the hint is across the heading; the normal points away from the robot
+        edge, normal = line[0] * float(p_hint[:2] @ left) + line[1], float(heading_yaw - np.arctan(line[0]))
+    out = TableTop(top, edge, None, 0.0, len(top_pts), 0, whole[:, :2].mean(axis=0), normal)
+    above = (points[:, 2] > top + 0.008) & (points[:, 2] < top + 0.30)
+    obj = points[above & (r < object_radius_m)]
     if len(obj) < MIN_OBJECT_POINTS:
-        return None
+        cand = above & (r < object_search_m)
+        if cand.sum() < MIN_OBJECT_POINTS:
+            return out
+        seed_pt = points[cand][np.argmin(r[cand])]
+        obj = points[above & (np.linalg.norm(points[:, :2] - seed_pt[:2], axis=1) < object_radius_m)]
+        if len(obj) < MIN_OBJECT_POINTS:
+            return out
     lat = obj[:, :2] @ left
     lo, hi = np.percentile(lat, [2, 98])
     half = 0.5 * float(hi - lo)
     front = float(np.percentile(obj[:, :2] @ fwd, 2))
     c_fwd, c_lat = front + half, 0.5 * float(lo + hi)
     c_z = 0.5 * (top + float(np.percentile(obj[:, 2], 98)))
-    c = np.array([*(c_fwd * fwd + c_lat * left), c_z])
-    return TableTop(top, edge, c, half, len(top_pts), len(obj))
+    out.object_center = np.array([*(c_fwd * fwd + c_lat * left), c_z])
+    out.object_half_width_m, out.n_object = half, len(obj)
+    return out
 
 
 def median_tabletop(ms: list[TableTop]) -> TableTop | None:
-    """Element-wise median of several looks' measurements (None when there are none)."""
+    """Element-wise median of several looks' measurements of the object (None when none saw it)."""
+    ms = [m for m in ms if m.has_object]
     if not ms:
         return None
+    normals = [m.normal_yaw_rad for m in ms if m.normal_yaw_rad is not None]
     return TableTop(float(np.median([m.top_z_m for m in ms])), float(np.median([m.edge_fwd_m for m in ms])),
                     np.median(np.array([m.object_center for m in ms]), axis=0),
                     float(np.median([m.object_half_width_m for m in ms])),
-                    int(np.median([m.n_top for m in ms])), int(np.median([m.n_object for m in ms])))
+                    int(np.median([m.n_top for m in ms])), int(np.median([m.n_object for m in ms])),
+                    np.median(np.array([m.top_centroid_xy for m in ms]), axis=0),
+                    float(np.median(normals)) if normals else None)
 
 
 def refine_with_depth(p_surface: np.ndarray, depth: np.ndarray, T_world_cam: np.ndarray, K: np.ndarray,
@@ -131,15 +194,15 @@ def refine_with_depth(p_surface: np.ndarray, depth: np.ndarray, T_world_cam: np.
     """The planner's approach point ``p_surface`` refined by one depth image (rendered exact,
     noise added per ``depth_cfg``): the measured object's side at palm height, on the side the
     planner's point is on (seen from the camera along the heading). Returns the point and the
-    measurement; where the image shows too little (``measure_tabletop`` is None), the planner's
-    point unchanged and None."""
+    measurement; where no object is seen near the point (``TableTop.has_object`` false, or no
+    table at all: None), the planner's point unchanged."""
     p_surface = np.asarray(p_surface, float)
     if not np.all(np.isfinite(p_surface)):
         return p_surface, None
     pts = depth_points(noisy_depth(depth, depth_cfg.sigma_at_1m_m, depth_cfg.dropout, rng), T_world_cam, K)
     top = measure_tabletop(pts, p_surface, heading_yaw)
-    if top is None:
-        return p_surface, None
+    if top is None or not top.has_object:
+        return p_surface, top
     _, left = rot(heading_yaw).T
     side = 1.0 if float((p_surface[:2] - T_world_cam[:2, 3]) @ left) >= 0 else -1.0
     return top.surface_point(side, heading_yaw, palm_above_table_m), top

@@ -75,6 +75,12 @@ class StanceApproach:
     most ``max_corrections`` times); then ``ready`` (standing tall), with ``p_obj`` the last
     looks' median approach point on the object and ``viewer`` where the camera was.
 
+    With depth measurements (``pregrasp.refine: depth``): the looks' points are the measured
+    object's; a batch of looks that sees the table but no object on it near the planner's points
+    turns the robot in place (``search_turn_rad`` toward where more of the table shows, then the
+    other side; at most ``max_searches``) and looks again; the stance faces the measured table
+    edge squarely (``square_to_table``).
+
     Sub-phases: move -> rise -> look -> (lower -> move -> rise -> look)* -> done."""
 
     def __init__(self, cfg, xy, heading: float):
@@ -82,13 +88,14 @@ class StanceApproach:
         self.move = PoseApproach(xy, heading, cfg.move)  # first: turn in place
         self.sub = "move"
         self.since: float | None = None
-        self.batch: list[np.ndarray] = []
+        self.batch: list[tuple] = []  # (approach point, depth measurement or None) of the current looks
         self.log: list[tuple] = []  # (t, x, y, surface point xyz) of every look
         self.stance: np.ndarray | None = None
         self.p_obj: np.ndarray | None = None
         self.viewer: np.ndarray | None = None
-        self.batch_top: list[TableTop] = []
         self.table_top: TableTop | None = None  # the last looks' depth measurement (median), if any
+        self.searches = 0
+        self._search_side = 1.0
         self.corrections = 0
         self.ready = False
 
@@ -104,23 +111,45 @@ class StanceApproach:
 
     def add_look(self, t: float, p_surface: np.ndarray, xy: np.ndarray, cam_pos: np.ndarray,
                  top: TableTop | None = None) -> None:
-        """One look: its approach point and, with depth refinement, its table-top measurement."""
+        """One look: its approach point and, with depth refinement, its table-top measurement
+        (None: no table in view or no refinement)."""
         self.log.append((t, *xy, *p_surface))
         if not np.all(np.isfinite(p_surface)):
             return  # an unusable look is dropped (counted in the log), the next one is taken
-        self.batch.append(np.asarray(p_surface, float))
-        if top is not None:
-            self.batch_top.append(top)
+        self.batch.append((np.asarray(p_surface, float), top))
         if len(self.batch) < self.cfg.filter_n:
             return
-        self.p_obj, self.viewer = np.median(np.array(self.batch), axis=0), np.asarray(cam_pos, float)
-        self.table_top = median_tabletop(self.batch_top)
-        self.batch, self.batch_top = [], []
-        stance = stance_for(self.p_obj, xy, self.heading, self.cfg.object_forward_m, self.cfg.object_lateral_m)
+        batch, self.batch = self.batch, []
+        tops = [m for _, m in batch if m is not None]
+        seen = [p for p, m in batch if m is not None and m.has_object]
+        if tops and not seen:
+            # the depth stream shows the table but no object near the planner's points: the object
+            # is out of view; turn to search, toward where more of the table shows
+            if self.searches < self.cfg.max_searches:
+                self.searches += 1
+                if self.searches == 1:
+                    _, left = rot(self.heading).T
+                    c = np.median(np.array([m.top_centroid_xy for m in tops]), axis=0)
+                    self._search_side = 1.0 if float((c - np.asarray(xy, float)) @ left) >= 0 else -1.0
+                    turn = self._search_side * self.cfg.search_turn_rad
+                else:  # the other side
+                    turn = -2.0 * self._search_side * self.cfg.search_turn_rad
+                self.heading = float(wrap(self.heading + turn))
+                self.move = PoseApproach(np.asarray(xy, float), self.heading, self.cfg.move)
+                self.sub, self.since = "lower", None
+                return
+        points = np.array(seen) if seen else np.array([p for p, _ in batch])
+        self.p_obj, self.viewer = np.median(points, axis=0), np.asarray(cam_pos, float)
+        self.table_top = median_tabletop(tops)
+        heading = self.heading
+        if self.cfg.square_to_table and self.table_top is not None and self.table_top.normal_yaw_rad is not None:
+            heading = self.table_top.normal_yaw_rad  # face the table's edge squarely at the stance
+        stance = stance_for(self.p_obj, xy, heading, self.cfg.object_forward_m, self.cfg.object_lateral_m)
         first = self.stance is None
-        if first or (np.linalg.norm(stance - xy) > self.cfg.correct_m and self.corrections < self.cfg.max_corrections):
+        moved = np.linalg.norm(stance - xy) > self.cfg.correct_m or abs(wrap(heading - self.heading)) > self.cfg.correct_yaw_rad
+        if first or (moved and self.corrections < self.cfg.max_corrections):
             self.corrections += 0 if first else 1
-            self.stance = stance
+            self.stance, self.heading = stance, float(heading)
             self.move = PoseApproach(stance, self.heading, self.cfg.move)
             self.sub, self.since = "lower", None
         else:
@@ -226,7 +255,7 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
                     if refine:  # the depth stream measures the table and the object around the planner's point
                         p_s, top = refine_with_depth(p_s, depth_cam.depth(robot.data), T, depth_cam.intrinsics.K,
                                                      approach.heading, dcfg, scn.pregrasp.palm_above_table_m, depth_rng)
-                        n_refined += top is not None
+                        n_refined += top is not None and top.has_object
                     if len(look_frames) < 3 and len(approach.log) % ap.filter_n == 0:
                         look_frames.append((rgb, plan.waypoints_px.copy(), plan.attention.copy(),
                                             f"pre-grasp mode, look {len(approach.log) + 1}"))
@@ -339,6 +368,7 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
         "table_top_error_m": None if approach is None or approach.table_top is None else
         round(approach.table_top.top_z_m - table.top_z_m, 4),
         "approach_corrections": 0 if approach is None else approach.corrections,
+        "approach_searches": 0 if approach is None else approach.searches,
         "object_estimate_error_m": None if approach is None or approach.p_obj is None else
         round(float(np.linalg.norm(approach.p_obj[:2] - np.array(obj.pos[:2]))), 4),
         "stance_error_m": None if stance_err is None else round(stance_err, 4),
