@@ -197,10 +197,10 @@ class ApproachConfig:
     settle_s: float = 0.5  # standing still before each look and before the controller switch
     move: PoseApproachConfig = field(default_factory=PoseApproachConfig)
     # with pregrasp.refine: depth, looks that see no object on the table (the depth stream finds
-    # none near the planner's point) turn the robot in place to search, toward the side where more of
-    # the table shows, this far, at most max_searches times (alternating sides)
+    # none near the planner's point) turn the robot in place to search: this far, then twice as far
+    # toward the side where more of the table shows, then this far to the other side (max_searches)
     search_turn_rad: float = 0.6
-    max_searches: int = 2
+    max_searches: int = 3
     square_to_table: bool = True  # step to the stance facing the measured table edge squarely
 
     def validate(self, path: str) -> None:

@@ -78,3 +78,73 @@ def test_explore_with_no_usable_plan_turns_in_place_to_search():
     assert np.linalg.norm(end[:2] - start[:2]) < 0.15, "it stays where it is ..."
     turned = abs(np.arctan2(np.sin(end[2] - start[2]), np.cos(end[2] - start[2])))
     assert turned > 0.2, "... and turns to look for a usable plan"
+
+
+class _ProjectingPlanner:
+    """A stand-in planner whose plan is a fixed world path on the floor, projected into the
+    camera; ``traversable`` decides whether the plan's own traversability passes the check."""
+
+    def __init__(self, navigator_ref, path_world):
+        self.ref, self.path, self.traversable = navigator_ref, path_world, True
+
+    def plan(self, rgb, mode, attention=None, seed=0):
+        from planner.geometry import project
+        from g1_stack.tasks.vision_target import camera_pose
+
+        nav = self.ref[0]
+        T = camera_pose(nav.kin_model, nav.joints, self.ref[1].q, nav.kin_data)
+        px, depth = project(self.path, T, nav.K)
+        trav = np.full((64, 64), 1.0 if self.traversable else 0.0)
+        return SimpleNamespace(waypoints_px=px, depths_m=depth, traversability=trav,
+                               attention=np.ones((64, 64), np.float32), score=0.0)
+
+
+def _navigator(policy: str, plan_world):
+    from control.kinematics import mj_to_pin
+    from g1_stack.scenario import Scenario
+    from g1_stack.tasks.navigate import VisionNavigator
+
+    m = plan_world.model
+    qpos = m.key_qpos[m.key("stand").id].copy()
+    q = mj_to_pin(plan_world.joints, qpos[:36])
+    est = SimpleNamespace(q=q)
+    scn = Scenario(task="goal_nav", nav=NavConfig(near_goal_no_plan=policy, near_goal_m=1.6, freeze_m=0.5,
+                                                  footprint_half_width_m=0.0))
+    cam = SimpleNamespace(rgb=lambda data: np.zeros((64, 64, 3), np.uint8),
+                          intrinsics=SimpleNamespace(K=np.array([[57.7, 0, 31.5], [0, 57.7, 31.5], [0, 0, 1.0]])))
+    ref = [None, est]
+    path = np.column_stack([np.linspace(0.4, 1.2, 8), np.zeros(8), np.zeros(8)])  # goal 1.2 m ahead
+    planner = _ProjectingPlanner(ref, path)
+    nav = VisionNavigator(scn, "goal_nav", planner, cam, m, plan_world.joints, 0)
+    ref[0] = nav
+    return nav, planner, est
+
+
+def test_near_the_goal_with_no_plan_passing_stop_counts_as_arrived(plan_world):
+    nav, planner, est = _navigator("stop", plan_world)
+    nav.plan_tick(0.0, est, None)
+    assert nav.planned_goal is not None and nav.frozen_goal is None, "1.2 m out: beyond freeze_m (0.5)"
+    planner.traversable = False
+    for k in range(1, 1 + nav.nav.keep_rejects):
+        nav.plan_tick(0.1 * k, est, None)
+        assert nav.arrived_t is None, "rejections within keep_rejects: the last path is followed"
+    nav.plan_tick(1.0, est, None)
+    assert nav.arrived_t == 1.0 and nav.frozen_halted
+    assert np.linalg.norm(nav.frozen_goal - np.array([1.2, 0.0])) < nav.nav.stop_short_m + 0.05
+    assert not nav.planning
+
+
+def test_near_the_goal_with_no_plan_passing_freeze_walks_to_the_estimate_and_none_waits(plan_world):
+    nav, planner, est = _navigator("freeze", plan_world)
+    nav.plan_tick(0.0, est, None)
+    planner.traversable = False
+    for k in range(1, 2 + nav.nav.keep_rejects):
+        nav.plan_tick(0.1 * k, est, None)
+    assert nav.frozen_goal is not None and nav.arrived_t is None and nav.follower is not None
+    assert nav.command(1.0, est)[0] > 0, "walks on toward the frozen goal"
+    nav, planner, est = _navigator("none", plan_world)
+    nav.plan_tick(0.0, est, None)
+    planner.traversable = False
+    for k in range(1, 6):
+        nav.plan_tick(0.1 * k, est, None)
+    assert nav.frozen_goal is None and nav.follower is None and nav.planning, "stands, still planning"

@@ -88,3 +88,57 @@ def test_walk_then_reach_switches_modes_and_controllers_in_order():
     assert m["plans"] >= 10 and m["approach_looks"] >= 5, "goal-mode plans, then pre-grasp-mode looks"
     assert m["distance_m"] > 1.0, "it walked to the table"
     assert m["status"] == "reached" and m["settle_time_s"] > ph["reach"], "the reach ran and settled"
+
+
+def _looks(ap, n, p, xy, top):
+    for i in range(n):
+        ap.add_look(float(i), p, xy, np.array([*xy, 1.2]), top)
+
+
+def test_stance_approach_searches_when_the_looks_see_the_table_but_no_object():
+    from g1_stack.scenario import ApproachConfig
+    from g1_stack.tasks.tabletop import TableTop
+    from g1_stack.tasks.walk_then_reach import StanceApproach
+
+    cfg = ApproachConfig(search_turn_rad=0.6, max_searches=3)
+    xy = np.array([1.0, 0.0])
+    ap = StanceApproach(cfg, xy, 0.0)
+    ap.sub = "look"
+    empty = TableTop(0.65, 1.4, None, 0.0, 400, 0, top_centroid_xy=np.array([1.6, -0.4]))  # more table on the right
+    _looks(ap, cfg.filter_n, np.array([1.5, 0.1, 0.72]), xy, empty)
+    assert ap.searches == 1 and ap.sub == "lower" and ap.stance is None
+    assert ap.heading == pytest.approx(-0.6), "turns toward where more of the table shows"
+    ap.sub = "look"
+    _looks(ap, cfg.filter_n, np.array([1.5, 0.1, 0.72]), xy, empty)
+    assert ap.searches == 2 and ap.heading == pytest.approx(-1.2), "further that way"
+    ap.sub = "look"
+    _looks(ap, cfg.filter_n, np.array([1.5, 0.1, 0.72]), xy, empty)
+    assert ap.searches == 3 and ap.heading == pytest.approx(0.6), "then the other side"
+    ap.sub = "look"
+    _looks(ap, cfg.filter_n, np.array([1.5, 0.1, 0.72]), xy, empty)
+    assert ap.searches == 3 and ap.failed and ap.stance is None and not ap.ready, \
+        "searches used up: the object is not found; no stance from points the depth does not confirm"
+    no_depth = StanceApproach(cfg, xy, 0.0)
+    no_depth.sub = "look"
+    _looks(no_depth, cfg.filter_n, np.array([1.5, 0.1, 0.72]), xy, None)
+    assert no_depth.stance is not None and no_depth.searches == 0, "without depth: the planner's points"
+
+
+def test_stance_approach_faces_the_measured_table_edge_and_uses_the_measured_object():
+    from g1_stack.scenario import ApproachConfig
+    from g1_stack.tasks.tabletop import TableTop
+    from g1_stack.tasks.walk_then_reach import StanceApproach
+
+    cfg = ApproachConfig()
+    xy = np.array([0.0, 0.0])
+    ap = StanceApproach(cfg, xy, 0.0)
+    ap.sub = "look"
+    obj = np.array([0.8, -0.2, 0.70])
+    seen = TableTop(0.65, 0.6, obj, 0.03, 400, 60, np.array([0.9, 0.0]), normal_yaw_rad=0.2)
+    p_seen = seen.surface_point(-1.0, 0.0, 0.075)
+    for i in range(cfg.filter_n):  # one look misses the object: its planner point is not used
+        ap.add_look(float(i), p_seen if i else np.array([0.9, 0.3, 0.6]), xy, np.array([0.0, 0.0, 1.2]),
+                    seen if i else TableTop(0.65, 0.6, None, 0.0, 400, 0, np.array([0.9, 0.0])))
+    assert np.allclose(ap.p_obj, p_seen)
+    assert ap.heading == pytest.approx(0.2) and ap.sub == "lower"
+    assert np.allclose(ap.stance, stance_for(p_seen, xy, 0.2, cfg.object_forward_m, cfg.object_lateral_m))

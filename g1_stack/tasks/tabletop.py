@@ -121,7 +121,7 @@ def _edge_line(top_pts: np.ndarray, heading_yaw: float) -> tuple[float, float] |
 
 def measure_tabletop(points: np.ndarray, p_hint: np.ndarray, heading_yaw: float,
                      top_search_m: tuple[float, float] = (-0.20, 0.05), top_radius_m: float = 0.30,
-                     object_radius_m: float = 0.10, object_search_m: float = 0.30) -> TableTop | None:
+                     object_radius_m: float = 0.10, object_search_m: float = 0.50) -> TableTop | None:
     """The table top and the object near ``p_hint`` (the planner's approach point); None when
     no table top is in view, ``object_center`` None when no object is seen on it.
 

@@ -77,9 +77,10 @@ class StanceApproach:
 
     With depth measurements (``pregrasp.refine: depth``): the looks' points are the measured
     object's; a batch of looks that sees the table but no object on it near the planner's points
-    turns the robot in place (``search_turn_rad`` toward where more of the table shows, then the
-    other side; at most ``max_searches``) and looks again; the stance faces the measured table
-    edge squarely (``square_to_table``).
+    turns the robot in place (``search_turn_rad``, then twice that, toward where more of the table
+    shows, then ``search_turn_rad`` to the other side; at most ``max_searches``; then ``failed``: the task ends standing, status
+    ``object_not_found``, rather than stepping to a point the depth stream does not confirm) and
+    looks again; the stance faces the measured table edge squarely (``square_to_table``).
 
     Sub-phases: move -> rise -> look -> (lower -> move -> rise -> look)* -> done."""
 
@@ -95,9 +96,10 @@ class StanceApproach:
         self.viewer: np.ndarray | None = None
         self.table_top: TableTop | None = None  # the last looks' depth measurement (median), if any
         self.searches = 0
-        self._search_side = 1.0
+        self._search_side, self._search_from = 1.0, float(heading)
         self.corrections = 0
         self.ready = False
+        self.failed = False  # the searches found no object (depth refinement): the task stops here
 
     @property
     def tall(self) -> bool:
@@ -131,13 +133,15 @@ class StanceApproach:
                     _, left = rot(self.heading).T
                     c = np.median(np.array([m.top_centroid_xy for m in tops]), axis=0)
                     self._search_side = 1.0 if float((c - np.asarray(xy, float)) @ left) >= 0 else -1.0
-                    turn = self._search_side * self.cfg.search_turn_rad
-                else:  # the other side
-                    turn = -2.0 * self._search_side * self.cfg.search_turn_rad
-                self.heading = float(wrap(self.heading + turn))
+                    self._search_from = self.heading
+                # one step, two steps toward where more of the table shows, then one to the other side
+                steps = (1.0, 2.0, -1.0)[min(self.searches, 3) - 1]
+                self.heading = float(wrap(self._search_from + steps * self._search_side * self.cfg.search_turn_rad))
                 self.move = PoseApproach(np.asarray(xy, float), self.heading, self.cfg.move)
                 self.sub, self.since = "lower", None
                 return
+            self.sub, self.failed = "failed", True  # the object is nowhere in view: stand, do not reach blind
+            return
         points = np.array(seen) if seen else np.array([p for p, _ in batch])
         self.p_obj, self.viewer = np.median(points, axis=0), np.asarray(cam_pos, float)
         self.table_top = median_tabletop(tops)
@@ -280,6 +284,9 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
                     # the palm target: the last looks' median approach point, seen from the stance
                     target = target_from_surface_point(approach.p_obj, approach.viewer, base_yaw(est.q),
                                                        scn.pregrasp.standoff_m)
+                elif approach.failed:
+                    status = "object_not_found"  # defined outcome: the robot stands where it is
+                    break
                 elif t - phase_t0 > ap.max_duration_s:
                     status = "approach_timeout"
                     break
