@@ -1,7 +1,7 @@
 # Standing at a table, the G1 reaches the pre-grasp pose of the object its head camera sees:
 # the diffusion planner (planner/checkpoints/planner.pt) proposes the approach point from one
-# 64x64 image, lifted with the camera pose from the controller's own kinematics; whole-body IK
-# and ruckig execute it. Success is measured against the pose from the object's true pose.
+# 64x64 image, lifted with the camera pose from the controller's own kinematics, refined by the
+# camera's depth stream; whole-body IK and ruckig execute it. Success is measured against the pose from the object's true pose.
 task: pregrasp
 description: "vision pre-grasp (planner on the head camera, then the whole-body reach); within 3 cm and 0.15 rad"
 scene:
@@ -17,6 +17,9 @@ pregrasp:
   hand: auto
   standoff_m: 0.08
   target: vision
+  # the planner's approach point refined by the head camera's depth stream (g1_stack/tasks/tabletop.py);
+  # --set pregrasp.refine=none: the planner's point alone
+  refine: depth
 sim:
   max_duration_s: 12.0
 success:

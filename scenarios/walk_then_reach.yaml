@@ -21,7 +21,7 @@ scene:
 nav: {planner: diffusion, plan_hz: 10, max_duration_s: 30, freeze_m: 1.0, near_goal_no_plan: stop, arrive_m: 0.15, stop_short_m: 0.1}
 follower: {cruise_speed_m_s: 0.25, goal_tolerance_m: 0.1}
 approach: {object_forward_m: 0.35, object_lateral_m: [0.10, 0.17], plan_hz: 5, correct_m: 0.04, max_corrections: 2,
-           move: {pos_tolerance_m: 0.02}, max_duration_s: 40}
+           move: {pos_tolerance_m: 0.03, yaw_tolerance_rad: 0.08, turn_first_rad: 0.12}, max_duration_s: 40}
 # the planner finds the object and its approach point (2-7 cm off in height at a walked-to stance);
 # the head camera's depth stream measures the table top and the object's sides around that point
 # (g1_stack/tasks/tabletop.py), and the target and the reach's collision model come from that

@@ -33,5 +33,13 @@ def test_vision_pregrasp_closed_loop_reaches_near_the_true_pose():
     m = run_one("scenarios/pregrasp_vision.yaml", 108, None)
     assert m["target_source"] == "vision" and m["vision"]["plan_ms"] > 0
     assert not m["fell"] and m["collisions"] == 0
-    assert m["target_error_m"] < 0.03, "the planner's target is within 3 cm of the true pre-grasp pose"
+    assert m["vision"]["depth_refined"], "the default refines the planner's point with the depth stream"
+    assert m["target_error_m"] < 0.015, "the depth-refined target is within 1.5 cm of the true pre-grasp pose"
     assert m["hand_pos_error_m"] < 0.03
+
+
+def test_vision_pregrasp_planner_only_uses_the_planners_point():
+    m = run_one("scenarios/pregrasp_vision.yaml", 108, None, ["pregrasp.refine=none"])
+    assert not m["vision"]["depth_refined"] and m["vision"]["planner_surface_point_world"] is None
+    assert not m["fell"]
+    assert m["target_error_m"] < 0.03, "the planner's target is within 3 cm of the true pre-grasp pose"

@@ -39,6 +39,16 @@ def test_pose_approach_commands_toward_the_pose_saturates_and_stops():
     assert np.all(done.command(0.0, 0.0, 0.01) == 0.0) and done.done
 
 
+def test_pose_approach_turns_in_place_first_when_the_heading_is_far_off():
+    cfg = PoseApproachConfig(turn_first_rad=0.12)
+    pa = PoseApproach([1.0, 0.3], 0.5, cfg)
+    v = pa.command(0.0, 0.0, 0.0)
+    assert v[0] == 0.0 and v[1] == 0.0 and v[2] > 0, "0.5 rad off: turn only"
+    v = pa.command(0.0, 0.0, 0.45)
+    assert v[0] > 0 and v[2] > 0, "within 0.12 rad: translate and turn together"
+    assert PoseApproach([1.0, 0.3], 0.5).command(0.0, 0.0, 0.0)[0] > 0, "off by default"
+
+
 @pytest.mark.parametrize("side", [1.0, -1.0])
 def test_perceived_table_and_object_sit_where_the_approach_point_says(side):
     heading = 0.4
@@ -134,11 +144,11 @@ def test_stance_approach_faces_the_measured_table_edge_and_uses_the_measured_obj
     ap = StanceApproach(cfg, xy, 0.0)
     ap.sub = "look"
     obj = np.array([0.8, -0.2, 0.70])
-    seen = TableTop(0.65, 0.6, obj, 0.03, 400, 60, np.array([0.9, 0.0]), normal_yaw_rad=0.2)
+    seen = TableTop(0.65, 0.72, obj, 0.03, 400, 60, np.array([0.9, 0.0]), normal_yaw_rad=0.2)
     p_seen = seen.surface_point(-1.0, 0.0, 0.075)
     for i in range(cfg.filter_n):  # one look misses the object: its planner point is not used
         ap.add_look(float(i), p_seen if i else np.array([0.9, 0.3, 0.6]), xy, np.array([0.0, 0.0, 1.2]),
-                    seen if i else TableTop(0.65, 0.6, None, 0.0, 400, 0, np.array([0.9, 0.0])))
+                    seen if i else TableTop(0.65, 0.72, None, 0.0, 400, 0, np.array([0.9, 0.0])))
     assert np.allclose(ap.p_obj, p_seen)
     assert ap.heading == pytest.approx(0.2) and ap.sub == "lower"
     assert np.allclose(ap.stance, stance_for(p_seen, xy, 0.2, cfg.object_forward_m, cfg.object_lateral_m))

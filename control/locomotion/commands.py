@@ -160,6 +160,10 @@ class PoseApproachConfig:
     k_yaw: float = 1.0  # [1/s]
     pos_tolerance_m: float = 0.03
     yaw_tolerance_rad: float = 0.05
+    # heading off by more than this: turn in place first (0: turn and translate together); the
+    # walker drifts sideways when slow lateral steps and turning are mixed (measured: walk_then_reach
+    # seed 2003 wandered 0.4 m from its stance)
+    turn_first_rad: float = 0.0
 
 
 class PoseApproach:
@@ -185,6 +189,8 @@ class PoseApproach:
         if self.done:
             return np.zeros(3)
         v = cfg.k_pos * local
+        if cfg.turn_first_rad > 0 and abs(e_yaw) > cfg.turn_first_rad:
+            v = np.zeros(2)
         n = np.linalg.norm(v)
         if n > cfg.max_speed_m_s:
             v *= cfg.max_speed_m_s / n

@@ -190,10 +190,10 @@ def median_tabletop(ms: list[TableTop]) -> TableTop | None:
 
 def refine_with_depth(p_surface: np.ndarray, depth: np.ndarray, T_world_cam: np.ndarray, K: np.ndarray,
                       heading_yaw: float, depth_cfg, palm_above_table_m: float,
-                      rng: np.random.Generator) -> tuple[np.ndarray, TableTop | None]:
+                      rng: np.random.Generator, side: float | None = None) -> tuple[np.ndarray, TableTop | None]:
     """The planner's approach point ``p_surface`` refined by one depth image (rendered exact,
     noise added per ``depth_cfg``): the measured object's side at palm height, on the side the
-    planner's point is on (seen from the camera along the heading). Returns the point and the
+    planner's point is on (seen from the camera along the heading), or on ``side`` (+1: its left). Returns the point and the
     measurement; where no object is seen near the point (``TableTop.has_object`` false, or no
     table at all: None), the planner's point unchanged."""
     p_surface = np.asarray(p_surface, float)
@@ -203,6 +203,7 @@ def refine_with_depth(p_surface: np.ndarray, depth: np.ndarray, T_world_cam: np.
     top = measure_tabletop(pts, p_surface, heading_yaw)
     if top is None or not top.has_object:
         return p_surface, top
-    _, left = rot(heading_yaw).T
-    side = 1.0 if float((p_surface[:2] - T_world_cam[:2, 3]) @ left) >= 0 else -1.0
+    if side is None:
+        _, left = rot(heading_yaw).T
+        side = 1.0 if float((p_surface[:2] - T_world_cam[:2, 3]) @ left) >= 0 else -1.0
     return top.surface_point(side, heading_yaw, palm_above_table_m), top

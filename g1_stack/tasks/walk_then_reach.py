@@ -56,13 +56,16 @@ from .vision_target import camera_pose, target_from_surface_point
 from .walk import _clearance_to_obstacles, _yaw_of
 
 
-def stance_for(p_object, robot_xy, heading_yaw: float, forward_m: float, lateral_m: tuple[float, float]) -> np.ndarray:
+def stance_for(p_object, robot_xy, heading_yaw: float, forward_m: float, lateral_m: tuple[float, float],
+               side: float | None = None) -> np.ndarray:
     """Base (x, y) that puts ``p_object`` ``forward_m`` ahead and aside of the robot facing
-    ``heading_yaw``: on the side it is on now (seen from ``robot_xy``), the offset clamped into
-    ``lateral_m``."""
+    ``heading_yaw``: on the side it is on now (seen from ``robot_xy``; or ``side``: +1 left, -1
+    right), the offset clamped into ``lateral_m``."""
     fwd, left = rot(heading_yaw).T
     p = np.asarray(p_object, float)[:2]
     lat = float((p - np.asarray(robot_xy, float)[:2]) @ left)
+    if side is not None:
+        lat = side * abs(lat)
     lat_c = (1.0 if lat >= 0 else -1.0) * float(np.clip(abs(lat), *lateral_m))
     return p - forward_m * fwd - lat_c * left
 
@@ -96,6 +99,8 @@ class StanceApproach:
         self.viewer: np.ndarray | None = None
         self.table_top: TableTop | None = None  # the last looks' depth measurement (median), if any
         self.searches = 0
+        self.side: float | None = None  # +1: the object on the robot's left (left hand), -1: right
+        self.tracks = self.track_rejects = 0  # depth measurements while stepping to the stance (inconsistent ones)
         self._search_side, self._search_from = 1.0, float(heading)
         self.corrections = 0
         self.ready = False
@@ -144,11 +149,13 @@ class StanceApproach:
             return
         points = np.array(seen) if seen else np.array([p for p, _ in batch])
         self.p_obj, self.viewer = np.median(points, axis=0), np.asarray(cam_pos, float)
+        _, left = rot(self.heading).T  # the object's side, as the looks saw it: kept while tracking
+        self.side = 1.0 if float((self.p_obj[:2] - np.asarray(cam_pos, float)[:2]) @ left) >= 0 else -1.0
         self.table_top = median_tabletop(tops)
         heading = self.heading
         if self.cfg.square_to_table and self.table_top is not None and self.table_top.normal_yaw_rad is not None:
             heading = self.table_top.normal_yaw_rad  # face the table's edge squarely at the stance
-        stance = stance_for(self.p_obj, xy, heading, self.cfg.object_forward_m, self.cfg.object_lateral_m)
+        stance = self._stance(self.p_obj, xy, heading, self.table_top)
         first = self.stance is None
         moved = np.linalg.norm(stance - xy) > self.cfg.correct_m or abs(wrap(heading - self.heading)) > self.cfg.correct_yaw_rad
         if first or (moved and self.corrections < self.cfg.max_corrections):
@@ -158,6 +165,38 @@ class StanceApproach:
             self.sub, self.since = "lower", None
         else:
             self.sub, self.ready = "done", True
+
+    @property
+    def tracking(self) -> bool:
+        """Stepping to a stance from a measured object (depth): the object can be tracked."""
+        return self.sub == "move" and self.stance is not None and self.table_top is not None and not self.move.done
+
+    def track(self, p_surface: np.ndarray, top: TableTop | None, xy: np.ndarray) -> None:
+        """A depth measurement while stepping: the object's point and the stance follow it; the
+        step stops short where the measured table edge comes closer than ``min_edge_m``."""
+        self.tracks += 1
+        if top is None or not top.has_object:
+            return
+        if abs(top.top_z_m - self.table_top.top_z_m) > self.cfg.track_top_tolerance_m or \
+                np.linalg.norm(np.asarray(p_surface)[:2] - self.p_obj[:2]) > self.cfg.track_jump_m:
+            # the camera pose from the walking estimate is off (the top not where the standing looks
+            # put it), or the point jumped: not this measurement
+            self.track_rejects += 1
+            return
+        self.p_obj, self.table_top = np.asarray(p_surface, float), top
+        self.stance = self._stance(self.p_obj, xy, self.heading, top)
+        self.move.goal = self.stance.copy()
+
+    def _stance(self, p_obj, xy, heading: float, top: TableTop | None) -> np.ndarray:
+        """``stance_for``, kept ``min_edge_m`` back from a measured table edge (measured along
+        ``self.heading``, the looks' heading; a squared stance faces it nearly so)."""
+        stance = stance_for(p_obj, xy, heading, self.cfg.object_forward_m, self.cfg.object_lateral_m, self.side)
+        if top is not None:
+            fwd, _ = rot(self.heading).T
+            short = self.cfg.min_edge_m - (top.edge_fwd_m - float(stance @ fwd))
+            if short > 0:
+                stance = stance - short * fwd
+        return stance
 
     def command(self, t: float, x: float, y: float, yaw: float, standing: bool, height_reached: bool) -> np.ndarray:
         """(vx, vy, wz); ``standing``: the walker stands; ``height_reached``: its CoM is at the
@@ -264,6 +303,15 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
                         look_frames.append((rgb, plan.waypoints_px.copy(), plan.attention.copy(),
                                             f"pre-grasp mode, look {len(approach.log) + 1}"))
                     approach.add_look(t, p_s, est.q[0:2], T[:3, 3], top)
+                elif refine and approach.tracking and k % n_look == 0:
+                    # stepping to the stance: the depth stream tracks the object (no planner: the last
+                    # measured point is the hint) and the stance follows it, so the odometry's drift
+                    # over the step does not carry the robot into the table
+                    T = camera_pose(kin_model, world.joints, est.q, navigator.kin_data)
+                    p_t, top = refine_with_depth(approach.p_obj, depth_cam.depth(robot.data), T, depth_cam.intrinsics.K,
+                                                 approach.heading, dcfg, scn.pregrasp.palm_above_table_m, depth_rng,
+                                                 side=approach.side)
+                    approach.track(p_t, top, est.q[0:2])
                 walker.set_com_height(look_com_z if approach.tall else None)
                 want = approach.command(t, est.q[0], est.q[1], base_yaw(est.q), walker.standing,
                                         walker.com_height_reached)
@@ -376,6 +424,8 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
         round(approach.table_top.top_z_m - table.top_z_m, 4),
         "approach_corrections": 0 if approach is None else approach.corrections,
         "approach_searches": 0 if approach is None else approach.searches,
+        "approach_tracks": 0 if approach is None else approach.tracks,
+        "approach_track_rejects": 0 if approach is None else approach.track_rejects,
         "object_estimate_error_m": None if approach is None or approach.p_obj is None else
         round(float(np.linalg.norm(approach.p_obj[:2] - np.array(obj.pos[:2]))), 4),
         "stance_error_m": None if stance_err is None else round(stance_err, 4),
