@@ -203,6 +203,7 @@ class ApproachConfig:
     max_searches: int = 3
     square_to_table: bool = True  # step to the stance facing the measured table edge squarely
     min_edge_m: float = 0.22  # depth tracking while stepping: the stance's pelvis at least this far from the edge
+    backoff_m: float = 0.08  # the edge out of the camera's view (nearer than that): step back at least this far
     track_top_tolerance_m: float = 0.01  # ... a measurement counts if its top is this close to the looks' top
     track_jump_m: float = 0.05  # ... and its object point this close to the last one
 

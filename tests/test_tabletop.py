@@ -17,13 +17,15 @@ from g1_stack.tasks.tabletop import TableTop, depth_points, measure_tabletop, no
 from models.g1 import constants as C
 
 
-def _view(seed: int, size: int = 128):
-    """The stand keyframe's head-camera depth of a table scene, and the true camera pose."""
+def _view(seed: int, size: int = 128, shift_x: float = 0.0):
+    """The stand keyframe's head-camera depth of a table scene (the robot ``shift_x`` toward the
+    table), and the true camera pose."""
     scene = generate_scene("table", TableParams(n_distractors=(0, 0)), seed)
     world = build_world(scene)
     m = world.model
     d = mujoco.MjData(m)
     d.qpos[:] = m.key_qpos[m.key("stand").id]
+    d.qpos[0] += shift_x
     mujoco.mj_forward(m, d)
     cam = HeadCamera(m, size, size)
     depth = cam.depth(d)
@@ -105,3 +107,20 @@ def test_surface_point_follows_the_pregrasp_rule():
         assert p[2] == pytest.approx(0.65 + 0.075), "small objects: the palm at 7.5 cm over the top"
     tall = TableTop(0.65, 0.3, np.array([0.5, -0.15, 0.75]), 0.03, 100, 50)
     assert tall.surface_point(1.0, 0.0, 0.075)[2] == pytest.approx(0.75), "tall objects: at their centre height"
+
+
+def test_edge_under_the_view_is_flagged_not_visible():
+    """0.08 m back from the stand keyframe's pose the near edge is in view; 0.12 m closer it is
+    under the image's bottom rows, and the measurement says so instead of reporting the border
+    as the edge (at the keyframe's own pose the edge is right at the border)."""
+    for shift, visible in ((-0.08, True), (0.12, False)):
+        scene, depth, T, K = _view(3, shift_x=shift)
+        table = scene.item("table0")
+        pts, rows = depth_points(depth, T, K, with_rows=True)
+        m = measure_tabletop(pts, np.array(scene.item(scene.target).pos), 0.0, rows=rows)
+        assert m.edge_visible is visible, shift
+        edge = table.pos[0] - table.geoms[0].size[0]
+        if visible:
+            assert m.edge_fwd_m == pytest.approx(edge, abs=0.01)
+        else:
+            assert m.edge_fwd_m > edge + 0.02, "what it reports is only a far bound"

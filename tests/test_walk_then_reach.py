@@ -152,3 +152,23 @@ def test_stance_approach_faces_the_measured_table_edge_and_uses_the_measured_obj
     assert np.allclose(ap.p_obj, p_seen)
     assert ap.heading == pytest.approx(0.2) and ap.sub == "lower"
     assert np.allclose(ap.stance, stance_for(p_seen, xy, 0.2, cfg.object_forward_m, cfg.object_lateral_m))
+
+
+def test_stance_approach_steps_back_when_nearer_the_edge_than_the_stance_allows():
+    from g1_stack.scenario import ApproachConfig
+    from g1_stack.tasks.tabletop import TableTop
+    from g1_stack.tasks.walk_then_reach import StanceApproach
+
+    cfg = ApproachConfig(max_corrections=0, min_edge_m=0.22, square_to_table=False)
+    xy = np.array([0.0, 0.0])
+    ap = StanceApproach(cfg, xy, 0.0)
+    ap.stance = xy.copy()  # as if a step had already gone there
+    ap.sub = "look"
+    obj = np.array([0.30, -0.13, 0.70])
+    top = TableTop(0.65, 0.16, obj, 0.03, 400, 60, np.array([0.5, 0.0]))  # the edge 0.16 m ahead
+    _looks(ap, cfg.filter_n, top.surface_point(-1.0, 0.0, 0.075), xy, top)
+    assert ap.backoffs == 1 and ap.sub == "lower", "one step back, although no corrections are left"
+    assert ap.stance[0] == pytest.approx(0.16 - 0.22), "to min_edge_m from the measured edge"
+    ap.sub = "look"
+    _looks(ap, cfg.filter_n, top.surface_point(-1.0, 0.0, 0.075), xy, top)
+    assert ap.ready and ap.backoffs == 1, "at most one"

@@ -44,6 +44,9 @@ class TableTop:
     n_object: int
     top_centroid_xy: np.ndarray | None = None  # (2,) of the visible top
     normal_yaw_rad: float | None = None  # the top's near edge's normal, away from the robot (None: too little edge)
+    # False: the top runs off the image's bottom where the object is: the near edge is out of view,
+    # nearer than ``edge_fwd_m`` (then only a bound)
+    edge_visible: bool = True
 
     @property
     def has_object(self) -> bool:
@@ -67,13 +70,16 @@ def noisy_depth(depth: np.ndarray, sigma_at_1m_m: float, dropout: float, rng: np
     return out
 
 
-def depth_points(depth: np.ndarray, T_world_cam: np.ndarray, K: np.ndarray, max_range_m: float = 3.0) -> np.ndarray:
-    """Valid depth pixels (0 < z < ``max_range_m``) lifted to world points (N, 3)."""
+def depth_points(depth: np.ndarray, T_world_cam: np.ndarray, K: np.ndarray, max_range_m: float = 3.0,
+                 with_rows: bool = False):
+    """Valid depth pixels (0 < z < ``max_range_m``) lifted to world points (N, 3); with
+    ``with_rows`` also each point's image row counted from the bottom (N,) (0: the bottom row)."""
     h, w = depth.shape
     v, u = np.mgrid[0:h, 0:w]
     ok = (depth > 0) & (depth < max_range_m)
     px = np.stack([u[ok], v[ok]], axis=1).astype(float)
-    return lift(px, depth[ok], T_world_cam, K)
+    pts = lift(px, depth[ok], T_world_cam, K)
+    return (pts, (h - 1) - v[ok]) if with_rows else pts
 
 
 def _plane_mode(pts: np.ndarray) -> np.ndarray | None:
@@ -121,7 +127,8 @@ def _edge_line(top_pts: np.ndarray, heading_yaw: float) -> tuple[float, float] |
 
 def measure_tabletop(points: np.ndarray, p_hint: np.ndarray, heading_yaw: float,
                      top_search_m: tuple[float, float] = (-0.20, 0.05), top_radius_m: float = 0.30,
-                     object_radius_m: float = 0.10, object_search_m: float = 0.50) -> TableTop | None:
+                     object_radius_m: float = 0.10, object_search_m: float = 0.50,
+                     rows: np.ndarray | None = None) -> TableTop | None:
     """The table top and the object near ``p_hint`` (the planner's approach point); None when
     no table top is in view, ``object_center`` None when no object is seen on it.
 
@@ -153,6 +160,12 @@ def measure_tabletop(points: np.ndarray, p_hint: np.ndarray, heading_yaw: float,
     else:  # the edge where the hint is across the heading; the normal points away from the robot
         edge, normal = line[0] * float(p_hint[:2] @ left) + line[1], float(heading_yaw - np.arctan(line[0]))
     out = TableTop(top, edge, None, 0.0, len(top_pts), 0, whole[:, :2].mean(axis=0), normal)
+    if rows is not None:  # ``rows``: image row from the bottom of each point (depth_points(with_rows=True))
+        # below a visible edge the bottom rows see the top's front face or the floor; where they see
+        # only the top, the edge is under the view
+        bottom = (rows <= 1) & (np.abs((points[:, :2] - p_hint[:2]) @ left) < 0.15)
+        if bottom.any():
+            out.edge_visible = bool(np.mean(points[bottom, 2] < top - 0.01) > 0.3)
     above = (points[:, 2] > top + 0.008) & (points[:, 2] < top + 0.30)
     obj = points[above & (r < object_radius_m)]
     if len(obj) < MIN_OBJECT_POINTS:
@@ -185,7 +198,7 @@ def median_tabletop(ms: list[TableTop]) -> TableTop | None:
                     float(np.median([m.object_half_width_m for m in ms])),
                     int(np.median([m.n_top for m in ms])), int(np.median([m.n_object for m in ms])),
                     np.median(np.array([m.top_centroid_xy for m in ms]), axis=0),
-                    float(np.median(normals)) if normals else None)
+                    float(np.median(normals)) if normals else None, all(m.edge_visible for m in ms))
 
 
 def refine_with_depth(p_surface: np.ndarray, depth: np.ndarray, T_world_cam: np.ndarray, K: np.ndarray,
@@ -199,8 +212,9 @@ def refine_with_depth(p_surface: np.ndarray, depth: np.ndarray, T_world_cam: np.
     p_surface = np.asarray(p_surface, float)
     if not np.all(np.isfinite(p_surface)):
         return p_surface, None
-    pts = depth_points(noisy_depth(depth, depth_cfg.sigma_at_1m_m, depth_cfg.dropout, rng), T_world_cam, K)
-    top = measure_tabletop(pts, p_surface, heading_yaw)
+    pts, rows = depth_points(noisy_depth(depth, depth_cfg.sigma_at_1m_m, depth_cfg.dropout, rng), T_world_cam, K,
+                             with_rows=True)
+    top = measure_tabletop(pts, p_surface, heading_yaw, rows=rows)
     if top is None or not top.has_object:
         return p_surface, top
     if side is None:

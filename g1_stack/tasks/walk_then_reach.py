@@ -100,6 +100,8 @@ class StanceApproach:
         self.table_top: TableTop | None = None  # the last looks' depth measurement (median), if any
         self.searches = 0
         self.side: float | None = None  # +1: the object on the robot's left (left hand), -1: right
+        self._fwd_cap: float | None = None  # backing off: the stance no further forward than this
+        self.backoffs = 0  # steps back from too near the edge after the corrections were used up
         self.tracks = self.track_rejects = 0  # depth measurements while stepping to the stance (inconsistent ones)
         self._search_side, self._search_from = 1.0, float(heading)
         self.corrections = 0
@@ -158,8 +160,24 @@ class StanceApproach:
         stance = self._stance(self.p_obj, xy, heading, self.table_top)
         first = self.stance is None
         moved = np.linalg.norm(stance - xy) > self.cfg.correct_m or abs(wrap(heading - self.heading)) > self.cfg.correct_yaw_rad
-        if first or (moved and self.corrections < self.cfg.max_corrections):
-            self.corrections += 0 if first else 1
+        # closer to the measured edge than the stance allows (a step overshot): the hands at rest
+        # would be under the top; one more step back, past max_corrections
+        fwd, _ = rot(self.heading).T
+        x_fwd = float(np.asarray(xy, float) @ fwd)
+        too_close = self.table_top is not None and (
+            not self.table_top.edge_visible or self.table_top.edge_fwd_m - x_fwd < self.cfg.min_edge_m - 0.02)
+        self._fwd_cap = None
+        if self.table_top is not None and not self.table_top.edge_visible:
+            # the edge is under the camera's view: nearer than the stance allows; back off first
+            self._fwd_cap = x_fwd - self.cfg.backoff_m
+            short = float(stance @ fwd) - self._fwd_cap
+            if short > 0:
+                stance = stance - short * fwd
+        correct = (moved or too_close) and self.corrections < self.cfg.max_corrections
+        backoff = too_close and not correct and self.backoffs < 1
+        if first or correct or backoff:
+            self.corrections += 0 if first or backoff else 1
+            self.backoffs += int(backoff)
             self.stance, self.heading = stance, float(heading)
             self.move = PoseApproach(stance, self.heading, self.cfg.move)
             self.sub, self.since = "lower", None
@@ -177,14 +195,18 @@ class StanceApproach:
         self.tracks += 1
         if top is None or not top.has_object:
             return
-        if abs(top.top_z_m - self.table_top.top_z_m) > self.cfg.track_top_tolerance_m or \
+        if not top.edge_visible or abs(top.top_z_m - self.table_top.top_z_m) > self.cfg.track_top_tolerance_m or \
                 np.linalg.norm(np.asarray(p_surface)[:2] - self.p_obj[:2]) > self.cfg.track_jump_m:
             # the camera pose from the walking estimate is off (the top not where the standing looks
             # put it), or the point jumped: not this measurement
             self.track_rejects += 1
             return
         self.p_obj, self.table_top = np.asarray(p_surface, float), top
-        self.stance = self._stance(self.p_obj, xy, self.heading, top)
+        stance = self._stance(self.p_obj, xy, self.heading, top)
+        if self._fwd_cap is not None:  # backing off from an edge out of view: not forward of that
+            fwd, _ = rot(self.heading).T
+            stance = stance - max(float(stance @ fwd) - self._fwd_cap, 0.0) * fwd
+        self.stance = stance
         self.move.goal = self.stance.copy()
 
     def _stance(self, p_obj, xy, heading: float, top: TableTop | None) -> np.ndarray:
@@ -424,6 +446,7 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
         round(approach.table_top.top_z_m - table.top_z_m, 4),
         "approach_corrections": 0 if approach is None else approach.corrections,
         "approach_searches": 0 if approach is None else approach.searches,
+        "approach_backoffs": 0 if approach is None else approach.backoffs,
         "approach_tracks": 0 if approach is None else approach.tracks,
         "approach_track_rejects": 0 if approach is None else approach.track_rejects,
         "object_estimate_error_m": None if approach is None or approach.p_obj is None else
