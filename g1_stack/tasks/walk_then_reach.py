@@ -7,14 +7,18 @@ depth scale, attention), as the paper does:
 
 1. ``navigate``: the walker at 500 Hz; at ``nav.plan_hz`` the planner in goal mode (metres,
    attention predicted from RGB: the table) through ``VisionNavigator`` (check, goal filter,
-   freeze, path follower) until the robot stands at the frozen goal.
+   freeze, path follower) until the robot stands at the frozen goal (or, with
+   ``nav.near_goal_no_plan: stop``, where it stands once no plan passes near the goal).
 2. ``approach``: the mode switch: the robot turns to the heading it walked in (the goal lies on
    the line to the table's centre), stands, and the planner runs in pre-grasp mode
    (centimetres, attention on the object) ``approach.filter_n`` times; the median lifted
    approach point gives the stance that puts the object where reaches start
    (``approach.object_forward_m`` ahead, ``approach.object_lateral_m`` aside); ``PoseApproach``
    steps there; it looks again from the stance and steps again while the stance is off by more
-   than ``approach.correct_m`` (``StanceApproach``).
+   than ``approach.correct_m`` (``StanceApproach``). With ``pregrasp.refine: depth`` each
+   look's point is refined by the head camera's depth stream (``tabletop.py``), the robot
+   turns to search when the looks see no object, the stance faces the measured table edge,
+   and while stepping the depth stream tracks the object so that the stance follows it.
 3. ``reach``: the controller switch: the walker hands over to the whole-body reach controller
    (standing balance, started from the walker's odometry pose); the last looks from the stance
    give the palm target; whole-body IK + ruckig execute it.
@@ -22,8 +26,8 @@ depth scale, attention), as the paper does:
 Success: the palm within ``success.pos_tol_m`` / ``success.ori_tol_rad`` of the pre-grasp pose
 from the object's true pose (in the robot's frame where it reaches), no contact with the scene
 in the whole episode, no fall. The reach's collision model is built from the looks
-(``perceived_scene``): a table top under the approach point and the object behind it, in the
-robot's odometry frame (after walking, that frame has drifted from the world by several
+(``perceived_scene``: the measured table and object, or without depth a table top under the
+approach point and the object behind it), in the robot's odometry frame (after walking, that frame has drifted from the world by several
 centimetres; a model from the true geometry would sit off by as much).
 """
 
