@@ -50,6 +50,10 @@ BAD = [
     ("task: pregrasp\nik: {max_iters: lots}\n", "ik.max_iters: expected an integer, got 'lots'"),
     ("task: pregrasp\nsim: {control_dt_s: 0.003}\n", "sim.control_dt_s: must be a multiple of the 0.002 s physics step"),
     ("task: pregrasp\nbalance: 3\n", "balance: expected a mapping of fields"),
+    ("task: pregrasp\npregrasp: {refine: lidar}\n", "pregrasp.refine: 'lidar' is not allowed; allowed: none, depth"),
+    ("task: pregrasp\npregrasp: {depth: {size_px: 4}}\n", "pregrasp.depth.size_px: must be in [16, 512]"),
+    ("task: goal_nav\nnav: {near_goal_no_plan: jump}\n",
+     "nav.near_goal_no_plan: 'jump' is not allowed; allowed: none, freeze, stop"),
     ("- just\n- a list\n", "a scenario file is a mapping"),
     ("task: [unclosed\n", "not valid YAML"),
 ]
