@@ -62,6 +62,13 @@ class TableTop:
         return p
 
 
+def side_of(p, origin, heading_yaw: float) -> float:
+    """+1 if ``p`` lies left of ``origin`` across the heading (or straight ahead), -1 if right:
+    the object's side, and so the hand that approaches it (left for +1)."""
+    _, left = rot(heading_yaw).T
+    return 1.0 if float((np.asarray(p, float)[:2] - np.asarray(origin, float)[:2]) @ left) >= 0 else -1.0
+
+
 def noisy_depth(depth: np.ndarray, sigma_at_1m_m: float, dropout: float, rng: np.random.Generator) -> np.ndarray:
     """``depth`` with D435-like noise; dropped pixels are 0 (no depth), as the camera reports."""
     z = np.asarray(depth, np.float64)
@@ -137,8 +144,9 @@ def measure_tabletop(points: np.ndarray, p_hint: np.ndarray, heading_yaw: float,
     largest horizontal surface there), or, when the hint is too far off for that, of all the
     points 0.3-1.5 m high; refined to the median of the points within 1 cm; its near edge: the
     line fitted to all the top in view (``_edge_line``) where the hint is, its normal from that
-    line (without one, the 2nd percentile of the top's points along the heading). Object: the points more than 8 mm above the top within
-    ``object_radius_m`` of the hint, or else those within ``object_radius_m`` of the object
+    line (without one, the 2nd percentile of the top's points along the heading); with ``rows``
+    (``depth_points(with_rows=True)``) whether that edge is in view. Object: the points more
+    than 8 mm above the top within ``object_radius_m`` of the hint, or else those within ``object_radius_m`` of the object
     point nearest the hint inside ``object_search_m``; across the heading their 2nd..98th
     percentiles are its sides; its centre lies one half-width behind its front-most point
     (round and square objects, the task's shapes); its centre height half-way between the top
@@ -160,7 +168,7 @@ def measure_tabletop(points: np.ndarray, p_hint: np.ndarray, heading_yaw: float,
     else:  # the edge where the hint is across the heading; the normal points away from the robot
         edge, normal = line[0] * float(p_hint[:2] @ left) + line[1], float(heading_yaw - np.arctan(line[0]))
     out = TableTop(top, edge, None, 0.0, len(top_pts), 0, whole[:, :2].mean(axis=0), normal)
-    if rows is not None:  # ``rows``: image row from the bottom of each point (depth_points(with_rows=True))
+    if rows is not None:
         # below a visible edge the bottom rows see the top's front face or the floor; where they see
         # only the top, the edge is under the view
         bottom = (rows <= 1) & (np.abs((points[:, :2] - p_hint[:2]) @ left) < 0.15)
@@ -206,8 +214,8 @@ def refine_with_depth(p_surface: np.ndarray, depth: np.ndarray, T_world_cam: np.
                       rng: np.random.Generator, side: float | None = None) -> tuple[np.ndarray, TableTop | None]:
     """The planner's approach point ``p_surface`` refined by one depth image (rendered exact,
     noise added per ``depth_cfg``): the measured object's side at palm height, on the side the
-    planner's point is on (seen from the camera along the heading), or on ``side`` (+1: its left). Returns the point and the
-    measurement; where no object is seen near the point (``TableTop.has_object`` false, or no
+    planner's point is on (seen from the camera along the heading), or on ``side`` (+1: its
+    left). Returns the point and the measurement; where no object is seen near the point (``TableTop.has_object`` false, or no
     table at all: None), the planner's point unchanged."""
     p_surface = np.asarray(p_surface, float)
     if not np.all(np.isfinite(p_surface)):
@@ -218,6 +226,5 @@ def refine_with_depth(p_surface: np.ndarray, depth: np.ndarray, T_world_cam: np.
     if top is None or not top.has_object:
         return p_surface, top
     if side is None:
-        _, left = rot(heading_yaw).T
-        side = 1.0 if float((p_surface[:2] - T_world_cam[:2, 3]) @ left) >= 0 else -1.0
+        side = side_of(p_surface, T_world_cam[:3, 3], heading_yaw)
     return top.surface_point(side, heading_yaw, palm_above_table_m), top

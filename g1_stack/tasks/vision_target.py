@@ -18,6 +18,7 @@ from control.kinematics import pin_to_mj_qpos
 from models.g1 import constants as C
 
 from .pregrasp import PreGraspTarget
+from .tabletop import side_of
 
 
 @dataclass
@@ -70,8 +71,7 @@ def target_from_surface_point(p_surface: np.ndarray, viewer_pos: np.ndarray, hea
     approach, fingers along the heading."""
     fwd = np.array([np.cos(heading_yaw), np.sin(heading_yaw), 0.0])
     left = np.array([-np.sin(heading_yaw), np.cos(heading_yaw), 0.0])
-    lateral = float((np.asarray(p_surface) - np.asarray(viewer_pos)) @ left)
-    hand = "right" if lateral < 0 else "left"
+    hand = "left" if side_of(p_surface, viewer_pos, heading_yaw) > 0 else "right"
     approach = left if hand == "right" else -left
     p = np.asarray(p_surface, float) - standoff_m * approach
     R = np.column_stack([fwd, approach, np.cross(fwd, approach)])

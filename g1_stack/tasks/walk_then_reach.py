@@ -55,7 +55,7 @@ from ..sim.scene import Scene, SceneGeom, SceneItem, generate_scene, make_table
 from ..sim.world import build_world
 from .navigate import VisionNavigator, _goal_point, _plot
 from .pregrasp import _palm_truth, _plot_trace, pregrasp_target
-from .tabletop import TableTop, median_tabletop, refine_with_depth
+from .tabletop import TableTop, median_tabletop, refine_with_depth, side_of
 from .vision_target import camera_pose, target_from_surface_point
 from .walk import _clearance_to_obstacles, _yaw_of
 
@@ -67,11 +67,9 @@ def stance_for(p_object, robot_xy, heading_yaw: float, forward_m: float, lateral
     right), the offset clamped into ``lateral_m``."""
     fwd, left = rot(heading_yaw).T
     p = np.asarray(p_object, float)[:2]
-    lat = float((p - np.asarray(robot_xy, float)[:2]) @ left)
-    if side is not None:
-        lat = side * abs(lat)
-    lat_c = (1.0 if lat >= 0 else -1.0) * float(np.clip(abs(lat), *lateral_m))
-    return p - forward_m * fwd - lat_c * left
+    lat = abs(float((p - np.asarray(robot_xy, float)[:2]) @ left))
+    side = side_of(p, robot_xy, heading_yaw) if side is None else side
+    return p - forward_m * fwd - side * float(np.clip(lat, *lateral_m)) * left
 
 
 class StanceApproach:
@@ -85,9 +83,11 @@ class StanceApproach:
     With depth measurements (``pregrasp.refine: depth``): the looks' points are the measured
     object's; a batch of looks that sees the table but no object on it near the planner's points
     turns the robot in place (``search_turn_rad``, then twice that, toward where more of the table
-    shows, then ``search_turn_rad`` to the other side; at most ``max_searches``; then ``failed``: the task ends standing, status
-    ``object_not_found``, rather than stepping to a point the depth stream does not confirm) and
-    looks again; the stance faces the measured table edge squarely (``square_to_table``).
+    shows, then ``search_turn_rad`` to the other side; at most ``max_searches``; then
+    ``failed``: the task ends standing, status ``object_not_found``, rather than stepping to a
+    point the depth stream does not confirm) and looks again; the stance faces the measured
+    table edge squarely (``square_to_table``), keeps ``min_edge_m`` from it, and follows the
+    object while stepping (``track``).
 
     Sub-phases: move -> rise -> look -> (lower -> move -> rise -> look)* -> done."""
 
@@ -141,10 +141,8 @@ class StanceApproach:
             if self.searches < self.cfg.max_searches:
                 self.searches += 1
                 if self.searches == 1:
-                    _, left = rot(self.heading).T
                     c = np.median(np.array([m.top_centroid_xy for m in tops]), axis=0)
-                    self._search_side = 1.0 if float((c - np.asarray(xy, float)) @ left) >= 0 else -1.0
-                    self._search_from = self.heading
+                    self._search_side, self._search_from = side_of(c, xy, self.heading), self.heading
                 # one step, two steps toward where more of the table shows, then one to the other side
                 steps = (1.0, 2.0, -1.0)[min(self.searches, 3) - 1]
                 self.heading = float(wrap(self._search_from + steps * self._search_side * self.cfg.search_turn_rad))
@@ -155,28 +153,22 @@ class StanceApproach:
             return
         points = np.array(seen) if seen else np.array([p for p, _ in batch])
         self.p_obj, self.viewer = np.median(points, axis=0), np.asarray(cam_pos, float)
-        _, left = rot(self.heading).T  # the object's side, as the looks saw it: kept while tracking
-        self.side = 1.0 if float((self.p_obj[:2] - np.asarray(cam_pos, float)[:2]) @ left) >= 0 else -1.0
-        self.table_top = median_tabletop(tops)
+        self.side = side_of(self.p_obj, cam_pos, self.heading)  # as the looks saw it: kept while tracking
+        self.table_top = top = median_tabletop(tops)
         heading = self.heading
-        if self.cfg.square_to_table and self.table_top is not None and self.table_top.normal_yaw_rad is not None:
-            heading = self.table_top.normal_yaw_rad  # face the table's edge squarely at the stance
-        stance = self._stance(self.p_obj, xy, heading, self.table_top)
-        first = self.stance is None
-        moved = np.linalg.norm(stance - xy) > self.cfg.correct_m or abs(wrap(heading - self.heading)) > self.cfg.correct_yaw_rad
+        if self.cfg.square_to_table and top is not None and top.normal_yaw_rad is not None:
+            heading = top.normal_yaw_rad  # face the table's edge squarely at the stance
         # closer to the measured edge than the stance allows (a step overshot): the hands at rest
-        # would be under the top; one more step back, past max_corrections
+        # would be under the top; one more step back, past max_corrections. An edge under the
+        # camera's view is nearer than that: the stance backs off by backoff_m first
         fwd, _ = rot(self.heading).T
         x_fwd = float(np.asarray(xy, float) @ fwd)
-        too_close = self.table_top is not None and (
-            not self.table_top.edge_visible or self.table_top.edge_fwd_m - x_fwd < self.cfg.min_edge_m - 0.02)
-        self._fwd_cap = None
-        if self.table_top is not None and not self.table_top.edge_visible:
-            # the edge is under the camera's view: nearer than the stance allows; back off first
-            self._fwd_cap = x_fwd - self.cfg.backoff_m
-            short = float(stance @ fwd) - self._fwd_cap
-            if short > 0:
-                stance = stance - short * fwd
+        too_close = top is not None and (not top.edge_visible or top.edge_fwd_m - x_fwd < self.cfg.min_edge_m - 0.02)
+        self._fwd_cap = x_fwd - self.cfg.backoff_m if top is not None and not top.edge_visible else None
+        stance = self._stance(self.p_obj, xy, heading, top)
+        first = self.stance is None
+        moved = np.linalg.norm(stance - xy) > self.cfg.correct_m or \
+            abs(wrap(heading - self.heading)) > self.cfg.correct_yaw_rad
         correct = (moved or too_close) and self.corrections < self.cfg.max_corrections
         backoff = too_close and not correct and self.backoffs < 1
         if first or correct or backoff:
@@ -206,22 +198,20 @@ class StanceApproach:
             self.track_rejects += 1
             return
         self.p_obj, self.table_top = np.asarray(p_surface, float), top
-        stance = self._stance(self.p_obj, xy, self.heading, top)
-        if self._fwd_cap is not None:  # backing off from an edge out of view: not forward of that
-            fwd, _ = rot(self.heading).T
-            stance = stance - max(float(stance @ fwd) - self._fwd_cap, 0.0) * fwd
-        self.stance = stance
+        self.stance = self._stance(self.p_obj, xy, self.heading, top)
         self.move.goal = self.stance.copy()
 
     def _stance(self, p_obj, xy, heading: float, top: TableTop | None) -> np.ndarray:
-        """``stance_for``, kept ``min_edge_m`` back from a measured table edge (measured along
+        """``stance_for``, kept ``min_edge_m`` back from a measured table edge and, backing off
+        from an edge out of view, no further forward than ``_fwd_cap`` (both along
         ``self.heading``, the looks' heading; a squared stance faces it nearly so)."""
         stance = stance_for(p_obj, xy, heading, self.cfg.object_forward_m, self.cfg.object_lateral_m, self.side)
-        if top is not None:
+        limits = [] if top is None else [top.edge_fwd_m - self.cfg.min_edge_m]
+        if self._fwd_cap is not None:
+            limits.append(self._fwd_cap)
+        if limits:
             fwd, _ = rot(self.heading).T
-            short = self.cfg.min_edge_m - (top.edge_fwd_m - float(stance @ fwd))
-            if short > 0:
-                stance = stance - short * fwd
+            stance = stance - max(float(stance @ fwd) - min(limits), 0.0) * fwd
         return stance
 
     def command(self, t: float, x: float, y: float, yaw: float, standing: bool, height_reached: bool) -> np.ndarray:
@@ -517,8 +507,7 @@ def perceived_scene(p_surface: np.ndarray, viewer_xy: np.ndarray, heading_yaw: f
     else:
         top = float(p[2] - TABLE_TOP_BELOW_POINT_M)
         centre = p[:2] + (depth / 2 - TABLE_EDGE_BEHIND_POINT_M) * fwd
-        lateral = float((p[:2] - np.asarray(viewer_xy, float)[:2]) @ left)
-        c = p[:2] - OBJECT_RADIUS_M * (1.0 if lateral >= 0 else -1.0) * left
+        c = p[:2] - OBJECT_RADIUS_M * side_of(p, viewer_xy, heading_yaw) * left
         radius, hh = OBJECT_RADIUS_M, 0.05
     sc = Scene("perceived", 0)
     sc.items.append(make_table("table0", centre, float(heading_yaw), depth, width, top, (0.5, 0.5, 0.5, 1.0)))
