@@ -163,6 +163,21 @@ class NavConfig:
     keep_rejects: int = 2  # rejections in a row through which the last accepted path is still followed
     resume_accepts: int = 2  # after a stop, plans in a row that must pass before walking on
     search_turn_rad_s: float = 0.0  # explore: turn in place at this rate while no plan passes (0: stand)
+    # goal_nav: "depth": the goal point measured by the head camera's depth stream
+    # (tasks/tabletop.table_approach_point: 0.45 m in front of the table top the planner's goal
+    # points at, toward where the robot started), from depth_within_m on, until within
+    # refine_until_m of it; once frozen the robot walks only to the measurement (median of the
+    # last goal_filter_n), never blind. "none": the planner's goal estimate alone. (ref_goal's
+    # goals may have no horizontal top: leave it at none there)
+    goal_refine: str = "none"
+    refine_until_m: float = 0.3
+    depth_within_m: float = 1.6  # depth looks once the planner's goal estimate is this near (from the head
+    # camera a 0.65 m table top is in view only within about 1.6 m)
+    depth: DepthCameraConfig = field(default_factory=DepthCameraConfig)
+    # ... and a measured goal is walked to holonomically, ending face-on to the table (pure pursuit
+    # turns to walk forward: past the goal it turned about next to the table, seed 2009's hand hit it)
+    final_move: PoseApproachConfig = field(default_factory=lambda: PoseApproachConfig(max_speed_m_s=0.2,
+                                                                                      turn_first_rad=0.12))
 
     def validate(self, path: str) -> None:
         if self.planner not in ("diffusion", "gt_attention", "straight"):
@@ -175,6 +190,9 @@ class NavConfig:
                               f"allowed: none, freeze, stop")
         if not 0.5 <= self.plan_hz <= 50:
             raise ConfigError(f"{path}.plan_hz: must be in [0.5, 50], got {self.plan_hz}")
+        if self.goal_refine not in ("none", "depth"):
+            raise ConfigError(f"{path}.goal_refine: {self.goal_refine!r} is not allowed; allowed: none, depth")
+        self.depth.validate(f"{path}.depth")
 
 
 @dataclass

@@ -99,7 +99,7 @@ class _ProjectingPlanner:
                                attention=np.ones((64, 64), np.float32), score=0.0)
 
 
-def _navigator(policy: str, plan_world):
+def _navigator(policy: str, plan_world, **nav_cfg):
     from control.kinematics import mj_to_pin
     from g1_stack.scenario import Scenario
     from g1_stack.tasks.navigate import VisionNavigator
@@ -108,8 +108,8 @@ def _navigator(policy: str, plan_world):
     qpos = m.key_qpos[m.key("stand").id].copy()
     q = mj_to_pin(plan_world.joints, qpos[:36])
     est = SimpleNamespace(q=q)
-    scn = Scenario(task="goal_nav", nav=NavConfig(near_goal_no_plan=policy, near_goal_m=1.6, freeze_m=0.5,
-                                                  footprint_half_width_m=0.0))
+    scn = Scenario(task="goal_nav", nav=NavConfig(**{"near_goal_no_plan": policy, "near_goal_m": 1.6, "freeze_m": 0.5,
+                                                     "footprint_half_width_m": 0.0, **nav_cfg}))
     cam = SimpleNamespace(rgb=lambda data: np.zeros((64, 64, 3), np.uint8),
                           intrinsics=SimpleNamespace(K=np.array([[57.7, 0, 31.5], [0, 57.7, 31.5], [0, 0, 1.0]])))
     ref = [None, est]
@@ -148,3 +148,70 @@ def test_near_the_goal_with_no_plan_passing_freeze_walks_to_the_estimate_and_non
     for k in range(1, 6):
         nav.plan_tick(0.1 * k, est, None)
     assert nav.frozen_goal is None and nav.follower is None and nav.planning, "stands, still planning"
+
+
+
+def _room_navigator(seed: int, back_m: float):
+    """A goal_nav navigator with the depth stream (nav.goal_refine: depth) on a room scene, the
+    robot standing ``back_m`` from the true goal point toward its start, facing the table."""
+    import mujoco
+    from scipy.spatial.transform import Rotation
+
+    from control.kinematics import mj_to_pin
+    from g1_stack.scenario import Scenario
+    from g1_stack.sim.camera import HeadCamera
+    from g1_stack.sim.scene import RoomParams, generate_scene
+    from g1_stack.sim.world import build_world
+    from g1_stack.tasks.navigate import VisionNavigator, _face_a_table, _goal_point
+
+    scene = generate_scene("room", RoomParams(), seed)
+    table = _face_a_table(scene, seed)
+    start = np.array(scene.robot_start_xy_yaw[:2])
+    goal = _goal_point(scene, table, start)
+    u = (start - goal) / np.linalg.norm(start - goal)
+    world = build_world(scene, static_objects=True)
+    m = world.model
+    data = mujoco.MjData(m)
+    data.qpos[:] = m.key_qpos[m.key("stand").id]
+    data.qpos[0:2] = goal + back_m * u
+    yaw = np.arctan2(table.pos[1] - data.qpos[1], table.pos[0] - data.qpos[0])
+    data.qpos[3:7] = Rotation.from_euler("z", yaw).as_quat(scalar_first=True)
+    mujoco.mj_forward(m, data)
+    est = SimpleNamespace(q=mj_to_pin(world.joints, data.qpos[:36]))
+    scn = Scenario(task="goal_nav", nav=NavConfig(goal_refine="depth"))
+    cam = SimpleNamespace(intrinsics=SimpleNamespace(K=np.eye(3)))
+    nav = VisionNavigator(scn, "goal_nav", None, cam, m, world.joints, seed, depth_camera=HeadCamera(m, 128, 128))
+    nav.origin_xy = start
+    return nav, est, data, goal, u
+
+
+def test_frozen_goal_is_measured_by_depth_and_walked_to():
+    """goal_refine: depth, frozen while plans pass: the goal becomes the depth-measured approach
+    point, within 8 cm of the task's goal point from the scene's footprints, though the
+    planner's estimate was 0.3 m aside."""
+    nav, est, data, goal, u = _room_navigator(3, 0.8)
+    nav.planned_goal = goal + 0.3 * np.array([-u[1], u[0]])
+    nav._freeze(est.q[0:2].copy(), est, data)
+    assert len(nav.goal_measured) == 1 and nav.depth_looks == 1
+    assert np.linalg.norm(nav.frozen_goal - goal) < 0.08
+    assert nav.follower is not None and np.allclose(nav.follower.goal, nav.frozen_goal)
+    facing = np.array([np.cos(nav.follower.goal_yaw), np.sin(nav.follower.goal_yaw)])
+    assert facing @ -u > np.cos(0.15), "it ends facing the table (the task's goal lies on its centre's ray)"
+    assert nav.planning, "it keeps measuring while it walks"
+    nav.depth_cam.close()
+
+
+def test_frozen_with_no_plan_passing_walks_only_to_a_measured_goal():
+    """Frozen near the goal while no plan passes (the footprint check sees the table): with no
+    table where the planner's estimate points, the robot stands instead of walking blind."""
+    nav, est, data, goal, u = _room_navigator(3, 0.8)
+    nav.halted = True
+    nav.planned_goal = goal + 2.5 * u  # behind the robot: nothing to measure there
+    nav._freeze(est.q[0:2].copy(), est, data)
+    assert nav.frozen_halted and nav.depth_looks == 1 and not nav.goal_measured
+    assert nav.follower is None and np.allclose(nav.command(0.0, est), 0.0), "stands"
+    nav.planned_goal = goal  # the next look finds the table
+    nav.plan_tick(0.1, est, data)
+    assert len(nav.goal_measured) == 1 and nav.follower is not None
+    assert np.linalg.norm(nav.frozen_goal - goal) < 0.08
+    nav.depth_cam.close()

@@ -54,6 +54,8 @@ BAD = [
     ("task: pregrasp\npregrasp: {depth: {size_px: 4}}\n", "pregrasp.depth.size_px: must be in [16, 512]"),
     ("task: goal_nav\nnav: {near_goal_no_plan: jump}\n",
      "nav.near_goal_no_plan: 'jump' is not allowed; allowed: none, freeze, stop"),
+    ("task: goal_nav\nnav: {goal_refine: sonar}\n", "nav.goal_refine: 'sonar' is not allowed; allowed: none, depth"),
+    ("task: goal_nav\nnav: {depth: {dropout: 1.5}}\n", "nav.depth: sigma_at_1m_m must be >= 0 and dropout in [0, 1)"),
     ("- just\n- a list\n", "a scenario file is a mapping"),
     ("task: [unclosed\n", "not valid YAML"),
 ]

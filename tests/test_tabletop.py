@@ -124,3 +124,51 @@ def test_edge_under_the_view_is_flagged_not_visible():
             assert m.edge_fwd_m == pytest.approx(edge, abs=0.01)
         else:
             assert m.edge_fwd_m > edge + 0.02, "what it reports is only a far bound"
+
+
+def _room_view(seed: int, back_m: float):
+    """goal_nav's room scene: the robot ``back_m`` from the true goal point toward its start,
+    facing the table; the head camera's depth (128 px) and true pose, the start and the goal."""
+    from scipy.spatial.transform import Rotation
+
+    from g1_stack.sim.scene import RoomParams
+    from g1_stack.tasks.navigate import _face_a_table, _goal_point
+
+    scene = generate_scene("room", RoomParams(), seed)
+    table = _face_a_table(scene, seed)
+    start = np.array(scene.robot_start_xy_yaw[:2])
+    goal = _goal_point(scene, table, start)
+    u = (start - goal) / np.linalg.norm(start - goal)
+    p = goal + back_m * u
+    world = build_world(scene, static_objects=True)
+    m = world.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = m.key_qpos[m.key("stand").id]
+    d.qpos[0:2] = p
+    d.qpos[3:7] = Rotation.from_euler("z", np.arctan2(*(np.array(table.pos[1::-1]) - p[::-1]))).as_quat(scalar_first=True)
+    mujoco.mj_forward(m, d)
+    cam = HeadCamera(m, 128, 128)
+    depth, K = cam.depth(d), cam.intrinsics.K
+    cam.close()
+    cid = m.camera(C.HEAD_CAMERA).id
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = d.cam_xmat[cid].reshape(3, 3), d.cam_xpos[cid]
+    return start, goal, u, depth, T, K
+
+
+@pytest.mark.parametrize("seed", [2, 3, 7])
+def test_navigation_goal_measured_by_depth_matches_the_tasks_goal_point(seed):
+    """0.7 m out, the planner's goal 0.3 m aside and 0.1 m short: the depth-measured approach
+    point lands within 8 cm of the goal point the task defines from the scene's footprints
+    (``_goal_point``: 0.45 m clear of them, toward the start)."""
+    from planner.dataset import GOAL_STANDOFF_M
+
+    from g1_stack.tasks.tabletop import table_approach_point
+
+    start, goal, u, depth, T, K = _room_view(seed, 0.7)
+    pts = depth_points(noisy_depth(depth, 0.003, 0.02, np.random.default_rng(seed)), T, K)
+    hint = goal + 0.3 * np.array([-u[1], u[0]]) - 0.1 * u
+    p = table_approach_point(pts, hint, start, GOAL_STANDOFF_M)
+    assert p is not None and np.linalg.norm(p - goal) < 0.08
+    assert table_approach_point(pts, hint + 2.0 * u, start, GOAL_STANDOFF_M) is None, \
+        "a hint with no table beyond it is not refined"

@@ -18,6 +18,13 @@ from the goal; closer, the camera sees mostly the table) and walked to; the run 
 robot (by its own estimate) is within ``nav.arrive_m`` of it and stands; success: the true base position within ``nav.success_m`` of
 the goal point of the table the robot faces at the start (``GOAL_STANDOFF_M`` from its
 footprint, on the robot's side, as in the planner's labels), no collision, no fall.
+With ``nav.goal_refine: depth`` (goal_nav's default) the head camera's depth stream measures
+the goal point (``tabletop.table_approach_point``: 0.45 m in front of the table top the planner's
+goal estimate points at, toward where the robot started) once the estimate is within
+``nav.depth_within_m``; the goal freezes when the estimate or the measurement (median of the last
+``nav.goal_filter_n``, at least ``MIN_GOAL_MEASUREMENTS``) is within ``nav.freeze_m``, and the robot
+then walks only to the measurement, holonomically (``nav.final_move``), ending face-on to the table;
+with no measurement it stands, looking (never walks blind to the planner's estimate).
 ``explore`` walks for ``nav.max_duration_s``; with no usable plan for
 ``nav.stop_after_rejects`` plans in a row it turns in place (``nav.search_turn_rad_s``) until
 a plan passes; success: no collision, no fall.
@@ -43,7 +50,7 @@ import mujoco
 import numpy as np
 
 from control.kinematics import base_yaw, build_pin_model
-from control.locomotion.commands import CommandLimiter, PathFollower
+from control.locomotion.commands import CommandLimiter, PathFollower, PoseApproach
 from control.locomotion.walking import WalkingController
 
 from planner.geometry import lift
@@ -102,6 +109,7 @@ def _pick_reference_goal(scene, seed: int):
 
 
 REF_MIN_DISTANCE_M = 1.5
+MIN_GOAL_MEASUREMENTS = 3  # depth measurements of the goal before they alone may freeze it
 REF_MIN_PIXELS = 15
 
 
@@ -162,7 +170,7 @@ class VisionNavigator:
     """
 
     def __init__(self, scn: Scenario, mode: str, planner, camera, kin_model, joints, seed: int,
-                 attention_fn=None, straight_goal=None):
+                 attention_fn=None, straight_goal=None, depth_camera=None):
         self.scn, self.nav, self.mode = scn, scn.nav, mode
         self.planner, self.cam, self.K = planner, camera, camera.intrinsics.K
         self.kin_model, self.kin_data, self.joints = kin_model, mujoco.MjData(kin_model), joints
@@ -179,6 +187,11 @@ class VisionNavigator:
         self.no_plan_stops = 0  # times nav.stop_after_rejects plans in a row were rejected
         self.arrived_t = None
         self.frozen_halted = False  # the goal was frozen while no plan passed (nav.freeze_halted_m)
+        self.depth_cam = depth_camera  # nav.goal_refine: depth
+        self.origin_xy = None  # where the robot started, by its own odometry
+        self.goal_measured: list[np.ndarray] = []
+        self.depth_looks = 0
+        self.depth_rng = np.random.default_rng([seed, 79])
 
     @property
     def stopped_no_plan(self) -> bool:
@@ -187,12 +200,24 @@ class VisionNavigator:
 
     @property
     def planning(self) -> bool:
-        return self.arrived_t is None and self.frozen_goal is None
+        """Planning ticks still wanted: the goal not frozen yet, or (``nav.goal_refine: depth``)
+        being measured while the robot walks to it."""
+        return self.arrived_t is None and (self.frozen_goal is None or self.depth_cam is not None)
 
     def plan_tick(self, t: float, est, data) -> None:
         """One planning step on the current head-camera image (``data``: what the camera renders)."""
         nav = self.nav
         xy = est.q[0:2].copy()
+        if self.origin_xy is None:
+            self.origin_xy = xy.copy()
+        if self.depth_cam is not None and self.planned_goal is not None and \
+                np.linalg.norm(self.planned_goal - xy) < nav.depth_within_m:
+            self._measure_goal(est, data)
+            if self.frozen_goal is None and len(self.goal_measured) >= MIN_GOAL_MEASUREMENTS and \
+                    np.linalg.norm(self.measured_goal - xy) < nav.freeze_m:
+                self._freeze(xy)  # the measured goal is near (the planner's may lie beyond the table)
+        if self.frozen_goal is not None:
+            return
         t0 = time.perf_counter()
         if self.straight_goal is not None:
             pts = np.column_stack([np.linspace(xy, self.straight_goal, 8), np.zeros(8)])
@@ -230,28 +255,79 @@ class VisionNavigator:
                 self.no_plan_stops += 1
             if self.mode == "goal_nav" and self.halted and self.planned_goal is not None and \
                     nav.near_goal_no_plan != "none" and np.linalg.norm(self.planned_goal - xy) < nav.near_goal_m:
-                self._freeze(xy)  # near the goal with no plan passing: the last goal estimate is final
+                self._freeze(xy, est, data)  # near the goal with no plan passing: the last goal estimate is final
                 if nav.near_goal_no_plan == "stop":
                     self.arrived_t, self.follower = t, None
             return
         self.rejects_in_row = 0
         self.accepts_in_row += 1
-        self.recent_goals.append(pts[-1, :2])
-        self.planned_goal = np.median(np.array(self.recent_goals[-nav.goal_filter_n:]), axis=0)
-        self.log_plan.append((t, *pts[-1, :2]))
-        if self.mode == "goal_nav" and np.linalg.norm(self.planned_goal - xy) < nav.freeze_m:
-            # near the goal the camera sees mostly the goal; the planner's labels start 0.9 m
-            # out, so the goal estimate is frozen here and walked to
-            self._freeze(xy)
-        elif not self.halted or self.accepts_in_row >= nav.resume_accepts:  # halted: resume on a few good plans
-            self.halted = False
+        self._update_goal(t, xy, pts, est, data)
+        if self.frozen_goal is None and (not self.halted or self.accepts_in_row >= nav.resume_accepts):
+            self.halted = False  # halted: resume on a few good plans
             self.follower = PathFollower(np.vstack([xy[None], pts[:, :2]]), self.scn.follower)
 
-    def _freeze(self, xy: np.ndarray) -> None:
+    def _update_goal(self, t: float, xy: np.ndarray, pts: np.ndarray, est=None, data=None) -> None:
+        """The goal estimate: the median of the last planned goals; frozen once near (goal_nav)."""
+        self.recent_goals.append(pts[-1, :2])
+        self.planned_goal = np.median(np.array(self.recent_goals[-self.nav.goal_filter_n:]), axis=0)
+        self.log_plan.append((t, *pts[-1, :2]))
+        if self.mode == "goal_nav" and np.linalg.norm(self.planned_goal - xy) < self.nav.freeze_m:
+            # near the goal the camera sees mostly the goal; the planner's labels start 0.9 m
+            # out, so the goal estimate is frozen here and walked to
+            self._freeze(xy, est, data)
+
+    def _freeze(self, xy: np.ndarray, est=None, data=None) -> None:
+        """Freeze the goal estimate and walk to it. With ``nav.goal_refine: depth`` the robot walks
+        only to a measured goal (``_walk_to_measured``; none yet: it stands, measuring at plan_hz)."""
         away = xy - self.planned_goal
         self.frozen_goal = self.planned_goal + self.nav.stop_short_m * away / max(np.linalg.norm(away), 1e-9)
-        self.follower = PathFollower(np.vstack([xy[None], self.frozen_goal[None]]), self.scn.follower)
         self.frozen_halted = self.halted
+        if self.depth_cam is None:
+            self.follower = PathFollower(np.vstack([xy[None], self.frozen_goal[None]]), self.scn.follower)
+        else:
+            self.follower = None
+            if self.measured_goal is None and est is not None:
+                self._measure_goal(est, data)
+            self._walk_to_measured()
+
+    @property
+    def measured_goal(self) -> np.ndarray | None:
+        """The depth-measured goal: the median of the last ``nav.goal_filter_n`` measurements."""
+        if not self.goal_measured:
+            return None
+        return np.median(np.array(self.goal_measured[-self.nav.goal_filter_n:]), axis=0)
+
+    def _measure_goal(self, est, data) -> None:
+        """``nav.goal_refine: depth``: one depth image measures the goal point in front of the table
+        the planner's goal estimate points at; from the first goal estimate on, until within
+        ``nav.refine_until_m`` of the frozen goal. Once frozen, the robot walks to the measurement."""
+        from planner.dataset import GOAL_STANDOFF_M
+
+        from .tabletop import depth_points, noisy_depth, table_approach_point
+
+        xy = est.q[0:2]
+        if self.frozen_goal is not None and np.linalg.norm(self.frozen_goal - xy) < self.nav.refine_until_m:
+            return
+        cfg = self.nav.depth
+        T = camera_pose(self.kin_model, self.joints, est.q, self.kin_data)
+        depth = noisy_depth(self.depth_cam.depth(data), cfg.sigma_at_1m_m, cfg.dropout, self.depth_rng)
+        self.depth_looks += 1
+        p = table_approach_point(depth_points(depth, T, self.depth_cam.intrinsics.K), self.planned_goal,
+                                 self.origin_xy, GOAL_STANDOFF_M, from_xy=xy)
+        if p is not None:
+            self.goal_measured.append(p)
+            if self.frozen_goal is not None:
+                self._walk_to_measured()
+
+    def _walk_to_measured(self) -> None:
+        """A holonomic move to the measured goal, ending face-on to the table (the goal lies
+        between the table and where the robot came from)."""
+        p = self.measured_goal
+        if p is None:
+            return
+        self.frozen_goal = p
+        face = p - self.origin_xy
+        self.follower = PoseApproach(p, float(np.arctan2(face[1], face[0])), self.nav.final_move)
 
     def command(self, t: float, est) -> np.ndarray:
         """(vx, vy, wz) in the heading frame; marks the arrival at the frozen goal."""
@@ -269,6 +345,7 @@ class VisionNavigator:
 
     def report(self) -> dict:
         return {"plans": self.plans, "plans_rejected": self.rejected, "reject_reasons": dict(self.reasons),
+                "goal_depth_looks": self.depth_looks, "goal_depth_measured": len(self.goal_measured),
                 "no_plan_stops": self.no_plan_stops, "goal_frozen_while_halted": self.frozen_halted,
                 "plan_ms_mean": round(float(np.mean(self.plan_ms)), 2) if self.plan_ms else None,
                 "planned_goal_xy": None if self.planned_goal is None else [float(v) for v in self.planned_goal]}
@@ -312,9 +389,11 @@ def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
     cam = HeadCamera(world.model)
     start = scene.robot_start_xy_yaw
     goal_true = _goal_point(scene, goal_item, start[:2]) if goal_directed else None
+    depth_cam = HeadCamera(world.model, nav.depth.size_px, nav.depth.size_px) \
+        if goal_directed and nav.goal_refine == "depth" else None
     navigator = VisionNavigator(scn, "goal_nav" if goal_directed else "explore", planner, cam, kin_model,
                                 world.joints, seed, nav_attention(scn, planner, cam, world, goal_item, reference),
-                                goal_true if nav.planner == "straight" else None)
+                                goal_true if nav.planner == "straight" else None, depth_cam)
     ctrl.reset(robot.read(), start)
     rec = None
     if video and out_dir is not None:
@@ -354,6 +433,8 @@ def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
     if rec is not None:
         rec.close()
     cam.close()
+    if depth_cam is not None:
+        depth_cam.close()
     if fell:
         status = "fell"
     elif navigator.arrived_t is not None:
@@ -392,12 +473,14 @@ def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
         np.savez(out / "trace.npz", xy=np.array(log_xy), plans=np.array(navigator.log_plan))
         if reference is not None:
             navigator.frames.insert(0, (reference, None, None, "reference image (shown once)"))
-        _plot(scene, np.array(log_xy), np.array(navigator.log_plan), goal_true, navigator.frames[:4], out / "nav.png")
+        _plot(scene, np.array(log_xy), np.array(navigator.log_plan), goal_true, navigator.frames[:4], out / "nav.png",
+              np.array(navigator.goal_measured))
     return metrics
 
 
-def _plot(scene, xy, plans, goal, frames, path: Path) -> None:
-    """Bird's-eye trajectory with obstacles and planned goals, and camera frames with the plan."""
+def _plot(scene, xy, plans, goal, frames, path: Path, measured=None) -> None:
+    """Bird's-eye trajectory with obstacles, planned goals and depth-measured goals, and camera
+    frames with the plan."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -420,6 +503,8 @@ def _plot(scene, xy, plans, goal, frames, path: Path) -> None:
         a.plot(xy[:, 0], xy[:, 1], "b-", label="base (truth)")
     if len(plans):
         a.plot(plans[:, 1], plans[:, 2], "g.", ms=3, label="planned goals")
+    if measured is not None and len(measured):
+        a.plot(measured[:, 0], measured[:, 1], "m+", ms=5, label="goal measured by depth")
     if goal is not None:
         a.plot(goal[0], goal[1], "r*", ms=12, label="true goal")
     a.set_aspect("equal")

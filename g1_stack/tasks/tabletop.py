@@ -228,3 +228,52 @@ def refine_with_depth(p_surface: np.ndarray, depth: np.ndarray, T_world_cam: np.
     if side is None:
         side = side_of(p_surface, T_world_cam[:3, 3], heading_yaw)
     return top.surface_point(side, heading_yaw, palm_above_table_m), top
+
+
+def table_approach_point(points: np.ndarray, goal_hint_xy, origin_xy, standoff_m: float,
+                         search_m: float = 0.9, max_shift_m: float = 1.5, min_height_m: float = 0.15,
+                         from_xy=None, path_clearance_m: float = 0.3, min_top_points: int = 80,
+                         min_top_spread_m: float = 0.05, max_top_offset_m: float = 0.7) -> np.ndarray | None:
+    """Navigation's goal point measured by depth: ``standoff_m`` from the table's top, on the
+    line from the top's centre toward ``origin_xy`` (where the robot came from), as the
+    navigation task defines its goal.
+
+    The table: the densest horizontal surface 0.3-1.5 m high within ``search_m`` of where the
+    planner's goal ``goal_hint_xy`` puts it (one standoff beyond the goal, away from the origin).
+    It must look like a top: at least ``min_top_points`` points spreading at least
+    ``min_top_spread_m`` (std) across their narrow axis (a slice through vertical faces or legs
+    is thin or sparse), centred within ``max_top_offset_m`` of that expected place. From the
+    head camera a 0.65 m top is in view only within about 1.6 m. None when there is no such top,
+    when the point would move the hint by more than ``max_shift_m``, when it lies closer than
+    ``path_clearance_m`` to anything above the floor (points over ``min_height_m``: the floor's
+    depth noise stays under it), or, given ``from_xy`` (the robot), when the straight walk from
+    there passes that close to anything."""
+    from scipy.spatial import cKDTree
+
+    hint, origin = np.asarray(goal_hint_xy, float)[:2], np.asarray(origin_xy, float)[:2]
+    away = hint - origin
+    expected = hint + standoff_m * away / max(np.linalg.norm(away), 1e-9)
+    above = points[(points[:, 2] > min_height_m) & (points[:, 2] < 2.0)]
+    near = above[np.linalg.norm(above[:, :2] - expected, axis=1) < search_m]
+    top = _plane_mode(near[(near[:, 2] > 0.3) & (near[:, 2] < 1.5)])
+    if top is None or len(top) < min_top_points or \
+            np.sqrt(np.linalg.eigvalsh(np.cov(top[:, :2].T))[0]) < min_top_spread_m:
+        return None
+    c = top[:, :2].mean(axis=0)
+    if np.linalg.norm(c - expected) > max_top_offset_m:
+        return None  # a surface aside (another object's top), not the table the planner points at
+    z = float(np.median(top[:, 2]))
+    whole = above[(np.abs(above[:, 2] - z) < 0.015) & (np.linalg.norm(above[:, :2] - c, axis=1) < 1.2)]
+    u = origin - c
+    u /= max(np.linalg.norm(u), 1e-9)
+    ray = c + np.arange(0.0, 3.0, 0.01)[:, None] * u
+    clear = cKDTree(whole[:, :2]).query(ray)[0] >= standoff_m
+    if not clear.any():
+        return None
+    p = ray[int(np.argmax(clear))]
+    if np.linalg.norm(p - hint) > max_shift_m:
+        return None
+    walk = p[None] if from_xy is None else np.linspace(np.asarray(from_xy, float)[:2], p, 50)
+    if cKDTree(above[:, :2]).query(walk)[0].min() < path_clearance_m:
+        return None
+    return p
