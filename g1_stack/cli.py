@@ -113,10 +113,9 @@ def _cmd_tune_step(a) -> int:
 
 
 def _cmd_planner_data(a) -> int:
-    from planner import TASKS
     from planner.dataset import SUBSETS, generate
 
-    tasks = a.tasks.split(",") if a.tasks else list(TASKS)
+    tasks = a.tasks.split(",") if a.tasks else ["explore", "goal_nav", "goal_table", "pregrasp"]
     bad = [t for t in tasks if t not in SUBSETS]
     if bad:
         raise ValueError(f"--tasks {bad}: allowed {', '.join(SUBSETS)}")
@@ -299,8 +298,8 @@ def build_parser() -> argparse.ArgumentParser:
     pd.add_argument("--scenes", type=int, default=150, help="scenes per task")
     pd.add_argument("--views", type=int, default=20, help="views per scene")
     pd.add_argument("--first-seed", type=int, default=0)
-    pd.add_argument("--tasks", default="", help="comma list of subsets (explore, goal_nav, pregrasp, pregrasp_far); "
-                    "default: the three tasks")
+    pd.add_argument("--tasks", default="", help="comma list of subsets (explore, goal_nav, goal_table, pregrasp, "
+                    "pregrasp_far); default: explore, goal_nav, goal_table, pregrasp")
     pd.add_argument("--jobs", type=int, default=2)
     pd.set_defaults(fn=_cmd_planner_data)
     pt = psub.add_parser("train", help="train (or fine-tune with --init) a planner checkpoint")

@@ -60,26 +60,34 @@ def table_row(name: str, rows: list[dict]) -> dict:
     }
 
 
+def _labels(dirs: list[Path]) -> list[str]:
+    """Each run's name: its folder's, or parent/folder where two runs share a folder name."""
+    names = [d.name for d in dirs]
+    return [f"{d.parent.name}/{d.name}" if names.count(d.name) > 1 else d.name for d in dirs]
+
+
 def report(dirs: list[Path], out: Path | None = None) -> Path:
     out = out or dirs[0]
     out.mkdir(parents=True, exist_ok=True)
     data = [(d, _rows(d)) for d in dirs]
-    rows = [table_row(d.name, r) for d, r in data]
+    labels = _labels(dirs)
+    rows = [table_row(name, r) for name, (d, r) in zip(labels, data)]
     lines = ["# Validation report", "",
-             "| run | scenario | n | success | collision-free | falls | self-contact | mean min clearance | "
+             "| run | scenario | seeds | n | success | collision-free | falls | self-contact | mean min clearance | "
              "error (median / mean) |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for t in rows:
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for t, (d, r) in zip(rows, data):
         cl = f"{t['min_clearance_m_mean']:.3f} m" if t["min_clearance_m_mean"] is not None else "-"
         er = (f"{t['error_key']}: {t['error_median']:.3f} / {t['error_mean']:.3f} m" if t["error_median"] is not None
               else "-")
         sc = f"{t['self_contact_rate']:.2f}" if t["self_contact_rate"] is not None else "-"
-        lines.append(f"| {t['name']} | {t['scenario']} | {t['n']} | {t['success_rate']:.2f} | "
+        seeds = f"{min(m['seed'] for m in r)}-{max(m['seed'] for m in r)}" if r else "-"
+        lines.append(f"| {t['name']} | {t['scenario']} | {seeds} | {t['n']} | {t['success_rate']:.2f} | "
                      f"{t['collision_free_rate']:.2f} | {t['fall_rate']:.2f} | {sc} | {cl} | {er} |")
-    _hist(data, out / "errors.png")
+    _hist(data, labels, out / "errors.png")
     lines += ["", "![errors](errors.png)", ""]
-    for d, r in data:
-        lines += [f"## {d.name}", ""]
+    for name, (d, r) in zip(labels, data):
+        lines += [f"## {name}", ""]
         failed = [m for m in r if not m.get("success")]
         lines.append(f"Failed seeds ({len(failed)}): " + (", ".join(f"{m['seed']} ({_why(m)})" for m in failed) or "none"))
         lines.append("")
@@ -95,7 +103,7 @@ def report(dirs: list[Path], out: Path | None = None) -> Path:
     return path
 
 
-def _hist(data, path: Path) -> None:
+def _hist(data, labels: list[str], path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -103,12 +111,12 @@ def _hist(data, path: Path) -> None:
 
     fig, ax = plt.subplots(figsize=(6, 3.5))
     drawn = False
-    for d, rows in data:
-        key = next((k for k in ERROR_KEYS if rows[0].get(k) is not None), None)
+    for name, (d, rows) in zip(labels, data):
+        key = next((k for k in ERROR_KEYS if rows and rows[0].get(k) is not None), None)
         if key is None:
             continue
         e = [r[key] for r in rows if r.get(key) is not None]
-        ax.hist(e, bins=15, alpha=0.5, label=f"{d.name} ({key})")
+        ax.hist(e, bins=15, alpha=0.5, label=f"{name} ({key})")
         drawn = True
     ax.set(xlabel="error [m]", ylabel="seeds", title="final error per seed")
     if drawn:

@@ -134,7 +134,12 @@ def resample(poly: np.ndarray, k: int) -> np.ndarray:
     return np.stack([np.interp(t, s, poly[:, j]) for j in range(poly.shape[1])], axis=1)
 
 
-def _nav_sample(r: SceneRenderer, occ: Occupancy, task: str, rng, seed: int, view: int) -> Sample | None:
+def _nav_sample(r: SceneRenderer, occ: Occupancy, task: str, rng, seed: int, view: int,
+                target: str = "any") -> Sample | None:
+    """One labelled navigation view. goal_nav ``target``: "any" faces a table or obstacle and
+    targets a visible table half the time, else any visible object (the attention then names
+    the goal: reference-image goals); "table" faces a table and targets it (autonomous goal
+    navigation: the attention predictor's own choice is the table)."""
     scene = r.scene
     for _ in range(20):  # a free robot pose
         xy = rng.uniform(-occ.half + 0.8, occ.half - 0.8, 2) * 0.7
@@ -144,7 +149,9 @@ def _nav_sample(r: SceneRenderer, occ: Occupancy, task: str, rng, seed: int, vie
         return None
     yaw = rng.uniform(-np.pi, np.pi)
     if task == "goal_nav":  # face roughly toward an object so one is in view
-        cands = [it for it in scene.items if it.kind in ("table", "obstacle")]
+        cands = [it for it in scene.items if it.kind in (("table",) if target == "table" else ("table", "obstacle"))]
+        if not cands:
+            return None
         it = cands[rng.integers(len(cands))]
         yaw = np.arctan2(it.pos[1] - xy[1], it.pos[0] - xy[0]) + rng.uniform(-0.35, 0.35)
     T = r.set_view(xy[0], xy[1], yaw, rng)
@@ -182,7 +189,12 @@ def _nav_sample(r: SceneRenderer, occ: Occupancy, task: str, rng, seed: int, vie
         if not vis:
             return None
         tables = [v for v in vis if v[0].kind == "table"]
-        pick = tables[0] if tables and rng.uniform() < 0.5 else vis[rng.integers(len(vis))]
+        if target == "table":
+            if not tables:
+                return None
+            pick = min(tables, key=lambda v: np.hypot(v[0].pos[0] - xy[0], v[0].pos[1] - xy[1]))
+        else:
+            pick = tables[0] if tables and rng.uniform() < 0.5 else vis[rng.integers(len(vis))]
         it, attn, target_ids = pick
         target_item = it.name
         # goal: GOAL_STANDOFF_M from the footprint, on the robot's side of the object
@@ -217,8 +229,12 @@ def _nav_sample(r: SceneRenderer, occ: Occupancy, task: str, rng, seed: int, vie
 PREGRASP_VIEWS = {"near": ((-0.03, 0.03), (-0.05, 0.05), (-0.15, 0.15)),
                   "far": ((-0.65, -0.03), (-0.35, 0.35), (-0.25, 0.25))}
 # dataset subsets: shard prefix -> (task, pre-grasp view range)
-SUBSETS = {"explore": ("explore", None), "goal_nav": ("goal_nav", None), "pregrasp": ("pregrasp", "near"),
-           "pregrasp_far": ("pregrasp", "far")}
+# subset -> (task, views): goal_nav targets any visible object (its attention is given from
+# outside, as for a reference image: no attention-predictor loss), goal_table the nearest visible
+# table (autonomous goal navigation: the attention predictor learns to pick it)
+SUBSETS = {"explore": ("explore", None), "goal_nav": ("goal_nav", None), "goal_table": ("goal_nav", "table"),
+           "pregrasp": ("pregrasp", "near"), "pregrasp_far": ("pregrasp", "far")}
+GIVEN_ATTENTION_SUBSETS = ("goal_nav",)
 
 
 def _pregrasp_sample(r: SceneRenderer, rng, seed: int, view: int, views: str = "near") -> Sample | None:
@@ -274,7 +290,7 @@ def samples_from_scene(subset: str, seed: int, n_views: int) -> list[Sample]:
     try:
         for v in range(n_views * 3):
             s = (_pregrasp_sample(r, rng, seed, v, views) if task == "pregrasp"
-                 else _nav_sample(r, occ, task, rng, seed, v))
+                 else _nav_sample(r, occ, task, rng, seed, v, "table" if views == "table" else "any"))
             if s is not None:
                 out.append(s)
             if len(out) >= n_views:

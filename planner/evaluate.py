@@ -2,9 +2,12 @@
 
 Per task on scenes never used for training (seeds offset by ``EVAL_SEED_OFFSET``):
 explore: collision rate (a lifted waypoint inside an obstacle footprint or off the floor) and
-clearance; goal_nav: success (lifted goal within 0.5 m of the true goal, as in the paper);
-ref_goal: the same with the attention matched from a reference image of the target seen once
-from another viewpoint; pregrasp: success within 3 cm. Also ADE/FDE in pixels and metres,
+clearance; goal_nav: success (lifted goal within 0.5 m of the true goal, as in the paper) on
+views of a table, the goal the attention predictor picks itself (autonomous goal navigation);
+goal_nav_any_object: the same with the target any visible table or obstacle, which the
+predicted attention cannot know (the definition before 2026-12-15, kept for comparison);
+ref_goal: those views with the attention matched from a reference image of the target seen
+once from another viewpoint; pregrasp: success within 3 cm. Also ADE/FDE in pixels and metres,
 traversability IoU, plan rate and peak memory; rows for two baselines on the same samples (a
 straight line to the true goal; the pipeline fed ground-truth attention).
 """
@@ -93,17 +96,20 @@ def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, 
     from tqdm import tqdm
 
     planner = DiffusionPlanner(checkpoint)
-    rows: dict[str, list[dict]] = {"explore": [], "goal_nav": [], "ref_goal": [], "pregrasp": [], "pregrasp_far": []}
+    rows: dict[str, list[dict]] = {"explore": [], "goal_nav": [], "goal_nav_any_object": [], "ref_goal": [],
+                                   "pregrasp": [], "pregrasp_far": []}
     base_rows: dict[str, dict[str, list[dict]]] = {"straight_line": {k: [] for k in rows},
                                                     "gt_attention": {k: [] for k in rows}}
     plan_times = []
     examples = []
     for seed in tqdm(seeds, desc="planner eval", unit="seed"):
         eseed = EVAL_SEED_OFFSET + seed
-        for subset in ("explore", "goal_nav", "pregrasp", "pregrasp_far"):
-            # pregrasp_far: pre-grasp views from where navigation hands over (up to 0.65 m further back)
+        for subset in ("explore", "goal_nav", "goal_table", "pregrasp", "pregrasp_far"):
+            # pregrasp_far: pre-grasp views from where navigation hands over (up to 0.65 m further back);
+            # goal_table: autonomous goal navigation (the table, by the predicted attention); goal_nav:
+            # any visible object, its attention matched from a reference image (ref_goal)
             task, pviews = SUBSETS[subset]
-            rng = np.random.default_rng([eseed, 7] + ([1] if pviews == "far" else []))
+            rng = np.random.default_rng([eseed, 7] + {"far": [1], "table": [2]}.get(pviews, []))
             scene = scene_for(task, eseed)
             r = SceneRenderer(scene)
             occ = Occupancy(scene) if task != "pregrasp" else None
@@ -113,12 +119,12 @@ def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, 
                 if got >= views:
                     break
                 s = (_pregrasp_sample(r, rng, eseed, v, pviews) if task == "pregrasp"
-                     else _nav_sample(r, occ, task, rng, eseed, v))
+                     else _nav_sample(r, occ, task, rng, eseed, v, "table" if pviews == "table" else "any"))
                 if s is None:
                     continue
                 got += 1
-                variants = [(subset, None)]
-                if task == "goal_nav":
+                variants = [({"goal_table": "goal_nav", "goal_nav": "goal_nav_any_object"}.get(subset, subset), None)]
+                if subset == "goal_nav":
                     ref = reference_crop(r, scene.item(s.target_item), rng)
                     if ref is not None:
                         variants.append(("ref_goal", planner.attention_from_reference(s.rgb, ref)))

@@ -36,10 +36,14 @@ class TrainConfig:
 
 
 def to_tensors(d: dict[str, np.ndarray], idx: np.ndarray) -> dict[str, torch.Tensor]:
+    from .dataset import GIVEN_ATTENTION_SUBSETS
+
     rgb = torch.from_numpy(d["rgb"][idx]).float().permute(0, 3, 1, 2) / 255.0
     scale = torch.from_numpy(d["scale"][idx]).long()
     norm = torch.tensor(DEPTH_NORM)[scale]
+    given = np.isin(d["subset"][idx], GIVEN_ATTENTION_SUBSETS) if "subset" in d else np.zeros(len(idx), bool)
     return {
+        "attn_given": torch.from_numpy(given),
         "rgb": rgb,
         "task": torch.from_numpy(d["task"][idx]).long(),
         "scale": scale,
@@ -51,7 +55,15 @@ def to_tensors(d: dict[str, np.ndarray], idx: np.ndarray) -> dict[str, torch.Ten
 
 
 def losses(net: PlannerNet, sched: Schedule, b: dict, use_gt_attn: bool) -> dict[str, torch.Tensor]:
-    enc = net.encode(b["rgb"], b["task"], b["scale"], b["attn"] if use_gt_attn else None)
+    """The training loss of a batch. Samples whose attention is given from outside
+    (``attn_given``: goal_nav views of any object, as a reference image names it) are always
+    conditioned on their true attention and left out of the attention predictor's loss; the
+    others are conditioned on the true attention (``use_gt_attn``) or on the predicted one."""
+    given = b.get("attn_given", torch.zeros(len(b["task"]), dtype=torch.bool))
+    A = b["attn"]
+    if not use_gt_attn:
+        A = torch.where(given[:, None, None, None], b["attn"], torch.sigmoid(net.attn_pred(b["rgb"], b["task"])))
+    enc = net.encode(b["rgb"], b["task"], b["scale"], A)
     x0 = b["traj"]
     t = torch.randint(0, sched.steps, (x0.shape[0],))
     eps = torch.randn_like(x0)
@@ -59,7 +71,9 @@ def losses(net: PlannerNet, sched: Schedule, b: dict, use_gt_attn: bool) -> dict
     out = {"diff": F.mse_loss(pred, eps)}
     out["depth"] = F.l1_loss(net.depth(enc, x0[:, :-2]), b["depth"])
     out["trav"] = F.binary_cross_entropy_with_logits(enc["trav_logits"], b["trav"])
-    out["attn"] = F.mse_loss(torch.sigmoid(enc["attn_logits"]), b["attn"])
+    own = ~given
+    err = (torch.sigmoid(enc["attn_logits"]) - b["attn"]) ** 2
+    out["attn"] = err[own].mean() if own.any() else err.sum() * 0.0
     out["total"] = out["diff"] + sum(LAMBDA[k] * out[k] for k in LAMBDA)
     return out
 

@@ -105,6 +105,55 @@ def test_scale_weights_initialised_as_in_the_paper():
 
 
 @pytest.mark.slow
+def test_goal_table_views_target_the_nearest_visible_table():
+    """Autonomous goal-navigation labels: the attention is the nearest visible table's pixels
+    (lifted with their depth, inside that table's footprint), the goal 0.45 m in front of it."""
+    from planner.dataset import GOAL_STANDOFF_M
+
+    scene = scene_for("goal_nav", 5)
+    tables = [it for it in scene.items if it.kind == "table"]
+    samples = samples_from_scene("goal_table", 5, 3)
+    assert samples and all(s.target_item.startswith("table") for s in samples)
+    occ = Occupancy(scene)
+    for s in samples:
+        att = s.attn.ravel().astype(bool)
+        pts = lift(_all_pixels()[att], s.depth.astype(float).ravel()[att], s.T_world_cam, K)
+        table = scene.item(s.target_item)
+        cam = s.T_world_cam[:3, 3]
+        seen = [t for t in tables if np.any(np.linalg.norm(pts[:, :2] - np.array(t.pos[:2]), axis=1) < 0.6)]
+        assert table in seen and table == min(seen, key=lambda t: np.hypot(t.pos[0] - cam[0], t.pos[1] - cam[1]))
+        assert np.mean(np.linalg.norm(pts[:, :2] - np.array(table.pos[:2]), axis=1) < 0.62) > 0.95
+        assert occ.clearance(s.goal_world[None, :2])[0] == pytest.approx(GOAL_STANDOFF_M, abs=0.06)
+
+
+def test_given_attention_samples_train_the_planner_on_their_true_attention_only():
+    """goal_nav views of any object (attention given from outside, as a reference image names
+    it): conditioned on the true attention even in a batch that uses the predicted one, and no
+    loss for the attention predictor; other samples train it."""
+    from planner.diffusion import Schedule
+    from planner.train import load_checkpoint, losses, to_tensors
+
+    smp = samples_from_scene("goal_nav", 5, 2)
+    d = {f: np.stack([np.asarray(getattr(x, f)) for x in smp]) for f in
+         ("rgb", "trav", "attn", "depth", "traj_px", "wp_depth", "task", "scale")}
+    net = load_checkpoint(DEFAULT_CHECKPOINT)[0].train()  # trained: its denoiser depends on the attention
+    sched = Schedule(net.cfg.diffusion_steps)
+    idx = np.arange(len(smp))
+
+    def run(subset, gt):
+        torch.manual_seed(0)
+        return losses(net, sched, to_tensors({**d, "subset": np.full(len(smp), subset)}, idx), use_gt_attn=gt)
+
+    with torch.no_grad():
+        given_pred, given_gt = run("goal_nav", False), run("goal_nav", True)
+        own_pred, own_gt = run("goal_table", False), run("goal_table", True)
+    assert float(given_pred["diff"]) == pytest.approx(float(given_gt["diff"]), rel=1e-6)
+    assert float(given_pred["attn"]) == 0.0
+    assert float(own_pred["attn"]) > 0.0
+    assert float(own_pred["diff"]) != pytest.approx(float(own_gt["diff"]), rel=1e-6), \
+        "the predicted attention conditions the others"
+
+
 def test_tiny_overfit_loss_falls(tmp_path, pregrasp_samples, explore_samples):
     from planner.train import TrainConfig, train
 

@@ -25,5 +25,14 @@ def test_report_rates_and_baseline_rows(tmp_path):
     assert rows[0]["fall_rate"] == 1 / 3 and abs(rows[0]["error_median"] - 0.6) < 1e-12
     assert rows[1]["n"] == 1 and rows[1]["success_rate"] == 1.0
     text = path.read_text()
-    assert "| planner | goal_nav | 3 | 0.33 |" in text and "1 (2 collision(s))" in text and "2 (fell)" in text
+    assert "| planner | goal_nav | 0-2 | 3 | 0.33 |" in text and "1 (2 collision(s))" in text and "2 (fell)" in text
     assert (tmp_path / "errors.png").is_file()
+
+
+def test_runs_with_the_same_folder_name_are_told_apart_by_their_parent(tmp_path):
+    a, b = tmp_path / "set1" / "goal_nav", tmp_path / "set2" / "goal_nav"
+    _write(a, 1000, success=True, collisions=0, fell=False, goal_error_m=0.1, min_clearance_m=0.3)
+    _write(b, 2000, success=False, collisions=0, fell=False, goal_error_m=0.7, min_clearance_m=0.3)
+    text = report([a, b], tmp_path).read_text()
+    assert "| set1/goal_nav | goal_nav | 1000-1000 | 1 | 1.00 |" in text
+    assert "| set2/goal_nav | goal_nav | 2000-2000 | 1 | 0.00 |" in text
