@@ -214,3 +214,21 @@ def test_reference_image_attention_finds_the_target_in_most_scenes():
         r.close()
     assert len(ious) >= 6
     assert np.mean(ious) > 0.4, ious
+
+
+def test_sample_score_prefers_a_plan_whose_every_waypoint_is_on_the_predicted_floor():
+    """Two samples, mirror images about their median (equal agreement): one has a higher mean
+    traversability but one waypoint off the predicted floor; the other passes everywhere at 0.8.
+    Navigation picks the second; pre-grasp (no floor term) scores them equal."""
+    trav = np.full((64, 64), 0.8)
+    trav[:, :32] = 1.0
+    trav[10, 20] = 0.0
+    a = np.column_stack([np.full(K_WAYPOINTS, 20.0), np.linspace(10, 50, K_WAYPOINTS)])
+    b = a.copy()
+    b[:, 0] = 44.0
+    px = np.stack([np.vstack([a, a[:1], a[-1:]]), np.vstack([b, b[:1], b[-1:]])])
+    s = DiffusionPlanner._score(px, trav, "explore")
+    assert trav[10, 20] == 0.0 and np.mean(trav[a[:, 1].astype(int), 20]) > 0.8
+    assert s[1] > s[0]
+    sp = DiffusionPlanner._score(px, trav, "pregrasp")
+    assert sp[0] == pytest.approx(sp[1])
