@@ -224,8 +224,19 @@ class ApproachConfig:
     backoff_m: float = 0.08  # the edge out of the camera's view (nearer than that): step back at least this far
     track_top_tolerance_m: float = 0.01  # ... a measurement counts if its top is this close to the looks' top
     track_jump_m: float = 0.05  # ... and its object point this close to the last one
+    # a step to the stance that carries the robot away (its odometry this much further from the
+    # stance than it has been on this move) is stopped: the robot stands, settles and looks again
+    # (seed 2017: slow sideways steps mixed with turning drifted 1.2 m the wrong way, then it fell)
+    diverge_m: float = 0.15
+    # the reach starts only this close to the stance (by the robot's own odometry); further off
+    # (the steps used up) the task ends standing, status stance_not_reached (seed 2017 reached from
+    # 0.29 m off, the IK stalled and the robot fell)
+    max_stance_error_m: float = 0.10
 
     def validate(self, path: str) -> None:
+        if self.diverge_m <= 0 or self.max_stance_error_m < 0:
+            raise ConfigError(f"{path}: diverge_m must be > 0 and max_stance_error_m >= 0, "
+                              f"got {self.diverge_m}, {self.max_stance_error_m}")
         lo, hi = self.object_lateral_m
         if not 0.0 <= lo <= hi:
             raise ConfigError(f"{path}.object_lateral_m: need 0 <= min <= max, got {self.object_lateral_m}")

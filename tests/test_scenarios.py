@@ -55,6 +55,8 @@ BAD = [
     ("task: goal_nav\nnav: {near_goal_no_plan: jump}\n",
      "nav.near_goal_no_plan: 'jump' is not allowed; allowed: none, freeze, stop"),
     ("task: goal_nav\nnav: {goal_refine: sonar}\n", "nav.goal_refine: 'sonar' is not allowed; allowed: none, depth"),
+    ("task: walk_then_reach\nscene: {kind: table}\napproach: {diverge_m: 0}\n",
+     "approach: diverge_m must be > 0 and max_stance_error_m >= 0"),
     ("task: goal_nav\nnav: {depth: {dropout: 1.5}}\n", "nav.depth: sigma_at_1m_m must be >= 0 and dropout in [0, 1)"),
     ("- just\n- a list\n", "a scenario file is a mapping"),
     ("task: [unclosed\n", "not valid YAML"),

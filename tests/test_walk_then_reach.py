@@ -172,3 +172,33 @@ def test_stance_approach_steps_back_when_nearer_the_edge_than_the_stance_allows(
     ap.sub = "look"
     _looks(ap, cfg.filter_n, top.surface_point(-1.0, 0.0, 0.075), xy, top)
     assert ap.ready and ap.backoffs == 1, "at most one"
+
+
+def test_stance_approach_stops_a_step_that_carries_the_robot_away():
+    """Stepping to a stance 0.3 m ahead: while the odometry comes closer nothing changes; once it
+    is more than ``diverge_m`` further than the closest it came, the move stops (zero command,
+    counted) and the approach goes on to settle and look again."""
+    from g1_stack.scenario import ApproachConfig
+    from g1_stack.tasks.walk_then_reach import StanceApproach
+
+    cfg = ApproachConfig()
+    ap = StanceApproach(cfg, np.zeros(2), 0.0)
+    ap.move, ap.sub = PoseApproach(np.array([0.3, 0.0]), 0.0, cfg.move), "move"
+    for x in (0.0, 0.05, 0.10):
+        assert ap.command(0.0, x, 0.0, 0.0, False, False)[0] > 0 and ap.diverged == 0
+    assert ap.command(0.1, 0.10 - cfg.diverge_m + 0.01, 0.0, 0.0, False, False)[0] > 0, "within diverge_m: walks on"
+    v = ap.command(0.2, 0.10 - cfg.diverge_m - 0.01, 0.0, 0.0, False, False)
+    assert ap.diverged == 1 and ap.move.done and np.allclose(v, 0.0), "carried away: stop"
+    ap.command(0.3, -0.1, 0.0, 0.0, True, False)
+    ap.command(0.3 + cfg.settle_s, -0.1, 0.0, 0.0, True, False)
+    assert ap.sub == "rise", "standing: settle, then rise to look again"
+
+
+def test_walk_then_reach_does_not_reach_from_off_the_stance():
+    # with no tolerance the robot is always off its stance by a few mm: the task must end
+    # standing with status stance_not_reached, before any reach
+    m = run_one("scenarios/walk_then_reach.yaml", 4, None,
+                ["scene.params.table_distance_m=[2.0,2.1]", "scene.params.robot_lateral_m=[0.0,0.0]",
+                 "approach.max_stance_error_m=0.0"])
+    assert m["status"] == "stance_not_reached" and not m["success"]
+    assert "reach" not in m["phases"] and not m["fell"] and m["collisions"] == 0

@@ -87,7 +87,8 @@ class StanceApproach:
     ``failed``: the task ends standing, status ``object_not_found``, rather than stepping to a
     point the depth stream does not confirm) and looks again; the stance faces the measured
     table edge squarely (``square_to_table``), keeps ``min_edge_m`` from it, and follows the
-    object while stepping (``track``).
+    object while stepping (``track``). A step that carries the robot ``diverge_m`` further from
+    the stance than it came is stopped (``diverged``): stand, settle, look again.
 
     Sub-phases: move -> rise -> look -> (lower -> move -> rise -> look)* -> done."""
 
@@ -107,6 +108,8 @@ class StanceApproach:
         self._fwd_cap: float | None = None  # backing off: the stance no further forward than this
         self.backoffs = 0  # steps back from too near the edge after the corrections were used up
         self.tracks = self.track_rejects = 0  # depth measurements while stepping to the stance (inconsistent ones)
+        self.diverged = 0  # steps to the stance stopped because they carried the robot away (cfg.diverge_m)
+        self._move_seen, self._closest = None, np.inf
         self._search_side, self._search_from = 1.0, float(heading)
         self.corrections = 0
         self.ready = False
@@ -217,6 +220,13 @@ class StanceApproach:
     def command(self, t: float, x: float, y: float, yaw: float, standing: bool, height_reached: bool) -> np.ndarray:
         """(vx, vy, wz); ``standing``: the walker stands; ``height_reached``: its CoM is at the
         height asked for (``tall``)."""
+        if self.sub == "move" and not self.move.done:
+            if self.move is not self._move_seen:  # a new move: its closest approach so far
+                self._move_seen, self._closest = self.move, np.inf
+            d = float(np.linalg.norm(self.move.goal - np.array([x, y])))
+            self._closest = min(self._closest, d)
+            if d > self._closest + self.cfg.diverge_m:
+                self.move.done, self.diverged = True, self.diverged + 1  # stop: stand, settle, look again
         v = self.move.command(x, y, yaw) if self.sub == "move" else np.zeros(3)
         ok = (self.sub == "move" and self.move.done and standing) or (self.sub in ("rise", "lower") and height_reached)
         if ok:
@@ -331,6 +341,10 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
                 walker.set_com_height(look_com_z if approach.tall else None)
                 want = approach.command(t, est.q[0], est.q[1], base_yaw(est.q), walker.standing,
                                         walker.com_height_reached)
+                if approach.ready and approach.stance is not None and \
+                        np.linalg.norm(approach.stance - est.q[0:2]) > ap.max_stance_error_m:
+                    status = "stance_not_reached"  # defined outcome: too far off to reach; the robot stands
+                    break
                 if approach.ready:
                     # controller switch: the walker hands over to the whole-body reach controller
                     phase, phase_t0, phases["reach"] = "reach", t, t
@@ -441,6 +455,7 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
         "approach_corrections": 0 if approach is None else approach.corrections,
         "approach_searches": 0 if approach is None else approach.searches,
         "approach_backoffs": 0 if approach is None else approach.backoffs,
+        "approach_diverged": 0 if approach is None else approach.diverged,
         "approach_tracks": 0 if approach is None else approach.tracks,
         "approach_track_rejects": 0 if approach is None else approach.track_rejects,
         "object_estimate_error_m": None if approach is None or approach.p_obj is None else
