@@ -135,8 +135,8 @@ def resample(poly: np.ndarray, k: int) -> np.ndarray:
 
 
 def _nav_sample(r: SceneRenderer, occ: Occupancy, task: str, rng, seed: int, view: int,
-                target: str = "any") -> Sample | None:
-    """One labelled navigation view. goal_nav ``target``: "any" faces a table or obstacle and
+                target: str | None = None) -> Sample | None:
+    """One labelled navigation view. goal_nav ``target`` (the subset's views): None faces a table or obstacle and
     targets a visible table half the time, else any visible object (the attention then names
     the goal: reference-image goals); "table" faces a table and targets it (autonomous goal
     navigation: the attention predictor's own choice is the table)."""
@@ -290,7 +290,7 @@ def samples_from_scene(subset: str, seed: int, n_views: int) -> list[Sample]:
     try:
         for v in range(n_views * 3):
             s = (_pregrasp_sample(r, rng, seed, v, views) if task == "pregrasp"
-                 else _nav_sample(r, occ, task, rng, seed, v, "table" if views == "table" else "any"))
+                 else _nav_sample(r, occ, task, rng, seed, v, views))
             if s is not None:
                 out.append(s)
             if len(out) >= n_views:

@@ -119,7 +119,7 @@ def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, 
                 if got >= views:
                     break
                 s = (_pregrasp_sample(r, rng, eseed, v, pviews) if task == "pregrasp"
-                     else _nav_sample(r, occ, task, rng, eseed, v, "table" if pviews == "table" else "any"))
+                     else _nav_sample(r, occ, task, rng, eseed, v, pviews))
                 if s is None:
                     continue
                 got += 1

@@ -160,9 +160,11 @@ class PlannerNet(nn.Module):
         a = self.enc_attn(A) if A is not None else torch.zeros(task.shape[0], self.cfg.cond_dim - 48)
         return torch.cat([self.e_task(task), e_s, a], 1)
 
-    def encode(self, rgb, task, scale, A):
-        """-> dict(cond (B, 2cd), dec (B, w, 64, 64), trav_logits, attn_logits, A_used)."""
-        attn_logits = self.attn_pred(rgb, task)
+    def encode(self, rgb, task, scale, A, attn_logits=None):
+        """-> dict(cond (B, 2cd), dec (B, w, 64, 64), trav_logits, attn_logits, A_used).
+        ``attn_logits``: the attention predictor's output for this batch if already computed."""
+        if attn_logits is None:
+            attn_logits = self.attn_pred(rgb, task)
         if not self.cfg.attention:
             A = None
         elif A is None:

@@ -14,7 +14,7 @@ import torch
 import torch.nn.functional as F
 
 from . import TASKS
-from .dataset import load_dir
+from .dataset import GIVEN_ATTENTION_SUBSETS, load_dir
 from .diffusion import Schedule
 from .model import PlannerConfig, PlannerNet
 
@@ -36,8 +36,6 @@ class TrainConfig:
 
 
 def to_tensors(d: dict[str, np.ndarray], idx: np.ndarray) -> dict[str, torch.Tensor]:
-    from .dataset import GIVEN_ATTENTION_SUBSETS
-
     rgb = torch.from_numpy(d["rgb"][idx]).float().permute(0, 3, 1, 2) / 255.0
     scale = torch.from_numpy(d["scale"][idx]).long()
     norm = torch.tensor(DEPTH_NORM)[scale]
@@ -60,10 +58,11 @@ def losses(net: PlannerNet, sched: Schedule, b: dict, use_gt_attn: bool) -> dict
     conditioned on their true attention and left out of the attention predictor's loss; the
     others are conditioned on the true attention (``use_gt_attn``) or on the predicted one."""
     given = b.get("attn_given", torch.zeros(len(b["task"]), dtype=torch.bool))
-    A = b["attn"]
+    A, logits = b["attn"], None
     if not use_gt_attn:
-        A = torch.where(given[:, None, None, None], b["attn"], torch.sigmoid(net.attn_pred(b["rgb"], b["task"])))
-    enc = net.encode(b["rgb"], b["task"], b["scale"], A)
+        logits = net.attn_pred(b["rgb"], b["task"])  # once: encode reuses it for the attention loss
+        A = torch.where(given[:, None, None, None], b["attn"], torch.sigmoid(logits))
+    enc = net.encode(b["rgb"], b["task"], b["scale"], A, attn_logits=logits)
     x0 = b["traj"]
     t = torch.randint(0, sched.steps, (x0.shape[0],))
     eps = torch.randn_like(x0)
