@@ -4,6 +4,7 @@ truth (the controller itself only reads LowState)."""
 
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -12,6 +13,7 @@ from control.locomotion import gait as G
 from control.locomotion.commands import CommandLimiter, CommandLimits, PathFollower, PathFollowerConfig
 from control.locomotion.preview import LipmPreview, preview_gains
 from control.locomotion.swing import swing_point
+from models.g1 import constants as C
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -308,3 +310,66 @@ def test_walking_bench_quick(tmp_path):
     assert res["nominal"]["fell"] is False and res["real_time_factor"] > 0
     text = format_walking_bench(res)
     assert "forward" in text and "push standing" in text
+
+
+def test_vertical_momentum_task_matches_mujoco_angular_momentum():
+    """J v of the momentum task equals MuJoCo's own subtree angular momentum (mj_subtreeVel, another code path) for
+    random joint rates with the base at rest, and is blind to the base turning the whole body."""
+    import mink
+
+    from control.ik.walking_ik import VerticalMomentumTask
+    from control.locomotion.walking import build_ik_model
+
+    m = build_ik_model()
+    d = mujoco.MjData(m)
+    d.qpos[:] = m.key("stand").qpos
+    rng = np.random.default_rng(0)
+    d.qpos[7:] += rng.uniform(-0.2, 0.2, m.nq - 7)
+    conf = mink.Configuration(m, d.qpos.copy())
+    task = VerticalMomentumTask(m, 1.0)
+    J = task.compute_jacobian(conf)
+    pel = m.body("pelvis").id
+    for _ in range(3):
+        d.qvel[:] = 0.0
+        d.qvel[6:] = rng.normal(0.0, 1.0, m.nv - 6)
+        mujoco.mj_forward(m, d)
+        mujoco.mj_subtreeVel(m, d)
+        assert abs(float(J[0] @ d.qvel) - d.subtree_angmom[pel][2]) < 1e-9 * (1 + abs(d.subtree_angmom[pel][2]))
+    v = np.zeros(m.nv)
+    v[5] = 1.0  # the base yawing: the whole body turns, which the task leaves alone
+    assert float(J[0] @ v) == 0.0
+    with pytest.raises(ValueError, match="angmom_cost"):
+        VerticalMomentumTask(m, -1.0)
+
+
+def test_momentum_task_swings_the_arms_against_the_swing_leg():
+    """The reference robot swinging a foot forward: with the task the arms swing further and the joints' vertical angular
+    momentum is at most half of what it is without (the stance sole then needs less friction torque), while the
+    swing sole still reaches its target."""
+    from control.ik.walking_ik import WalkingIK, WalkingIkConfig
+    from control.locomotion.walking import build_ik_model
+
+    m = build_ik_model()
+    q0 = m.key("stand").qpos.copy()
+    out = {}
+    for cost in (0.0, 100.0):
+        ik = WalkingIK(m, WalkingIkConfig(angmom_cost=cost, torso_yaw_cost=5.0))
+        ik.reset(q0)
+        soles = {s: (ik.site_pos(s) + np.array(C.SOLE_CENTER_M), 0.0) for s in ("left", "right")}
+        com0 = ik.com_position()
+        p0 = soles["left"][0].copy()
+        H = np.zeros((3, m.nv))
+        lz, arm = [], []
+        for k in range(150):  # 0.3 s: the left sole 0.15 m forward (min-jerk), CoM toward the right sole
+            s = k / 149
+            soles["left"] = (p0 + np.array([0.15 * (10 * s**3 - 15 * s**4 + 6 * s**5), 0.0, 0.04 * np.sin(np.pi * s)]), 0.0)
+            com = com0 + np.array([0.0, soles["right"][0][1] - com0[1], 0.0]) * min(1.0, 3 * s) * 0.5
+            ik.step(0.002, com, soles, 0.0)
+            mujoco.mj_angmomMat(m, ik.conf.data, H, m.body("pelvis").id)
+            lz.append(abs(float(H[2, 6:] @ ik.v[6:])))
+            arm.append(ik.conf.q[m.joint("right_shoulder_pitch_joint").qposadr[0]])
+        out[cost] = (np.mean(lz), np.ptp(arm), np.linalg.norm(ik.site_pos("left")[:2] - (p0[:2] + [0.15, 0.0]) +
+                                                              np.array(C.SOLE_CENTER_M[:2])))
+    assert out[100.0][0] < 0.5 * out[0.0][0], out  # measured: 0.11 against 1.08 N m s
+    assert out[100.0][1] > out[0.0][1] + 0.05, out  # the arm swings further (0.28 against 0.17 rad)
+    assert out[100.0][2] < 0.015 and out[0.0][2] < 0.015, out

@@ -29,9 +29,38 @@ class WalkingIkConfig:
     pelvis_orientation_cost: float = 100.0
     torso_orientation_cost: float = 50.0
     posture_cost: float = 1.0  # waist and arms
+    # Vertical angular momentum (resolved momentum control, Kajita et al. 2003, the z row only): the joints' motion
+    # should carry no angular momentum about the vertical through the CoM, so the arms (and the waist, with a low
+    # torso_yaw_cost) swing against the swing leg and the stance sole needs less friction torque. Its yaw slip limits
+    # the walking speed (control/locomotion/README.md). Opt-in: it made the walk less robust to pushes. 0: off.
+    angmom_cost: float = 0.0
+    torso_yaw_cost: float = 50.0  # the torso's heading (lower lets the waist yaw swing)
     leg_posture_cost: float = 0.01  # a weak pull toward the standing legs (knee bend)
     damping: float = 1e-6
     solver: str = "daqp"
+
+
+class VerticalMomentumTask(mink.Task):
+    """The joints' contribution to the whole body's angular momentum about the vertical through its CoM, driven to
+    zero. J is row z of MuJoCo's angular momentum matrix (``mj_angmomMat``, about the root body's subtree CoM),
+    with the floating base's columns zeroed: the whole body turning with its base is not penalised, only the limbs
+    moving relative to it. A velocity-level task (J dq = 0): the error is zero."""
+
+    def __init__(self, model: mujoco.MjModel, cost: float, root_body: str = "pelvis"):
+        if not cost >= 0.0:
+            raise ValueError(f"walking.ik.angmom_cost: must be >= 0 (0: off), got {cost!r}")
+        super().__init__(cost=np.array([float(cost)]), gain=1.0)
+        self._root = model.body(root_body).id
+        self._H = np.zeros((3, model.nv))
+
+    def compute_error(self, configuration: mink.Configuration) -> np.ndarray:
+        return np.zeros(1)
+
+    def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
+        mujoco.mj_angmomMat(configuration.model, configuration.data, self._H, self._root)
+        J = self._H[2:3].copy()
+        J[:, :6] = 0.0
+        return J
 
 
 def _yaw_so3(yaw: float) -> mink.SO3:
@@ -47,7 +76,8 @@ class WalkingIK:
         self.foot = {s: mink.FrameTask(C.FOOT_SITES[s], "site", cfg.foot_position_cost, cfg.foot_orientation_cost)
                      for s in ("left", "right")}
         self.pelvis = mink.FrameTask("pelvis", "body", 0.0, cfg.pelvis_orientation_cost)
-        self.torso = mink.FrameTask("torso_link", "body", 0.0, cfg.torso_orientation_cost)
+        self.torso = mink.FrameTask("torso_link", "body", 0.0, [cfg.torso_orientation_cost] * 2 + [cfg.torso_yaw_cost])
+        self.angmom = VerticalMomentumTask(model, cfg.angmom_cost) if cfg.angmom_cost > 0 else None
         cost = np.full(model.nv, cfg.posture_cost)
         cost[:6] = 0.0
         for name in C.LEG_JOINTS:
@@ -71,7 +101,7 @@ class WalkingIK:
         p = np.asarray(sole_pos, float) - R.as_matrix() @ self._sole_offset
         return mink.SE3.from_rotation_and_translation(R, p)
 
-    def com(self) -> np.ndarray:
+    def com_position(self) -> np.ndarray:
         return self.conf.data.subtree_com[1].copy()
 
     def site_pos(self, side: str) -> np.ndarray:
@@ -86,6 +116,8 @@ class WalkingIK:
         self.pelvis.set_target(up)
         self.torso.set_target(up)
         tasks = [self.com, self.foot["left"], self.foot["right"], self.pelvis, self.torso, self.posture]
+        if self.angmom is not None:
+            tasks.append(self.angmom)
         v = mink.solve_ik(self.conf, tasks, dt, self.cfg.solver, damping=self.cfg.damping, limits=self.limits)
         self.conf.integrate_inplace(v, dt)
         self.v = v
