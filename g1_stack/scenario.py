@@ -126,6 +126,44 @@ class Push:
     dv_mps: tuple[float, float, float]
 
 
+RANDOM_COMMAND_KINDS = ("forward", "backward", "lateral", "turn", "mixed", "stop")
+
+
+@dataclass
+class RandomCommands:
+    """A walk's command sequence and pushes drawn from the run's seed (``count`` > 0), for checks with sequences that
+    are in no file. Each command is one of ``kinds`` (chosen uniformly), held for a duration in ``duration_s``:
+    forward (vx in [0.1, max_vx]), backward (vx in [-max_backward, -0.05]), lateral (|vy| in [0.05, max_vy]),
+    turn (|wz| in [0.2, max_wz]), mixed (vx, |vy|, |wz| each 0.3-0.8 of their limits, random signs) or
+    stop. ``pushes`` pushes of ``push_mps`` in random horizontal directions fall at random times of the sequence
+    (at least ``push_gap_s`` apart and after the first command began). The drawn sequence is in metrics.json."""
+
+    count: int = 0  # 0: off (the scenario's own commands and pushes)
+    kinds: tuple = ("forward", "lateral", "turn", "mixed", "stop")
+    duration_s: tuple = (3.0, 4.5)
+    max_vx: float = 0.5
+    max_backward: float = 0.0
+    max_vy: float = 0.2
+    max_wz: float = 0.6
+    pushes: int = 2
+    push_mps: float = 0.3
+    push_gap_s: float = 4.0
+
+    def validate(self, path: str) -> None:
+        if self.count < 0:
+            raise ConfigError(f"{path}.count: must be >= 0 (0: off), got {self.count}")
+        bad = [k for k in self.kinds if k not in RANDOM_COMMAND_KINDS]
+        if bad or not self.kinds:
+            raise ConfigError(f"{path}.kinds: unknown {bad or 'empty list'}; allowed: {', '.join(RANDOM_COMMAND_KINDS)}")
+        if len(self.duration_s) != 2 or not 0 < self.duration_s[0] <= self.duration_s[1]:
+            raise ConfigError(f"{path}.duration_s: [min, max] with 0 < min <= max, got {list(self.duration_s)}")
+        for k in ("max_vx", "max_backward", "max_vy", "max_wz", "push_mps", "push_gap_s"):
+            if getattr(self, k) < 0:
+                raise ConfigError(f"{path}.{k}: must be >= 0, got {getattr(self, k)}")
+        if self.pushes < 0:
+            raise ConfigError(f"{path}.pushes: must be >= 0, got {self.pushes}")
+
+
 @dataclass
 class PathSpec:
     """follow_path: waypoints (x, y) in the world frame, the robot starting at the scene's start pose."""
@@ -266,6 +304,7 @@ class Scenario:
     safety: SafetyConfig = field(default_factory=lambda: SafetyConfig(gain_ramp_s=0.0))
     commands: list[WalkCommand] = field(default_factory=list)
     pushes: list[Push] = field(default_factory=list)
+    random_commands: RandomCommands = field(default_factory=RandomCommands)
     path: PathSpec = field(default_factory=PathSpec)
     walking: WalkingConfig = field(default_factory=WalkingConfig)
     command_limits: CommandLimits = field(default_factory=CommandLimits)

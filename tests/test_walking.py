@@ -373,3 +373,34 @@ def test_momentum_task_swings_the_arms_against_the_swing_leg():
     assert out[100.0][0] < 0.5 * out[0.0][0], out  # measured: 0.11 against 1.08 N m s
     assert out[100.0][1] > out[0.0][1] + 0.05, out  # the arm swings further (0.28 against 0.17 rad)
     assert out[100.0][2] < 0.015 and out[0.0][2] < 0.015, out
+
+
+def test_random_command_sequences_respect_their_limits_and_seed():
+    """Drawn sequences: the same seed gives the same sequence, commands stay within their kind's limits, pushes have
+    the set magnitude, fall inside the sequence and are push_gap_s apart; bad specs name the field."""
+    from g1_stack.config import ConfigError
+    from g1_stack.scenario import RandomCommands, load_scenario
+    from g1_stack.tasks.walk import draw_sequence
+
+    spec = load_scenario(SCENARIOS / "walk_random.yaml").random_commands
+    assert spec.count == 8 and spec.pushes == 2
+    a, pa = draw_sequence(spec, 3)
+    b, pb = draw_sequence(spec, 3)
+    assert a == b and pa == pb
+    assert draw_sequence(spec, 4)[0] != a
+    for seed in range(30):
+        cmds, pushes = draw_sequence(spec, seed)
+        assert len(cmds) == 8
+        total = sum(c.duration_s for c in cmds)
+        for c in cmds:
+            assert 3.0 <= c.duration_s <= 4.5
+            assert 0.0 <= c.vx <= 0.5 and abs(c.vy) <= 0.2 and abs(c.wz) <= 0.6
+        assert len(pushes) == 2
+        for p in pushes:
+            assert np.hypot(p.dv_mps[0], p.dv_mps[1]) == pytest.approx(0.3, abs=2e-3) and p.dv_mps[2] == 0.0
+            assert 2.0 <= p.t_s <= 1.0 + total - 1.0
+        assert pushes[1].t_s - pushes[0].t_s >= 4.0
+    for bad, field in (({"kinds": ["jump"]}, "kinds"), ({"duration_s": [2.0, 1.0]}, "duration_s"),
+                       ({"max_vx": -0.1}, "max_vx"), ({"count": -1}, "count")):
+        with pytest.raises(ConfigError, match=field):
+            RandomCommands(**bad).validate("random_commands")

@@ -18,6 +18,7 @@ Ground truth (MuJoCo qpos/qvel, contacts) is read here for the metrics only:
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -31,7 +32,7 @@ from control.locomotion.walking import WalkingController
 from models.g1 import constants as C
 
 from ..robot.factory import RobotOptions, make_robot
-from ..scenario import Scenario
+from ..scenario import Push, Scenario, WalkCommand, WalkSim
 from ..sim.monitors import ClearanceMonitor, ContactMonitor
 from ..sim.scene import generate_scene
 from ..sim.world import build_world
@@ -107,6 +108,49 @@ def _tracking(t, v_true, cmd, change_times, window_s, exclude_s=1.0):
     return float(np.sqrt(np.mean(np.sum(e_avg**2, axis=1)))), float(np.sqrt(np.mean(np.sum(e_raw**2, axis=1))))
 
 
+def draw_sequence(spec, seed: int) -> tuple[list[WalkCommand], list[Push]]:
+    """Commands and pushes drawn from ``seed`` by ``spec`` (``RandomCommands``)."""
+    rng = np.random.default_rng([seed, 0x5EC])
+    sgn = lambda: float(rng.choice((-1.0, 1.0)))  # noqa: E731
+    cmds = []
+    for _ in range(spec.count):
+        kind = str(rng.choice(spec.kinds))
+        vx = vy = wz = 0.0
+        if kind == "forward":
+            vx = rng.uniform(0.1, max(spec.max_vx, 0.1))
+        elif kind == "backward":
+            vx = -rng.uniform(0.05, max(spec.max_backward, 0.05))
+        elif kind == "lateral":
+            vy = sgn() * rng.uniform(0.05, max(spec.max_vy, 0.05))
+        elif kind == "turn":
+            wz = sgn() * rng.uniform(0.2, max(spec.max_wz, 0.2))
+        elif kind == "mixed":
+            vx = rng.uniform(0.3, 0.8) * spec.max_vx
+            vy, wz = (sgn() * rng.uniform(0.3, 0.8) * m for m in (spec.max_vy, spec.max_wz))
+        cmds.append(WalkCommand(vx=round(float(vx), 3), vy=round(float(vy), 3), wz=round(float(wz), 3),
+                                duration_s=round(float(rng.uniform(*spec.duration_s)), 2)))
+    return cmds, _draw_pushes(spec, rng, sum(c.duration_s for c in cmds))
+
+
+def _draw_pushes(spec, rng, total_s: float) -> list[Push]:
+    """Push times at least ``push_gap_s`` apart inside [t0 + 1, t0 + total - 1] (t0: the stand before)."""
+    t0 = WalkSim().stand_before_s
+    lo, hi = t0 + 1.0, t0 + total_s - 1.0
+    times: list[float] = []
+    for _ in range(200):
+        if len(times) == spec.pushes or hi <= lo:
+            break
+        t = float(rng.uniform(lo, hi))
+        if all(abs(t - u) >= spec.push_gap_s for u in times):
+            times.append(t)
+    out = []
+    for t in sorted(times):
+        a = float(rng.uniform(-np.pi, np.pi))
+        out.append(Push(t_s=round(t, 2), dv_mps=(round(float(spec.push_mps * np.cos(a)), 3),
+                                                 round(float(spec.push_mps * np.sin(a)), 3), 0.0)))
+    return out
+
+
 def run_walk(scn: Scenario, seed: int, out_dir: Path | None = None, video: bool = False, viewer: bool = False,
              robot_opts: RobotOptions | None = None) -> dict:
     return _run(scn, seed, out_dir, video, path_mode=False, robot_opts=robot_opts)
@@ -124,6 +168,9 @@ def _run(scn: Scenario, seed: int, out_dir: Path | None, video: bool, path_mode:
         raise ValueError(f"task {scn.task}: runs on the in-process simulator only (pushes and its metrics need the "
                          f"simulator); over DDS, drive the sim server's loco service (SetVelocity) instead")
     ws = scn.walk_sim
+    if scn.random_commands.count > 0 and not path_mode:
+        commands, push_list = draw_sequence(scn.random_commands, seed)
+        scn = dataclasses.replace(scn, commands=commands, pushes=push_list)
     scene = generate_scene(scn.scene.kind, scn.scene.params_obj, seed)
     world = build_world(scene)
     robot = make_robot(world, robot_opts, scn.safety)
@@ -242,6 +289,9 @@ def _run(scn: Scenario, seed: int, out_dir: Path | None, video: bool, path_mode:
         "safety": robot.report() if hasattr(robot, "report") else None,
         "final_base_xy_yaw": [float(robot.data.qpos[0]), float(robot.data.qpos[1]), _yaw_of(robot.data)],
     }
+    if not path_mode:
+        metrics["commands"] = [[c.vx, c.vy, c.wz, c.duration_s] for c in scn.commands]
+        metrics["pushes"] = [[p.t_s, *p.dv_mps] for p in scn.pushes]
     if path_mode:
         goal = np.array(scn.path.waypoints[-1], float)
         gerr = float(np.linalg.norm(robot.data.qpos[0:2] - goal))
