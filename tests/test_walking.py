@@ -342,36 +342,45 @@ def test_vertical_momentum_task_matches_mujoco_angular_momentum():
         VerticalMomentumTask(m, -1.0)
 
 
-def test_momentum_task_swings_the_arms_against_the_swing_leg():
-    """The reference robot swinging a foot forward: with the task the arms swing further and the joints' vertical angular
-    momentum is at most half of what it is without (the stance sole then needs less friction torque), while the
-    swing sole still reaches its target."""
+@pytest.mark.parametrize("arms_only", [False, True])
+def test_momentum_task_swings_the_arms_against_the_swing_leg(arms_only):
+    """The reference robot swinging a foot forward: with the task the arms and waist carry vertical angular momentum
+    opposite to the legs', the joints' total (median over the swing) is at most half of what it is without (the
+    stance sole then needs less friction torque; with ``angmom_arms_only`` only the arms and waist cancel, one tick
+    late), and the swing sole still reaches its target."""
     from control.ik.walking_ik import WalkingIK, WalkingIkConfig
     from control.locomotion.walking import build_ik_model
 
     m = build_ik_model()
     q0 = m.key("stand").qpos.copy()
+    legs = np.zeros(m.nv, bool)
+    for name in C.LEG_JOINTS:
+        legs[m.joint(name).dofadr[0]] = True
+    upper = ~legs
+    upper[:6] = False
     out = {}
     for cost in (0.0, 100.0):
-        ik = WalkingIK(m, WalkingIkConfig(angmom_cost=cost, torso_yaw_cost=5.0))
+        ik = WalkingIK(m, WalkingIkConfig(angmom_cost=cost, torso_yaw_cost=5.0, angmom_arms_only=arms_only))
         ik.reset(q0)
         soles = {s: (ik.site_pos(s) + np.array(C.SOLE_CENTER_M), 0.0) for s in ("left", "right")}
         com0 = ik.com_position()
         p0 = soles["left"][0].copy()
         H = np.zeros((3, m.nv))
-        lz, arm = [], []
+        l_legs, l_upper = [], []
         for k in range(150):  # 0.3 s: the left sole 0.15 m forward (min-jerk), CoM toward the right sole
             s = k / 149
             soles["left"] = (p0 + np.array([0.15 * (10 * s**3 - 15 * s**4 + 6 * s**5), 0.0, 0.04 * np.sin(np.pi * s)]), 0.0)
-            com = com0 + np.array([0.0, soles["right"][0][1] - com0[1], 0.0]) * min(1.0, 3 * s) * 0.5
+            a = min(1.0, 3 * s)
+            com = com0 + np.array([0.0, soles["right"][0][1] - com0[1], 0.0]) * (a * a * (3 - 2 * a)) * 0.5
             ik.step(0.002, com, soles, 0.0)
             mujoco.mj_angmomMat(m, ik.conf.data, H, m.body("pelvis").id)
-            lz.append(abs(float(H[2, 6:] @ ik.v[6:])))
-            arm.append(ik.conf.q[m.joint("right_shoulder_pitch_joint").qposadr[0]])
-        out[cost] = (np.mean(lz), np.ptp(arm), np.linalg.norm(ik.site_pos("left")[:2] - (p0[:2] + [0.15, 0.0]) +
-                                                              np.array(C.SOLE_CENTER_M[:2])))
-    assert out[100.0][0] < 0.5 * out[0.0][0], out  # measured: 0.11 against 1.08 N m s
-    assert out[100.0][1] > out[0.0][1] + 0.05, out  # the arm swings further (0.28 against 0.17 rad)
+            l_legs.append(float(H[2, legs] @ ik.v[legs]))
+            l_upper.append(float(H[2, upper] @ ik.v[upper]))
+        l_legs, l_upper = np.array(l_legs), np.array(l_upper)
+        foot_err = np.linalg.norm(ik.site_pos("left")[:2] + np.array(C.SOLE_CENTER_M[:2]) - (p0[:2] + [0.15, 0.0]))
+        out[cost] = (float(np.median(np.abs(l_legs + l_upper))), float(np.median(l_legs * l_upper)), foot_err)
+    assert out[100.0][0] < 0.5 * out[0.0][0], out
+    assert out[100.0][1] < -0.01 and abs(out[0.0][1]) < 0.01, out  # the arms and waist turn against the legs (N^2 m^2 s^2)
     assert out[100.0][2] < 0.015 and out[0.0][2] < 0.015, out
 
 

@@ -35,6 +35,9 @@ class WalkingIkConfig:
     # the walking speed (control/locomotion/README.md). Opt-in: it made the walk less robust to pushes. 0: off.
     angmom_cost: float = 0.0
     torso_yaw_cost: float = 50.0  # the torso's heading (lower lets the waist yaw swing)
+    # only the arms and waist cancel: the legs' momentum (from the last IK step) is the task's error and the legs'
+    # columns are out of its Jacobian, so the momentum task cannot bend the legs' motion
+    angmom_arms_only: bool = False
     leg_posture_cost: float = 0.01  # a weak pull toward the standing legs (knee bend)
     damping: float = 1e-6
     solver: str = "daqp"
@@ -46,20 +49,30 @@ class VerticalMomentumTask(mink.Task):
     with the floating base's columns zeroed: the whole body turning with its base is not penalised, only the limbs
     moving relative to it. A velocity-level task (J dq = 0): the error is zero."""
 
-    def __init__(self, model: mujoco.MjModel, cost: float, root_body: str = "pelvis"):
+    def __init__(self, model: mujoco.MjModel, cost: float, root_body: str = "pelvis",
+                 fixed_dofs: np.ndarray | None = None):
         if not cost >= 0.0:
             raise ValueError(f"walking.ik.angmom_cost: must be >= 0 (0: off), got {cost!r}")
         super().__init__(cost=np.array([float(cost)]), gain=1.0)
         self._root = model.body(root_body).id
         self._H = np.zeros((3, model.nv))
+        self.fixed = np.zeros(model.nv, bool) if fixed_dofs is None else np.asarray(fixed_dofs, bool)
+        self.v_fixed = np.zeros(model.nv)  # the fixed dofs' rates this step (their momentum is the error)
+        self.dt = 0.0
 
     def compute_error(self, configuration: mink.Configuration) -> np.ndarray:
-        return np.zeros(1)
+        if not self.fixed.any():
+            return np.zeros(1)
+        mujoco.mj_angmomMat(configuration.model, configuration.data, self._H, self._root)
+        h = self._H[2].copy()
+        h[:6] = 0.0
+        return np.array([float(h[self.fixed] @ self.v_fixed[self.fixed]) * self.dt])
 
     def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
         mujoco.mj_angmomMat(configuration.model, configuration.data, self._H, self._root)
         J = self._H[2:3].copy()
         J[:, :6] = 0.0
+        J[:, self.fixed] = 0.0
         return J
 
 
@@ -77,7 +90,12 @@ class WalkingIK:
                      for s in ("left", "right")}
         self.pelvis = mink.FrameTask("pelvis", "body", 0.0, cfg.pelvis_orientation_cost)
         self.torso = mink.FrameTask("torso_link", "body", 0.0, [cfg.torso_orientation_cost] * 2 + [cfg.torso_yaw_cost])
-        self.angmom = VerticalMomentumTask(model, cfg.angmom_cost) if cfg.angmom_cost > 0 else None
+        self.angmom = None
+        if cfg.angmom_cost > 0:
+            legs = np.zeros(model.nv, bool)
+            for name in C.LEG_JOINTS:
+                legs[model.joint(name).dofadr[0]] = True
+            self.angmom = VerticalMomentumTask(model, cfg.angmom_cost, fixed_dofs=legs if cfg.angmom_arms_only else None)
         cost = np.full(model.nv, cfg.posture_cost)
         cost[:6] = 0.0
         for name in C.LEG_JOINTS:
@@ -117,6 +135,7 @@ class WalkingIK:
         self.torso.set_target(up)
         tasks = [self.com, self.foot["left"], self.foot["right"], self.pelvis, self.torso, self.posture]
         if self.angmom is not None:
+            self.angmom.v_fixed, self.angmom.dt = self.v, dt
             tasks.append(self.angmom)
         v = mink.solve_ik(self.conf, tasks, dt, self.cfg.solver, damping=self.cfg.damping, limits=self.limits)
         self.conf.integrate_inplace(v, dt)
