@@ -1,0 +1,8 @@
+# Forward at 0.3 m/s for 4 s, then at 0.5 m/s for 4 s: the stance-sole yaw slip grows with speed
+# (python scripts/stance_diag.py scenarios/walk_fast.yaml; control/locomotion/README.md).
+task: walk
+description: 0.3 m/s forward 4 s, then 0.5 m/s 4 s (stance-sole slip diagnosis)
+scene: {kind: flat}
+commands:
+  - {vx: 0.3, vy: 0.0, wz: 0.0, duration_s: 4}
+  - {vx: 0.5, vy: 0.0, wz: 0.0, duration_s: 4}
