@@ -413,3 +413,15 @@ def test_random_command_sequences_respect_their_limits_and_seed():
                        ({"max_vx": -0.1}, "max_vx"), ({"count": -1}, "count")):
         with pytest.raises(ConfigError, match=field):
             RandomCommands(**bad).validate("random_commands")
+
+
+def test_dcm_error_in_the_stance_soles_frame_ignores_a_rigid_turn_about_the_sole():
+    """A measured DCM that is the reference's turned by the stance sole's yaw slip: no error in the sole's frame;
+    in the plan's axes the error is the chord 2 |xi| sin(turn / 2)."""
+    xi_ref = np.array([0.05, 0.09])
+    for turn in (-0.3, 0.2):
+        xi_meas = G.rot(turn) @ xi_ref
+        assert np.allclose(dcm.dcm_error(xi_meas, xi_ref, turn), 0.0, atol=1e-12)
+        assert np.linalg.norm(dcm.dcm_error(xi_meas, xi_ref)) == pytest.approx(
+            2 * np.linalg.norm(xi_ref) * abs(np.sin(turn / 2)), rel=1e-9)
+    assert np.allclose(dcm.dcm_error(xi_ref + [0.01, -0.02], xi_ref, 0.0), [0.01, -0.02])

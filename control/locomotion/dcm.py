@@ -55,3 +55,12 @@ def periodic_dcm_offset(step_xy_m: np.ndarray, step_width_m: float, next_is_left
     bx = step_xy_m[0] / (E - 1.0)
     by = step_xy_m[1] / (E - 1.0) + (-1.0 if next_is_left else 1.0) * step_width_m / (E + 1.0)
     return np.array([bx, by])
+
+
+def dcm_error(xi_meas_rel: np.ndarray, xi_ref_rel: np.ndarray, turn_rad: float = 0.0) -> np.ndarray:
+    """Measured minus reference DCM, each relative to its stance sole, with the reference turned by ``turn_rad``
+    (the stance sole's measured yaw minus its planned yaw; 0: compare in the plan's axes). A robot that is the
+    reference turned rigidly about its stance sole then has no error."""
+    c, s = np.cos(turn_rad), np.sin(turn_rad)
+    return np.asarray(xi_meas_rel, float) - np.array([[c, -s], [s, c]]) @ np.asarray(xi_ref_rel, float)
+

@@ -33,6 +33,7 @@ from ..estimation import LegOdometry
 from ..ik.walking_ik import WalkingIK, WalkingIkConfig
 from ..kinematics import SOLE_FRAMES, pin_to_mj_qpos
 from . import gait as G
+from .dcm import dcm_error
 from .preview import LipmPreview, preview_gains
 from .swing import swing_point
 
@@ -71,6 +72,11 @@ class WalkingConfig:
     retarget_until: float = 0.0  # fraction of the swing up to which its target follows the current command (0: off)
     swing_lift_frac: float = 0.05  # fraction of the swing at each end with vertical motion only (lift-off, touchdown)
     swing_tilt_comp: bool = True  # swing hip counter-rotates the measured pelvis tilt (foot stays level)
+    # compare the measured DCM with the reference in the stance sole's own frame (its measured yaw against the
+    # planned one), and turn the planned CoP with it, so a robot turned about its stance sole by slip has no DCM
+    # error from the turn alone. Opt-in: more random sequences pass (19/30 against 14/30) and the slip drops, but
+    # the leg odometry drifts more (control/locomotion/README.md)
+    dcm_sole_frame: bool = False
     k_step: float = 0.0  # (off: hurt the 0.3 m/s pushes in closed loop) swing target offset = k_step * (DCM error predicted at touchdown) [m/m]
     step_adjust_deadband_m: float = 0.03  # predicted errors below this do not move the foot (walking's own ripple)
     step_adjust_growth: bool = False  # legacy rule: scale the DCM error by exp(omega t_left) with the CoP held
@@ -274,7 +280,10 @@ class WalkingController:
             off_meas = 0.5 * (self.odometry.sole_world("left")[:2] + self.odometry.sole_world("right")[:2])
         xi_ref = c_ref + cd_ref / w - off_ref
         xi_meas = c_meas[:2] + v_meas[:2] / w - off_meas
-        e_xi = xi_meas - xi_ref
+        turn = 0.0  # the stance sole's measured minus planned yaw
+        if cfg.dcm_sole_frame and anchor is not None:
+            turn = G.wrap(self._sole_pose(anchor)[1] - ph.feet[anchor][2])
+        e_xi = dcm_error(xi_meas, xi_ref, turn)
         self.e_xi_last = e_xi
         a_e = 1.0 - np.exp(-2 * np.pi * cfg.step_adjust_filter_hz * self.dt)
         self.e_xi_filt += a_e * (e_xi - self.e_xi_filt)
@@ -282,7 +291,10 @@ class WalkingController:
         q_ref, v_ref = self.ik.step(self.dt, np.array([c_ref[0], c_ref[1], self.com_z]), soles, heading)
 
         # feed-forward torques for the planned ground wrench, CoP moved by DCM feedback
-        cop = zmp_ref + (off_meas - off_ref) + cfg.k_cop * e_xi
+        if turn:
+            cop = off_meas + G.rot(turn) @ (zmp_ref - off_ref) + cfg.k_cop * e_xi
+        else:
+            cop = zmp_ref + (off_meas - off_ref) + cfg.k_cop * e_xi
         force = np.array([self.mass * cdd_ref[0], self.mass * cdd_ref[1], self.mass * GRAVITY])
         if ph.kind == "ss":
             st = ph.to
