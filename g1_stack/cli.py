@@ -113,9 +113,9 @@ def _cmd_tune_step(a) -> int:
 
 
 def _cmd_planner_data(a) -> int:
-    from planner.dataset import SUBSETS, generate
+    from planner.dataset import DEFAULT_SUBSETS, SUBSETS, generate
 
-    tasks = a.tasks.split(",") if a.tasks else ["explore", "goal_nav", "goal_table", "pregrasp"]
+    tasks = a.tasks.split(",") if a.tasks else list(DEFAULT_SUBSETS)
     bad = [t for t in tasks if t not in SUBSETS]
     if bad:
         raise ValueError(f"--tasks {bad}: allowed {', '.join(SUBSETS)}")

@@ -235,6 +235,7 @@ PREGRASP_VIEWS = {"near": ((-0.03, 0.03), (-0.05, 0.05), (-0.15, 0.15)),
 SUBSETS = {"explore": ("explore", None), "goal_nav": ("goal_nav", None), "goal_table": ("goal_nav", "table"),
            "pregrasp": ("pregrasp", "near"), "pregrasp_far": ("pregrasp", "far")}
 GIVEN_ATTENTION_SUBSETS = ("goal_nav",)
+DEFAULT_SUBSETS = tuple(k for k in SUBSETS if k != "pregrasp_far")  # what `g1-stack planner data` makes by default
 
 
 def _pregrasp_sample(r: SceneRenderer, rng, seed: int, view: int, views: str = "near") -> Sample | None:

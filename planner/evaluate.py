@@ -104,7 +104,7 @@ def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, 
     examples = []
     for seed in tqdm(seeds, desc="planner eval", unit="seed"):
         eseed = EVAL_SEED_OFFSET + seed
-        for subset in ("explore", "goal_nav", "goal_table", "pregrasp", "pregrasp_far"):
+        for subset in SUBSETS:
             # pregrasp_far: pre-grasp views from where navigation hands over (up to 0.65 m further back);
             # goal_table: autonomous goal navigation (the table, by the predicted attention); goal_nav:
             # any visible object, its attention matched from a reference image (ref_goal)

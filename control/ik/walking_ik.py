@@ -64,8 +64,7 @@ class VerticalMomentumTask(mink.Task):
         if not self.fixed.any():
             return np.zeros(1)
         mujoco.mj_angmomMat(configuration.model, configuration.data, self._H, self._root)
-        h = self._H[2].copy()
-        h[:6] = 0.0
+        h = self._H[2]  # the fixed dofs are joints, never the floating base's
         return np.array([float(h[self.fixed] @ self.v_fixed[self.fixed]) * self.dt])
 
     def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .gait import rot
+
 GRAVITY = 9.81
 
 
@@ -61,6 +63,5 @@ def dcm_error(xi_meas_rel: np.ndarray, xi_ref_rel: np.ndarray, turn_rad: float =
     """Measured minus reference DCM, each relative to its stance sole, with the reference turned by ``turn_rad``
     (the stance sole's measured yaw minus its planned yaw; 0: compare in the plan's axes). A robot that is the
     reference turned rigidly about its stance sole then has no error."""
-    c, s = np.cos(turn_rad), np.sin(turn_rad)
-    return np.asarray(xi_meas_rel, float) - np.array([[c, -s], [s, c]]) @ np.asarray(xi_ref_rel, float)
+    return np.asarray(xi_meas_rel, float) - rot(turn_rad) @ np.asarray(xi_ref_rel, float)
 

@@ -108,8 +108,8 @@ def _tracking(t, v_true, cmd, change_times, window_s, exclude_s=1.0):
     return float(np.sqrt(np.mean(np.sum(e_avg**2, axis=1)))), float(np.sqrt(np.mean(np.sum(e_raw**2, axis=1))))
 
 
-def draw_sequence(spec, seed: int) -> tuple[list[WalkCommand], list[Push]]:
-    """Commands and pushes drawn from ``seed`` by ``spec`` (``RandomCommands``)."""
+def draw_sequence(spec, seed: int, t0_s: float = WalkSim.stand_before_s) -> tuple[list[WalkCommand], list[Push]]:
+    """Commands and pushes drawn from ``seed`` by ``spec`` (``RandomCommands``); the commands start at ``t0_s``."""
     rng = np.random.default_rng([seed, 0x5EC])
     sgn = lambda: float(rng.choice((-1.0, 1.0)))  # noqa: E731
     cmds = []
@@ -129,12 +129,11 @@ def draw_sequence(spec, seed: int) -> tuple[list[WalkCommand], list[Push]]:
             vy, wz = (sgn() * rng.uniform(0.3, 0.8) * m for m in (spec.max_vy, spec.max_wz))
         cmds.append(WalkCommand(vx=round(float(vx), 3), vy=round(float(vy), 3), wz=round(float(wz), 3),
                                 duration_s=round(float(rng.uniform(*spec.duration_s)), 2)))
-    return cmds, _draw_pushes(spec, rng, sum(c.duration_s for c in cmds))
+    return cmds, _draw_pushes(spec, rng, t0_s, sum(c.duration_s for c in cmds))
 
 
-def _draw_pushes(spec, rng, total_s: float) -> list[Push]:
-    """Push times at least ``push_gap_s`` apart inside [t0 + 1, t0 + total - 1] (t0: the stand before)."""
-    t0 = WalkSim().stand_before_s
+def _draw_pushes(spec, rng, t0: float, total_s: float) -> list[Push]:
+    """Push times at least ``push_gap_s`` apart inside [t0 + 1, t0 + total - 1]."""
     lo, hi = t0 + 1.0, t0 + total_s - 1.0
     times: list[float] = []
     for _ in range(200):
@@ -169,7 +168,7 @@ def _run(scn: Scenario, seed: int, out_dir: Path | None, video: bool, path_mode:
                          f"simulator); over DDS, drive the sim server's loco service (SetVelocity) instead")
     ws = scn.walk_sim
     if scn.random_commands.count > 0 and not path_mode:
-        commands, push_list = draw_sequence(scn.random_commands, seed)
+        commands, push_list = draw_sequence(scn.random_commands, seed, ws.stand_before_s)
         scn = dataclasses.replace(scn, commands=commands, pushes=push_list)
     scene = generate_scene(scn.scene.kind, scn.scene.params_obj, seed)
     world = build_world(scene)
@@ -289,9 +288,6 @@ def _run(scn: Scenario, seed: int, out_dir: Path | None, video: bool, path_mode:
         "safety": robot.report() if hasattr(robot, "report") else None,
         "final_base_xy_yaw": [float(robot.data.qpos[0]), float(robot.data.qpos[1]), _yaw_of(robot.data)],
     }
-    if not path_mode:
-        metrics["commands"] = [[c.vx, c.vy, c.wz, c.duration_s] for c in scn.commands]
-        metrics["pushes"] = [[p.t_s, *p.dv_mps] for p in scn.pushes]
     if path_mode:
         goal = np.array(scn.path.waypoints[-1], float)
         gerr = float(np.linalg.norm(robot.data.qpos[0:2] - goal))
@@ -306,6 +302,8 @@ def _run(scn: Scenario, seed: int, out_dir: Path | None, video: bool, path_mode:
     else:
         metrics["success"] = bool(not fell and vel_rms is not None and vel_rms <= 0.10
                                   and (yaw_rms is None or yaw_rms <= 0.15))
+        metrics["commands"] = [[c.vx, c.vy, c.wz, c.duration_s] for c in scn.commands]
+        metrics["pushes"] = [[p.t_s, *p.dv_mps] for p in scn.pushes]
     if out_dir is not None:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
