@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from models.g1 import constants as C
 from models.g1.joint_table import JointTable
 
 from .kinematics import SOLE_FRAMES, joints_to_pin
@@ -25,6 +26,149 @@ class BaseEstimate:
     v: np.ndarray  # (35,)
     q_motor: np.ndarray  # (29,) joint angles, motor order [rad]
     dq_motor: np.ndarray  # (29,) [rad/s]
+
+
+@dataclass
+class ImuFusionConfig:
+    """Noise model of ``ImuLegFilter`` (standard deviations; ``enabled`` switches the fusion on)."""
+
+    enabled: bool = False  # (the walking controller turns it on: ``WalkingConfig.odom_imu``)
+    acc_noise: float = 0.02  # accelerometer white noise and unmodelled vibration [m/s^2 per sqrt(Hz)]
+    acc_bias_walk: float = 0.002  # random walk of the accelerometer bias [m/s^2 per sqrt(s)]
+    acc_bias_prior: float = 0.1  # bias at start [m/s^2] (estimated while the robot stands)
+    contact_walk: float = 0.002  # random walk of an anchored contact point [m per sqrt(s)]
+    kinematics_noise: float = 0.0005  # the contact point relative to the IMU from the encoders [m]
+    # chi^2 of a contact's innovation (3 dof) above which it is taken to slip. Low on purpose: the walking stance
+    # foot creeps (~1 cm in 0.1 s), which a 99.9 % gate (16.3) only half catches (3 s at 0.3 m/s: 17 mm off
+    # against 8 mm with 4); a false alarm costs little, the prior widens by the (small) innovation only
+    slip_gate: float = 4.0
+    floor_noise: float = 0.002  # an anchored contact point's height above the floor plane [m]
+
+    def validate(self, path: str) -> None:
+        from g1_stack.config import ConfigError
+
+        for k in ("acc_noise", "acc_bias_walk", "acc_bias_prior", "contact_walk", "kinematics_noise", "floor_noise",
+                  "slip_gate"):
+            if not getattr(self, k) > 0:
+                raise ConfigError(f"{path}.{k}: must be > 0, got {getattr(self, k)}")
+
+
+class ImuLegFilter:
+    """Linear Kalman filter fusing the IMU accelerometer with leg kinematics (Bloesch et al. 2012, "State
+    estimation for legged robots"; the MIT Cheetah 3 estimator, Bledt et al. 2018, in its linear form).
+
+    State (world frame): the IMU's position p and velocity v, the anchored contact point of each sole f_l, f_r,
+    and the accelerometer bias b (IMU frame). The orientation R comes from the IMU (not estimated here), so the
+    model is linear:
+
+        predict   p += v dt + a dt^2 / 2,  v += a dt,  a = R (acc - b) + g;   f_i: random walk (slip)
+        measure   f_i - p = R r_i  (r_i: the contact point from the IMU, by the encoders),  f_i,z = floor
+
+    Leg odometry alone puts any slip of the anchored point into the base. Here a contact point that moves
+    while the accelerometer says the body did not is the contact slipping: the filter gives the motion to the
+    contact or to the base by the noise ratio (``ImuFusionConfig``). While the robot stands the bias is
+    observable and converges. The filter's horizontal position is still unobservable in the absolute sense
+    (it drifts), only more slowly.
+    """
+
+    G = np.array([0.0, 0.0, -9.81])
+
+    def __init__(self, cfg: ImuFusionConfig):
+        self.cfg = cfg
+        self.x = np.zeros(15)
+        self.P = np.eye(15) * 1e-8
+        self.on = {"left": False, "right": False}
+        self._sl = {"left": slice(6, 9), "right": slice(9, 12)}
+
+    def reset(self, p_imu: np.ndarray, contacts: dict[str, np.ndarray]) -> None:
+        """Start at rest at ``p_imu`` with the given soles anchored at their world contact points."""
+        c = self.cfg
+        self.x[:] = 0.0
+        self.x[0:3] = p_imu
+        self.P = np.eye(15) * 1e-10
+        self.P[12:15, 12:15] = np.eye(3) * c.acc_bias_prior**2
+        self.on = {s: False for s in self.on}
+        for side, f in contacts.items():
+            self.land(side, f - p_imu)
+
+    def land(self, side: str, r_world: np.ndarray) -> None:
+        """Anchor a sole whose contact point is ``r_world`` from the IMU (kinematics); it lands on the floor."""
+        i, p = self._sl[side], slice(0, 3)
+        self.x[i] = self.x[p] + r_world
+        self.P[i, :] = self.P[p, :]
+        self.P[:, i] = self.P[:, p]
+        self.P[i, i] = self.P[p, p] + np.eye(3) * self.cfg.kinematics_noise**2
+        self.on[side] = True
+
+    def lift(self, side: str) -> None:
+        self.on[side] = False
+
+    def predict(self, dt: float, R: np.ndarray, acc: np.ndarray) -> None:
+        c = self.cfg
+        x = self.x
+        a = R @ (np.asarray(acc, float) - x[12:15]) + self.G
+        x[0:3] += x[3:6] * dt + 0.5 * a * dt * dt
+        x[3:6] += a * dt
+        F = np.eye(15)
+        F[0:3, 3:6] = np.eye(3) * dt
+        F[0:3, 12:15] = -0.5 * R * dt * dt
+        F[3:6, 12:15] = -R * dt
+        Q = np.zeros(15)
+        Q[3:6] = c.acc_noise**2 * dt
+        Q[12:15] = c.acc_bias_walk**2 * dt
+        for side, on in self.on.items():
+            Q[self._sl[side]] = (c.contact_walk**2 if on else 1.0) * dt
+        self.P = F @ self.P @ F.T + np.diag(Q)
+
+    def correct(self, r_world: dict[str, np.ndarray], floor_z: float) -> None:
+        """Update with each anchored sole's contact point from the IMU, ``r_world[side]`` (world axes)."""
+        c = self.cfg
+        rows, z, h, noise = [], [], [], []
+        for side, on in self.on.items():
+            if not on:
+                continue
+            i = self._sl[side]
+            H = np.zeros((4, 15))
+            H[0:3, 0:3] = -np.eye(3)
+            H[0:3, i] = np.eye(3)
+            H[3, i.start + 2] = 1.0
+            rows.append(H)
+            z.append(np.append(r_world[side], floor_z))
+            noise += [c.kinematics_noise**2] * 3 + [c.floor_noise**2]
+        H = np.vstack(rows)
+        y = np.concatenate(z) - H @ self.x
+        S = H @ self.P @ H.T + np.diag(noise)
+        # slip: a contact point whose kinematics disagree with the body's (accelerometer-predicted) motion
+        # beyond the gate has moved; its prior is widened by the disagreement so the contact takes it
+        self.slipping = {}
+        for k, side in enumerate(s for s, on in self.on.items() if on):
+            a = slice(4 * k, 4 * k + 3)
+            d2 = float(y[a] @ np.linalg.solve(S[a, a], y[a]))
+            self.slipping[side] = d2 > c.slip_gate
+            if self.slipping[side]:
+                i = self._sl[side]
+                self.P[i, i] += np.eye(3) * float(y[a] @ y[a])
+                S = H @ self.P @ H.T + np.diag(noise)
+        K = np.linalg.solve(S, H @ self.P).T
+        self.x += K @ y
+        IKH = np.eye(15) - K @ H
+        self.P = IKH @ self.P @ IKH.T + K @ np.diag(noise) @ K.T  # Joseph form
+
+    @property
+    def position(self) -> np.ndarray:
+        return self.x[0:3]
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return self.x[3:6]
+
+    @property
+    def bias(self) -> np.ndarray:
+        return self.x[12:15]
+
+
+def _rot(quat_wxyz) -> np.ndarray:
+    return pin.Quaternion(*map(float, quat_wxyz)).toRotationMatrix()
 
 
 class LegOdometry:
@@ -49,8 +193,12 @@ class LegOdometry:
     """
 
     def __init__(self, model: pin.Model, table: JointTable,
-                 contact_point: dict[str, np.ndarray] | None = None, velocity_at_contact: bool = False):
+                 contact_point: dict[str, np.ndarray] | None = None, velocity_at_contact: bool = False,
+                 imu: ImuFusionConfig | None = None, dt_s: float = 0.002):
         self.model = model
+        self.imu = ImuLegFilter(imu) if imu is not None and imu.enabled else None
+        self.dt = dt_s
+        self._r_imu = np.array(C.IMU_POS_IN_PELVIS_M)
         self.data = model.createData()
         self.table = table
         self._sole_ids = {s: model.getFrameId(SOLE_FRAMES[s]) for s in ("left", "right")}
@@ -78,6 +226,8 @@ class LegOdometry:
         z = floor_z - min(p[2] for p in soles.values())
         self.floor_z = floor_z
         self._anchor = {s: p + np.array([x, y, z]) for s, p in soles.items()}
+        if self.imu is not None:
+            self.imu.reset(np.array([x, y, z]) + _rot(quat) @ self._r_imu, dict(self._anchor))
 
     def set_contacts(self, left: bool, right: bool) -> None:
         """Declare which soles are on the ground from now on (the contact schedule)."""
@@ -89,6 +239,10 @@ class LegOdometry:
                     raise RuntimeError("LegOdometry: a sole can only land after an update()")
                 p = self._point_world(side, self._last.q[0:3])
                 self._anchor[side] = np.array([p[0], p[1], self.floor_z])  # the sole lands on the floor
+                if self.imu is not None:
+                    self.imu.land(side, self._point_world(side, np.zeros(3)) - self._imu_world)
+            if not on and self.imu is not None:
+                self.imu.lift(side)
         if all(a is None for a in self._anchor.values()):
             raise ValueError("LegOdometry needs at least one sole in contact")
 
@@ -131,8 +285,14 @@ class LegOdometry:
             n += 1
         p_base /= n
         v_base_world /= n
+        R = _rot(quat)
+        self._imu_world = R @ self._r_imu  # the IMU from the base origin, world axes
+        if self.imu is not None:
+            self.imu.predict(self.dt, R, state.imu_state.accelerometer)
+            self.imu.correct({s: self._point_world(s, np.zeros(3)) - self._imu_world
+                              for s, a in self._anchor.items() if a is not None}, self.floor_z)
+            p_base = self.imu.position - self._imu_world
         q[0:3] = p_base
-        R = pin.Quaternion(quat[0], quat[1], quat[2], quat[3]).toRotationMatrix()
         v[0:3] = R.T @ v_base_world
         self._last = BaseEstimate(q, v, q_m, dq_m)
         return self._last

@@ -283,11 +283,28 @@ class ApproachConfig:
 
 
 @dataclass
+class SimSensors:
+    """Errors of the simulated accelerometer (MuJoCo's is ideal), in the IMU frame."""
+
+    acc_bias_mps2: list = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    acc_noise_mps2: float = 0.0  # white noise, standard deviation per 2 ms sample
+    seed: int = 0
+
+    def validate(self, path: str) -> None:
+        b = self.acc_bias_mps2
+        if not (isinstance(b, (list, tuple)) and len(b) == 3 and all(isinstance(v, (int, float)) for v in b)):
+            raise ConfigError(f"{path}.acc_bias_mps2: need 3 numbers [x, y, z], got {b!r}")
+        if not self.acc_noise_mps2 >= 0:
+            raise ConfigError(f"{path}.acc_noise_mps2: must be >= 0, got {self.acc_noise_mps2}")
+
+
+@dataclass
 class WalkSim:
     stand_before_s: float = 1.0  # standing before the first command
     stand_after_s: float = 2.0  # standing after the last command (metrics include it)
     control_dt_s: float = 0.002
     metrics_dt_s: float = 0.02
+    sensors: SimSensors = field(default_factory=SimSensors)
 
 
 @dataclass

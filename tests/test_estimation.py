@@ -48,3 +48,75 @@ def test_no_sole_in_contact_is_an_error(flat_world, pin_model):
     odo.update(robot.read())
     with pytest.raises(ValueError, match="at least one sole"):
         odo.set_contacts(False, False)
+
+
+def test_imu_site_offset_matches_the_mujoco_model(flat_world):
+    """``C.IMU_POS_IN_PELVIS_M`` (the accelerometer's place, used by the fused odometry) against the model."""
+    from models.g1 import constants as C
+
+    m = flat_world.model
+    site = m.site(C.IMU_SITE)
+    assert m.site_bodyid[site.id] == m.body(C.BASE_BODY).id
+    np.testing.assert_allclose(m.site_pos[site.id], C.IMU_POS_IN_PELVIS_M, atol=1e-9)
+
+
+def _filter(**kw):
+    from control.estimation import ImuFusionConfig, ImuLegFilter
+
+    f = ImuLegFilter(ImuFusionConfig(enabled=True, **kw))
+    f.reset(np.array([0.0, 0.0, 0.7]), {"left": np.array([0.0, 0.1, 0.0])})
+    return f
+
+
+def test_imu_filter_gives_a_sliding_contact_its_slide():
+    """A still body (the accelerometer reads gravity only) whose one anchored contact slides 10 mm in 20 ms: leg
+    odometry alone would move the body back by the whole 10 mm; the filter moves the contact instead (the body
+    within 2 mm of where it was), and flags the slip."""
+    f = _filter(acc_noise=0.02, slip_gate=4.0)
+    R, acc, r = np.eye(3), np.array([0.0, 0.0, 9.81]), np.array([0.0, 0.1, -0.7])
+    for _ in range(1500):  # 3 s standing: the bias converges
+        f.predict(0.002, R, acc)
+        f.correct({"left": r}, 0.0)
+    assert not f.slipping["left"]
+    p0, c0 = f.position.copy(), f.x[6:9].copy()
+    flagged = False
+    for _ in range(10):
+        r = r + np.array([0.001, 0.0, 0.0])
+        f.predict(0.002, R, acc)
+        f.correct({"left": r}, 0.0)
+        flagged |= f.slipping["left"]
+    assert flagged
+    assert np.linalg.norm(f.position - p0) < 0.002, f.position - p0
+    assert np.linalg.norm(f.x[6:9] - c0 - [0.01, 0, 0]) < 0.002
+
+
+def test_imu_filter_estimates_the_accelerometer_bias_while_standing(flat_world, pin_model):
+    """The simulator's accelerometer given a bias (IMU frame): the fused odometry of a standing robot estimates it
+    within 0.01 m/s^2 in 3 s and holds the base within 3 mm of the truth, where integrating the biased
+    accelerometer alone would be 0.5 * 0.05 * 3^2 = 0.22 m off."""
+    from control.estimation import ImuFusionConfig
+    from control.reach import ReachController
+
+    bias = np.array([0.05, -0.04, 0.03])
+    robot = MujocoRobot(flat_world, acc_bias_mps2=bias, acc_noise_mps2=0.01, noise_seed=3)
+    ctrl = ReachController(pin_model, flat_world.joints, flat_world.model, [], 0.002)
+    ctrl.reset(robot.read(), (0.0, 0.0, 0.0))
+    odo = LegOdometry(pin_model, flat_world.joints, imu=ImuFusionConfig(enabled=True))
+    odo.reset(robot.read(), (0.0, 0.0, 0.0))
+    worst = 0.0
+    for k in range(1500):
+        robot.write(ctrl.step(robot.read(), robot.time_s))
+        robot.advance(0.002)
+        est = odo.update(robot.read())
+        if k >= 50:
+            worst = max(worst, float(np.linalg.norm(est.q[:3] - robot.data.qpos[:3])))
+    assert np.abs(odo.imu.bias - bias).max() < 0.01, odo.imu.bias
+    assert worst < 0.003, worst
+
+
+def test_imu_fusion_config_errors_name_the_field():
+    from control.estimation import ImuFusionConfig
+    from g1_stack.config import ConfigError
+
+    with pytest.raises(ConfigError, match="contact_walk"):
+        ImuFusionConfig(contact_walk=0.0).validate("walking.odom_imu")

@@ -235,10 +235,11 @@ def test_walks_forward_at_the_commanded_speed_and_stops(flat_world):
 
 
 def test_leg_odometry_drift_while_walking_forward(flat_world):
-    """The controller's leg odometry (LowState + its contact schedule) against ground truth over
-    3 s of a 0.3 m/s command (0.54 m, 5 steps): the stance foot yaws ~0.2 rad per step about its
-    front inner contact, and anchoring the sole centre (``odom_contact_point_m=(0, 0)``, the old
-    estimator) drifted 0.025 m here (~5 mm per step); anchoring that contact, 0.0045 m."""
+    """The controller's odometry (LowState + its contact schedule) against ground truth over 3 s of a 0.3 m/s
+    command (0.54 m, 5 steps). The stance foot yaws ~0.2 rad per step about its front inner contact (anchored,
+    ``odom_contact_point_m``) and, with the DCM error in the sole's frame, creeps ~1 cm forward per step: leg
+    kinematics alone (``odom_imu.enabled=false``) were 0.027 m off here, fused with the accelerometer 0.0065 m.
+    (Anchoring the sole centre, in the plan-frame walker, drifted 0.025 m; that contact, 0.0045 m.)"""
     _, ctrl, mon, _, log = _walk(flat_world, (0.3, 0.0, 0.0), 3.0, after_s=0.0)
     assert not mon.fell and ctrl.steps >= 5
     err = np.linalg.norm(log[:, 4:6] - log[:, 1:3], axis=1)

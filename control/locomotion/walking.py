@@ -2,7 +2,8 @@
 
 Per control tick (no simulator ground truth anywhere):
 
-1. leg odometry (IMU + encoders + this controller's contact schedule) -> base state, CoM, DCM;
+1. leg odometry (IMU + encoders + this controller's contact schedule), its position fused with the accelerometer
+   (``control.estimation.ImuLegFilter``, slipping stance feet) -> base state, CoM, DCM;
 2. gait schedule (``gait``): footsteps from the velocity command, phases stand/ds/ss, and the
    ZMP reference over the next 1.6 s;
 3. LIPM preview control (``preview``) -> the CoM reference (every 10 ms, interpolated);
@@ -29,7 +30,7 @@ from models.g1 import constants as C
 from models.g1.joint_table import JointTable
 
 from ..balance import GRAVITY, contact_torques
-from ..estimation import LegOdometry
+from ..estimation import ImuFusionConfig, LegOdometry
 from ..ik.walking_ik import WalkingIK, WalkingIkConfig
 from ..kinematics import SOLE_FRAMES, pin_to_mj_qpos
 from . import gait as G
@@ -74,9 +75,9 @@ class WalkingConfig:
     swing_tilt_comp: bool = True  # swing hip counter-rotates the measured pelvis tilt (foot stays level)
     # compare the measured DCM with the reference in the stance sole's own frame (its measured yaw against the
     # planned one), and turn the planned CoP with it, so a robot turned about its stance sole by slip has no DCM
-    # error from the turn alone. Opt-in: more random sequences pass (19/30 against 14/30) and the slip drops, but
-    # the leg odometry drifts more (control/locomotion/README.md)
-    dcm_sole_frame: bool = False
+    # error from the turn alone: walk_random 36/50 against 27/50 in the plan's axes (False). Its stance feet
+    # creep forward ~1 cm per step, which kinematic odometry cannot see; ``odom_imu`` does
+    dcm_sole_frame: bool = True
     k_step: float = 0.0  # (off: hurt the 0.3 m/s pushes in closed loop) swing target offset = k_step * (DCM error predicted at touchdown) [m/m]
     step_adjust_deadband_m: float = 0.03  # predicted errors below this do not move the foot (walking's own ripple)
     step_adjust_growth: bool = False  # legacy rule: scale the DCM error by exp(omega t_left) with the CoP held
@@ -90,6 +91,10 @@ class WalkingConfig:
     # foot yaws every step (measured, see README); (0, 0)
     # anchors the sole centre
     odom_contact_point_m: tuple = (0.085, 0.03)
+    # the base position from the accelerometer fused with the leg kinematics (``control.estimation.ImuLegFilter``)
+    # instead of the kinematics alone (``odom_imu.enabled=false``); the controller's base velocity stays the
+    # kinematic one either way
+    odom_imu: ImuFusionConfig = field(default_factory=lambda: ImuFusionConfig(enabled=True))
     leg_kp: tuple = (200.0, 200.0, 100.0, 250.0, 80.0, 60.0)  # hip p/r/y, knee, ankle p/r
     leg_kd: tuple = (15.0, 15.0, 5.0, 8.0, 2.0, 1.5)
     gait: G.GaitParams = field(default_factory=G.GaitParams)
@@ -115,7 +120,8 @@ class WalkingController:
         self.table = table
         self.dt = control_dt_s
         cx, cy = cfg.odom_contact_point_m
-        self.odometry = LegOdometry(pin_model, table, {"left": (cx, -cy, 0.0), "right": (cx, cy, 0.0)})
+        self.odometry = LegOdometry(pin_model, table, {"left": (cx, -cy, 0.0), "right": (cx, cy, 0.0)},
+                                    imu=cfg.odom_imu, dt_s=control_dt_s)
         self.ik_model = ik_model if ik_model is not None else build_ik_model()
         self.ik = WalkingIK(self.ik_model, cfg.ik)
         self.mass = float(pin.computeTotalMass(pin_model))

@@ -25,12 +25,15 @@ class RobotOptions:
             raise ValueError(f"--robot {self.backend!r}: allowed {', '.join(BACKENDS)}")
 
 
-def make_robot(world, opts: RobotOptions | None = None, safety: SafetyConfig | None = None):
-    """The robot for ``world``: ``MujocoRobot`` or ``DdsRobot``, wrapped in ``SafetyLayer``."""
+def make_robot(world, opts: RobotOptions | None = None, safety: SafetyConfig | None = None, sim_sensors=None):
+    """The robot for ``world``: ``MujocoRobot`` or ``DdsRobot``, wrapped in ``SafetyLayer``. ``sim_sensors``
+    (``g1_stack.scenario.SimSensors``): the simulated accelerometer's errors (sim only)."""
     opts = opts or RobotOptions()
     if opts.backend == "sim":
         from .mujoco_backend import MujocoRobot
-        robot = MujocoRobot(world)
+        ss = sim_sensors
+        robot = MujocoRobot(world) if ss is None else MujocoRobot(
+            world, acc_bias_mps2=ss.acc_bias_mps2, acc_noise_mps2=ss.acc_noise_mps2, noise_seed=ss.seed)
     else:
         from ..bridge.dds_robot import DdsRobot
         robot = DdsRobot(opts.domain, opts.iface, arm_sdk=opts.arm_sdk, world=world, dry_run=opts.dry_run)

@@ -7,6 +7,9 @@ It reproduces the G1's motor drivers: at every 2 ms physics step each enabled mo
 from the latest LowCmd, with q and dq read from the joint itself. A LowCmd holding NaN/Inf
 or negative gains is rejected whole (counted in ``rejected_cmds``); the drivers keep the
 previous command, so bad input never reaches the physics.
+
+MuJoCo's accelerometer is ideal; ``acc_bias_mps2`` and ``acc_noise_mps2`` give it a constant bias and white noise
+(per sample, seeded) for checking estimators that use it against a MEMS-like sensor.
 """
 
 from __future__ import annotations
@@ -36,8 +39,12 @@ class MujocoRobot:
 
     physics_dt_s = 0.002
 
-    def __init__(self, world: World, mode_machine: int = C.MODE_MACHINE_G1_29DOF):
+    def __init__(self, world: World, mode_machine: int = C.MODE_MACHINE_G1_29DOF,
+                 acc_bias_mps2=(0.0, 0.0, 0.0), acc_noise_mps2: float = 0.0, noise_seed: int = 0):
         self.world = world
+        self.acc_bias = np.asarray(acc_bias_mps2, float).reshape(3)
+        self.acc_noise = float(acc_noise_mps2)
+        self._rng = np.random.default_rng(noise_seed)
         self.model = world.model
         if abs(self.model.opt.timestep - self.physics_dt_s) > 1e-12:
             raise ValueError(f"physics timestep must be {self.physics_dt_s} s, model has {self.model.opt.timestep}")
@@ -125,7 +132,9 @@ class MujocoRobot:
         a, n = self._sens["gyro"]
         imu.gyroscope[:] = d.sensordata[a:a + n]
         a, n = self._sens["acc"]
-        imu.accelerometer[:] = d.sensordata[a:a + n]
+        imu.accelerometer[:] = d.sensordata[a:a + n] + self.acc_bias
+        if self.acc_noise > 0:
+            imu.accelerometer[:] += self._rng.normal(0.0, self.acc_noise, 3)
         w, x, y, z = imu.quaternion.astype(float)
         imu.rpy[:] = pin.rpy.matrixToRpy(pin.Quaternion(w, x, y, z).toRotationMatrix())
         return st

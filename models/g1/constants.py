@@ -102,6 +102,7 @@ FLOATING_BASE_JOINT = "floating_base_joint"
 BASE_BODY = "pelvis"
 TORSO_BODY = "torso_link"
 IMU_SITE = "imu_in_pelvis"  # LowState.imu_state is the pelvis IMU on the G1
+IMU_POS_IN_PELVIS_M = (0.04525, 0.0, -0.08339)  # that site in the pelvis frame (g1.xml; checked in tests)
 FOOT_SITES = {"left": "left_foot", "right": "right_foot"}  # ankle roll link origins
 FOOT_BODIES = {"left": "left_ankle_roll_link", "right": "right_ankle_roll_link"}
 HAND_BODIES = {"left": "left_wrist_yaw_link", "right": "right_wrist_yaw_link"}
