@@ -1,5 +1,6 @@
 """Base state estimation from LowState only: IMU orientation and gyro, joint encoders, and
-leg odometry under the standing contact assumption (both soles flat and not slipping).
+leg odometry under the contact schedule's assumption (the soles in contact do not slip), optionally
+fused with the IMU's accelerometer (``ImuLegFilter``), which catches the soles that do slip.
 
 The estimator is initialised with the robot's known start pose on a flat floor (as an
 operator places a real robot); after that it never reads simulator ground truth.
@@ -185,6 +186,11 @@ class LegOdometry:
     ankle strategy puts the centre of pressure), and anchoring the sole centre turns every such
     rotation into a base translation (see control/locomotion/README.md). The measured foot
     orientation (IMU + encoders) then accounts for the rotation about the anchored point.
+
+    With ``imu`` (an enabled ``ImuFusionConfig``) the base *position* comes from ``ImuLegFilter`` instead: the
+    same anchored points, measured by the same kinematics, fused with the accelerometer (``dt_s``: the update
+    period), so an anchored point that slides moves in the estimate instead of the base. The velocity stays the
+    kinematic one below.
 
     The base velocity is that of the sole centre's contact unless ``velocity_at_contact`` (the
     anchored point's): the walking controller's DCM feedback was tuned on the former, and with

@@ -3,6 +3,7 @@ included), with a per-step printout of the controller's diagnostics (ground trut
 
 usage: python scripts/walk_exp.py --seq "0.3,0,0,4;0,0.2,0,4" --push "6,0,0.3" [--set walking.k_step=1]
        python scripts/walk_exp.py --yaml scenarios/walk_velocity.yaml [--quiet]
+       python scripts/walk_exp.py --yaml scenarios/walk_random.yaml --seed 16
 """
 import argparse
 import json
@@ -21,6 +22,7 @@ ap.add_argument("--push", action="append", default=[])
 ap.add_argument("--yaml", default="")
 ap.add_argument("--set", action="append", default=[])
 ap.add_argument("--quiet", action="store_true")
+ap.add_argument("--seed", type=int, default=0, help="scene seed (and the drawn sequence of a random_commands file)")
 ap.add_argument("--tail", type=float, default=3.0, help="print the steps this long before a fall")
 a = ap.parse_args()
 
@@ -59,7 +61,7 @@ def step(self, st, t):
 
 
 W.WalkingController.step = step
-m = run_walk(scn, 0, Path("/tmp/walk_exp"))
+m = run_walk(scn, a.seed, Path("/tmp/walk_exp"))
 from g1_stack.tasks.walk import _tracking
 tr = np.load("/tmp/walk_exp/trace.npz")
 T, V, CM = tr["t"], tr["v"], tr["cmd"]

@@ -113,10 +113,3 @@ def test_imu_filter_estimates_the_accelerometer_bias_while_standing(flat_world, 
     assert np.abs(odo.imu.bias - bias).max() < 0.01, odo.imu.bias
     assert worst < 0.003, worst
 
-
-def test_imu_fusion_config_errors_name_the_field():
-    from control.estimation import ImuFusionConfig
-    from g1_stack.config import ConfigError
-
-    with pytest.raises(ConfigError, match="contact_walk"):
-        ImuFusionConfig(contact_walk=0.0).validate("walking.odom_imu")

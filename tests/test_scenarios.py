@@ -58,6 +58,9 @@ BAD = [
     ("task: walk_then_reach\nscene: {kind: table}\napproach: {diverge_m: 0}\n",
      "approach: diverge_m must be > 0 and max_stance_error_m >= 0"),
     ("task: goal_nav\nnav: {depth: {dropout: 1.5}}\n", "nav.depth: sigma_at_1m_m must be >= 0 and dropout in [0, 1)"),
+    ("task: walk\nwalk_sim: {sensors: {acc_bias_mps2: [0.1, 0.2]}}\n",
+     "walk_sim.sensors.acc_bias_mps2: need 3 numbers [x, y, z], got [0.1, 0.2]"),
+    ("task: walk\nwalking: {odom_imu: {slip_gate: 0}}\n", "walking.odom_imu.slip_gate: must be > 0, got 0"),
     ("- just\n- a list\n", "a scenario file is a mapping"),
     ("task: [unclosed\n", "not valid YAML"),
 ]
