@@ -62,14 +62,15 @@ class ImuLegFilter:
     and the accelerometer bias b (IMU frame). The orientation R comes from the IMU (not estimated here), so the
     model is linear:
 
-        predict   p += v dt + a dt^2 / 2,  v += a dt,  a = R (acc - b) + g;   f_i: random walk (slip)
+        predict   p += v dt + a dt^2 / 2,  v += a dt,  a = R (acc - b) + g;   f_i: a slow random walk
         measure   f_i - p = R r_i  (r_i: the contact point from the IMU, by the encoders),  f_i,z = floor
 
-    Leg odometry alone puts any slip of the anchored point into the base. Here a contact point that moves
-    while the accelerometer says the body did not is the contact slipping: the filter gives the motion to the
-    contact or to the base by the noise ratio (``ImuFusionConfig``). While the robot stands the bias is
-    observable and converges. The filter's horizontal position is still unobservable in the absolute sense
-    (it drifts), only more slowly.
+    Leg odometry alone puts any slip of the anchored point into the base. Here a contact point whose
+    measurement disagrees with the accelerometer's prediction beyond a chi^2 gate (``slip_gate``) is taken to
+    slip: its prior is widened by the disagreement, so the point takes the motion and the base keeps what the
+    accelerometer says (``slipping`` flags it per tick). While the robot stands the bias is observable and
+    converges. The horizontal position is still unobservable in the absolute sense (it drifts), only more
+    slowly.
     """
 
     G = np.array([0.0, 0.0, -9.81])
@@ -79,6 +80,7 @@ class ImuLegFilter:
         self.x = np.zeros(15)
         self.P = np.eye(15) * 1e-8
         self.on = {"left": False, "right": False}
+        self.slipping = {"left": False, "right": False}
         self._sl = {"left": slice(6, 9), "right": slice(9, 12)}
 
     def reset(self, p_imu: np.ndarray, contacts: dict[str, np.ndarray]) -> None:
@@ -124,7 +126,7 @@ class ImuLegFilter:
     def correct(self, r_world: dict[str, np.ndarray], floor_z: float) -> None:
         """Update with each anchored sole's contact point from the IMU, ``r_world[side]`` (world axes)."""
         c = self.cfg
-        rows, z, h, noise = [], [], [], []
+        rows, z, noise = [], [], []
         for side, on in self.on.items():
             if not on:
                 continue
@@ -141,7 +143,7 @@ class ImuLegFilter:
         S = H @ self.P @ H.T + np.diag(noise)
         # slip: a contact point whose kinematics disagree with the body's (accelerometer-predicted) motion
         # beyond the gate has moved; its prior is widened by the disagreement so the contact takes it
-        self.slipping = {}
+        self.slipping = {"left": False, "right": False}
         for k, side in enumerate(s for s, on in self.on.items() if on):
             a = slice(4 * k, 4 * k + 3)
             d2 = float(y[a] @ np.linalg.solve(S[a, a], y[a]))
