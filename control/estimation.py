@@ -33,7 +33,7 @@ class BaseEstimate:
 class ImuFusionConfig:
     """Noise model of ``ImuLegFilter`` (standard deviations; ``enabled`` switches the fusion on)."""
 
-    enabled: bool = False  # (the walking controller turns it on: ``WalkingConfig.odom_imu``)
+    enabled: bool = True
     acc_noise: float = 0.02  # accelerometer white noise and unmodelled vibration [m/s^2 per sqrt(Hz)]
     acc_bias_walk: float = 0.002  # random walk of the accelerometer bias [m/s^2 per sqrt(s)]
     acc_bias_prior: float = 0.1  # bias at start [m/s^2] (estimated while the robot stands)

@@ -84,6 +84,15 @@ def test_overrides_apply_and_are_validated():
         load_scenario(path, ["ik.nope=1"])
 
 
+def test_overriding_one_odometry_fusion_field_keeps_the_others_default():
+    """``--set walking.odom_imu.slip_gate=9`` builds the nested config from that one field: the fusion must stay on
+    (it did not while ``enabled`` defaulted off in the class and on only in the walker's factory)."""
+    path = Path(__file__).resolve().parents[1] / "scenarios" / "walk_velocity.yaml"
+    s = load_scenario(path, ["walking.odom_imu.slip_gate=9"])
+    assert s.walking.odom_imu.enabled and s.walking.odom_imu.slip_gate == 9.0
+    assert load_scenario(path).walking.odom_imu.enabled
+
+
 @pytest.mark.parametrize("kind", ["flat", "table", "room"])
 def test_scenes_are_reproducible_from_seed(kind):
     from g1_stack.sim.scene import GENERATORS

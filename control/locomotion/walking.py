@@ -94,7 +94,7 @@ class WalkingConfig:
     # the base position from the accelerometer fused with the leg kinematics (``control.estimation.ImuLegFilter``)
     # instead of the kinematics alone (``odom_imu.enabled=false``); the controller's base velocity stays the
     # kinematic one either way
-    odom_imu: ImuFusionConfig = field(default_factory=lambda: ImuFusionConfig(enabled=True))
+    odom_imu: ImuFusionConfig = field(default_factory=ImuFusionConfig)
     leg_kp: tuple = (200.0, 200.0, 100.0, 250.0, 80.0, 60.0)  # hip p/r/y, knee, ankle p/r
     leg_kd: tuple = (15.0, 15.0, 5.0, 8.0, 2.0, 1.5)
     gait: G.GaitParams = field(default_factory=G.GaitParams)
