@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from g1_stack.config import ConfigError
 from models.g1 import constants as C
 from models.g1.joint_table import JointTable
 
@@ -46,8 +47,6 @@ class ImuFusionConfig:
     floor_noise: float = 0.002  # an anchored contact point's height above the floor plane [m]
 
     def validate(self, path: str) -> None:
-        from g1_stack.config import ConfigError
-
         for k in ("acc_noise", "acc_bias_walk", "acc_bias_prior", "contact_walk", "kinematics_noise", "floor_noise",
                   "slip_gate"):
             if not getattr(self, k) > 0:
@@ -143,15 +142,16 @@ class ImuLegFilter:
         S = H @ self.P @ H.T + np.diag(noise)
         # slip: a contact point whose kinematics disagree with the body's (accelerometer-predicted) motion
         # beyond the gate has moved; its prior is widened by the disagreement so the contact takes it
+        # (a contact's block of S does not depend on the other contact's prior, so one S serves every gate)
         self.slipping = {"left": False, "right": False}
         for k, side in enumerate(s for s, on in self.on.items() if on):
             a = slice(4 * k, 4 * k + 3)
-            d2 = float(y[a] @ np.linalg.solve(S[a, a], y[a]))
-            self.slipping[side] = d2 > c.slip_gate
+            self.slipping[side] = float(y[a] @ np.linalg.solve(S[a, a], y[a])) > c.slip_gate
             if self.slipping[side]:
                 i = self._sl[side]
                 self.P[i, i] += np.eye(3) * float(y[a] @ y[a])
-                S = H @ self.P @ H.T + np.diag(noise)
+        if any(self.slipping.values()):
+            S = H @ self.P @ H.T + np.diag(noise)
         K = np.linalg.solve(S, H @ self.P).T
         self.x += K @ y
         IKH = np.eye(15) - K @ H
@@ -242,6 +242,8 @@ class LegOdometry:
         for side, on in (("left", left), ("right", right)):
             if not on:
                 self._anchor[side] = None
+                if self.imu is not None:
+                    self.imu.lift(side)
             elif self._anchor[side] is None:
                 if self._last is None:
                     raise RuntimeError("LegOdometry: a sole can only land after an update()")
@@ -249,8 +251,6 @@ class LegOdometry:
                 self._anchor[side] = np.array([p[0], p[1], self.floor_z])  # the sole lands on the floor
                 if self.imu is not None:
                     self.imu.land(side, self._point_world(side, np.zeros(3)) - self._imu_world)
-            if not on and self.imu is not None:
-                self.imu.lift(side)
         if all(a is None for a in self._anchor.values()):
             raise ValueError("LegOdometry needs at least one sole in contact")
 
@@ -281,24 +281,23 @@ class LegOdometry:
         pin.updateFramePlacements(m, d)
         p_base = np.zeros(3)
         v_base_world = np.zeros(3)
-        n = 0
+        points = {}  # each anchored point from the base origin, world axes
         for side, f in self._sole_ids.items():
             anchor = self._anchor[side]
             if anchor is None:
                 continue
             r = d.oMf[f].rotation @ self.contact_point[side]
-            p_base += anchor - (d.oMf[f].translation + r)
+            points[side] = d.oMf[f].translation + r
+            p_base += anchor - points[side]
             vf = pin.getFrameVelocity(m, d, f, pin.LOCAL_WORLD_ALIGNED)
             v_base_world -= vf.linear + (np.cross(vf.angular, r) if self.velocity_at_contact else 0.0)
-            n += 1
-        p_base /= n
-        v_base_world /= n
+        p_base /= len(points)
+        v_base_world /= len(points)
         R = _rot(quat)
         self._imu_world = R @ self._r_imu  # the IMU from the base origin, world axes
         if self.imu is not None:
             self.imu.predict(self.dt, R, state.imu_state.accelerometer)
-            self.imu.correct({s: self._point_world(s, np.zeros(3)) - self._imu_world
-                              for s, a in self._anchor.items() if a is not None}, self.floor_z)
+            self.imu.correct({s: pt - self._imu_world for s, pt in points.items()}, self.floor_z)
             p_base = self.imu.position - self._imu_world
         q[0:3] = p_base
         v[0:3] = R.T @ v_base_world

@@ -172,7 +172,8 @@ def _run(scn: Scenario, seed: int, out_dir: Path | None, video: bool, path_mode:
         scn = dataclasses.replace(scn, commands=commands, pushes=push_list)
     scene = generate_scene(scn.scene.kind, scn.scene.params_obj, seed)
     world = build_world(scene)
-    robot = make_robot(world, robot_opts, scn.safety, sim_sensors=dataclasses.replace(ws.sensors, seed=ws.sensors.seed + seed))
+    sensors = dataclasses.replace(ws.sensors, seed=ws.sensors.seed + seed)  # each run its own noise
+    robot = make_robot(world, robot_opts, scn.safety, sim_sensors=sensors)
     ctrl = WalkingController(build_pin_model(), world.joints, ws.control_dt_s, scn.walking)
     limiter = CommandLimiter(ws.control_dt_s, scn.command_limits)
     contacts = ContactMonitor(world)
