@@ -3,6 +3,7 @@ name the field path and what is allowed. No code is ever executed from a config 
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import typing
 from typing import Any
@@ -18,11 +19,11 @@ def _type_name(tp) -> str:
     return getattr(tp, "__name__", str(tp)).replace("typing.", "")
 
 
-def _coerce(value: Any, tp, path: str):
+def _coerce(value: Any, tp, path: str, base=None):
     origin = typing.get_origin(tp)
     args = typing.get_args(tp)
     if dataclasses.is_dataclass(tp):
-        return from_dict(tp, value, path)
+        return from_dict(tp, value, path, base if isinstance(base, tp) else None)
     if origin is typing.Union or origin is getattr(__import__("types"), "UnionType", None):
         if value is None and type(None) in args:
             return None
@@ -72,8 +73,22 @@ def _coerce(value: Any, tp, path: str):
     return value
 
 
-def from_dict(cls, data: Any, path: str):
-    """Build dataclass ``cls`` from ``data`` (a mapping), checking every field."""
+def _field_default(f: dataclasses.Field):
+    """A field's default value (a fresh one from its factory), or None where it has none."""
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    return None
+
+
+def from_dict(cls, data: Any, path: str, base=None):
+    """Build dataclass ``cls`` from ``data`` (a mapping), checking every field.
+
+    Fields that ``data`` leaves out keep ``base``'s values (an instance of ``cls``), or else the class defaults. A
+    nested dataclass given in part starts from its field's own default, so ``{"safety": {"max_kp": 300}}`` keeps
+    what the outer class's factory set in ``safety`` (e.g. ``gain_ramp_s=0``) instead of the inner class's
+    defaults."""
     if data is None:
         data = {}
     if not isinstance(data, dict):
@@ -86,7 +101,13 @@ def from_dict(cls, data: Any, path: str):
     kwargs = {}
     for f in dataclasses.fields(cls):
         if f.name in data:
-            kwargs[f.name] = _coerce(data[f.name], hints[f.name], f"{path}.{f.name}" if path else f.name)
+            tp = hints[f.name]
+            sub_base = None
+            if dataclasses.is_dataclass(tp) and isinstance(data[f.name], dict):
+                sub_base = getattr(base, f.name) if base is not None else _field_default(f)
+            kwargs[f.name] = _coerce(data[f.name], tp, f"{path}.{f.name}" if path else f.name, sub_base)
+        elif base is not None:
+            kwargs[f.name] = copy.deepcopy(getattr(base, f.name))
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             raise ConfigError(f"{path}: missing required field {f.name!r}")
     obj = cls(**kwargs)

@@ -93,6 +93,43 @@ def test_overriding_one_odometry_fusion_field_keeps_the_others_default():
     assert load_scenario(path).walking.odom_imu.enabled
 
 
+def test_a_nested_config_given_in_part_keeps_its_factory_defaults():
+    """The scenario's factory sets ``safety.gain_ramp_s=0`` (the class default is 1 s) and ``nav.final_move``'s
+    speed and turn; a file or ``--set`` that gives one other field of them must keep those, at any depth."""
+    from dataclasses import dataclass, field
+
+    from g1_stack.config import from_dict
+    from g1_stack.robot.safety import SafetyConfig
+    from g1_stack.scenario import Scenario
+
+    plain = from_dict(Scenario, {"task": "walk"}, "")
+    part = from_dict(Scenario, {"task": "walk", "safety": {"max_kp": 300}, "nav": {"final_move": {"pos_tolerance_m": 0.05}}}, "")
+    assert SafetyConfig().gain_ramp_s == 1.0 and plain.safety.gain_ramp_s == 0.0
+    assert part.safety.gain_ramp_s == 0.0 and part.safety.max_kp == 300.0
+    for k in ("max_speed_m_s", "turn_first_rad"):
+        assert getattr(part.nav.final_move, k) == getattr(plain.nav.final_move, k)
+    assert part.nav.final_move.pos_tolerance_m == 0.05
+
+    @dataclass
+    class Inner:
+        a: float = 1.0
+        b: float = 2.0
+
+    @dataclass
+    class Mid:
+        inner: Inner = field(default_factory=lambda: Inner(a=10.0))
+        c: float = 3.0
+
+    @dataclass
+    class Outer:
+        mid: Mid = field(default_factory=lambda: Mid(inner=Inner(a=20.0, b=30.0), c=40.0))
+
+    o = from_dict(Outer, {"mid": {"inner": {"b": 5}}}, "")
+    assert (o.mid.inner.a, o.mid.inner.b, o.mid.c) == (20.0, 5.0, 40.0)
+    assert from_dict(Outer, {}, "").mid.inner.a == 20.0
+    assert from_dict(Mid, {"inner": {"b": 5}}, "").inner.a == 10.0
+
+
 @pytest.mark.parametrize("kind", ["flat", "table", "room"])
 def test_scenes_are_reproducible_from_seed(kind):
     from g1_stack.sim.scene import GENERATORS
