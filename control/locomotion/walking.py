@@ -25,6 +25,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
+from g1_stack.config import ConfigError
 from g1_stack.robot.messages import MOTOR_MODE_ENABLED, LowCmd, LowState
 from models.g1 import constants as C
 from models.g1.joint_table import JointTable
@@ -65,6 +66,8 @@ class WalkingConfig:
     preview_horizon_s: float = 1.6
     preview_r: float = 1e-6
     k_cop: float = 2.5  # CoP offset = k_cop * (DCM error) [m/m]
+    cop_margin_x_m: float = 0.015  # the commanded CoP stays this far inside the sole's support patch, along it
+    cop_margin_y_m: float = 0.01  # ... and across it
     dcm_filter_hz: float = 20.0  # first-order low-pass on the measured CoM velocity
     torso_kp: float = 300.0  # stance-hip torque per rad of pelvis roll/pitch error [N m/rad]
     torso_kd: float = 30.0  # ... per rad/s of pelvis angular rate (IMU gyro) [N m s/rad]
@@ -99,6 +102,13 @@ class WalkingConfig:
     leg_kd: tuple = (15.0, 15.0, 5.0, 8.0, 2.0, 1.5)
     gait: G.GaitParams = field(default_factory=G.GaitParams)
     ik: WalkingIkConfig = field(default_factory=WalkingIkConfig)
+
+    def validate(self, path: str) -> None:
+        for k, half in (("cop_margin_x_m", 0.5 * (C.SOLE_X_RANGE_M[1] - C.SOLE_X_RANGE_M[0])),
+                        ("cop_margin_y_m", C.SOLE_Y_HALF_M)):
+            v = getattr(self, k)
+            if not 0.0 <= v < half:
+                raise ConfigError(f"{path}.{k}: must be in [0, {half:g}) (the sole's support patch half size), got {v}")
 
 
 def _yaw(R: np.ndarray) -> float:
@@ -372,7 +382,8 @@ class WalkingController:
         e = np.asarray(e_xi_prev, float)
         if cfg.step_adjust_predict:
             el = R.T @ e
-            half = np.array([0.5 * (C.SOLE_X_RANGE_M[1] - C.SOLE_X_RANGE_M[0]) - 0.015, C.SOLE_Y_HALF_M - 0.01])
+            half = np.array([0.5 * (C.SOLE_X_RANGE_M[1] - C.SOLE_X_RANGE_M[0]) - cfg.cop_margin_x_m,
+                             C.SOLE_Y_HALF_M - cfg.cop_margin_y_m])
             n = 8
             h = t_left / n
             g = np.exp(w * h)
@@ -411,12 +422,13 @@ class WalkingController:
         p = self.odometry.sole_world(side)
         return p[:2], _yaw(self.d.oMf[self.sole[side]].rotation)
 
-    def _clip_to_sole(self, p, side, margin=0.015) -> np.ndarray:
+    def _clip_to_sole(self, p, side) -> np.ndarray:
         center, yaw = self._sole_pose(side)
         R = G.rot(yaw)
         rel = R.T @ (np.asarray(p) - center)
-        half_x = 0.5 * (C.SOLE_X_RANGE_M[1] - C.SOLE_X_RANGE_M[0]) - margin
-        rel = np.array([np.clip(rel[0], -half_x, half_x), np.clip(rel[1], -C.SOLE_Y_HALF_M + 0.01, C.SOLE_Y_HALF_M - 0.01)])
+        half_x = 0.5 * (C.SOLE_X_RANGE_M[1] - C.SOLE_X_RANGE_M[0]) - self.cfg.cop_margin_x_m
+        half_y = C.SOLE_Y_HALF_M - self.cfg.cop_margin_y_m
+        rel = np.array([np.clip(rel[0], -half_x, half_x), np.clip(rel[1], -half_y, half_y)])
         return center + R @ rel
 
     def _split(self, cop, force):
