@@ -24,6 +24,7 @@ ap.add_argument("--set", action="append", default=[])
 ap.add_argument("--quiet", action="store_true")
 ap.add_argument("--seed", type=int, default=0, help="scene seed (and the drawn sequence of a random_commands file)")
 ap.add_argument("--tail", type=float, default=3.0, help="print the steps this long before a fall")
+ap.add_argument("--all", action="store_true", help="print every step, fall or not")
 a = ap.parse_args()
 
 if a.yaml:
@@ -76,7 +77,10 @@ for i, c in enumerate(scn.commands):
         y, _ = _tracking(T[k], V[k, 2:3], CM[k, 2:3], [chg[i]], win)
         seg.append(f"[{c.vx:+.1f},{c.vy:+.1f},{c.wz:+.1f}] v{v:.3f} y{y:.3f}")
 print(" | ".join(seg))
-if not a.quiet:
+if a.all:
+    for t, l in lines:
+        print(l)
+elif not a.quiet:
     if m["fell"]:
         tf = m["fall_time_s"] or 1e9
         for t, l in lines:

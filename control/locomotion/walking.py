@@ -36,6 +36,7 @@ from ..ik.walking_ik import WalkingIK, WalkingIkConfig
 from ..kinematics import SOLE_FRAMES, pin_to_mj_qpos
 from . import gait as G
 from .dcm import dcm_error
+from .dcm_plan import DcmPlan
 from .preview import LipmPreview, preview_gains
 from .swing import swing_point
 
@@ -65,6 +66,9 @@ class WalkingConfig:
     preview_dt_s: float = 0.01
     preview_horizon_s: float = 1.6
     preview_r: float = 1e-6
+    # the CoM reference: "preview" (LIPM preview control, ``preview``) or "dcm" (the footstep plan's DCM, recomputed
+    # every period, ``dcm_plan``; with it the step adjustment moves the reference DCM along with the foot)
+    com_plan: str = "preview"
     k_cop: float = 2.5  # CoP offset = k_cop * (DCM error) [m/m]
     cop_margin_x_m: float = 0.015  # the commanded CoP stays this far inside the sole's support patch, along it
     cop_margin_y_m: float = 0.01  # ... and across it
@@ -83,6 +87,7 @@ class WalkingConfig:
     dcm_sole_frame: bool = True
     k_step: float = 0.0  # (off: hurt the 0.3 m/s pushes in closed loop) swing target offset = k_step * (DCM error predicted at touchdown) [m/m]
     step_adjust_deadband_m: float = 0.03  # predicted errors below this do not move the foot (walking's own ripple)
+    step_adjust_deadband_xy_m: tuple = (0.06, 0.04)  # com_plan=dcm: along and across the stance sole
     step_adjust_growth: bool = False  # legacy rule: scale the DCM error by exp(omega t_left) with the CoP held
     step_adjust_predict: bool = True  # predict the touchdown error with the ankle strategy's CoP clipped to the sole
     step_adjust_filter_hz: float = 10.0  # low-pass on the DCM error used for stepping (touchdown impacts)
@@ -104,6 +109,8 @@ class WalkingConfig:
     ik: WalkingIkConfig = field(default_factory=WalkingIkConfig)
 
     def validate(self, path: str) -> None:
+        if self.com_plan not in ("preview", "dcm"):
+            raise ConfigError(f"{path}.com_plan: must be 'preview' or 'dcm', got {self.com_plan!r}")
         for k, half in (("cop_margin_x_m", 0.5 * (C.SOLE_X_RANGE_M[1] - C.SOLE_X_RANGE_M[0])),
                         ("cop_margin_y_m", C.SOLE_Y_HALF_M)):
             v = getattr(self, k)
@@ -164,7 +171,12 @@ class WalkingController:
         self.phase = G.Phase("stand", np.inf, G.mid(feet), G.mid(feet), feet=feet)
         self.t_in = 0.0
         self.tick = 0
-        self.preview = LipmPreview(self.gains, c[:2])
+        if self.cfg.com_plan == "dcm":
+            self.preview = DcmPlan(self.cfg.preview_dt_s, np.sqrt(GRAVITY / self.cfg.com_height_m),
+                                   len(self.gains.Gd), c[:2])
+        else:
+            self.preview = LipmPreview(self.gains, c[:2])
+        self.turn = 0.0
         self.com_z = float(c[2])
         self.com_z_goal = self.cfg.com_height_m
         q_mj = pin_to_mj_qpos(self.table, est.q, self.ik_model.nq)
@@ -279,7 +291,10 @@ class WalkingController:
                 self.swing_nominal = G.step_target(ph.feet[ph.to], swing_side, self.command, cfg.gait)
                 ph.swing_to = self.swing_nominal.copy()
             if cfg.step_adjust_from * ph.dur <= self.t_in <= cfg.step_adjust_until * ph.dur and cfg.k_step > 0:
-                self._adjust_step(ph, e_xi_prev=self.e_xi_filt, w=w)
+                if cfg.com_plan == "dcm":
+                    self._adjust_step_dcm(ph)
+                else:
+                    self._adjust_step(ph, e_xi_prev=self.e_xi_filt, w=w)
             target = ph.swing_to
             pos, yaw, vel, _, acc = swing_point(ph.swing_from, target, self.t_in, ph.dur, cfg.step_height_m,
                                                 self.floor_z, lift_frac=cfg.swing_lift_frac)
@@ -300,6 +315,7 @@ class WalkingController:
         if cfg.dcm_sole_frame and anchor is not None:
             turn = G.wrap(self._sole_pose(anchor)[1] - ph.feet[anchor][2])
         e_xi = dcm_error(xi_meas, xi_ref, turn)
+        self.turn = turn
         self.e_xi_last = e_xi
         a_e = 1.0 - np.exp(-2 * np.pi * cfg.step_adjust_filter_hz * self.dt)
         self.e_xi_filt += a_e * (e_xi - self.e_xi_filt)
@@ -399,15 +415,40 @@ class WalkingController:
         n = np.linalg.norm(off)
         if n > cfg.max_step_adjust_m:
             off *= cfg.max_step_adjust_m / n
-        sw = G.OTHER[ph.to]
+        self._set_swing_target(ph, off)
+
+    def _adjust_step_dcm(self, ph: G.Phase) -> None:
+        """Step adjustment on the DCM plan: the reference DCM moves by s delta when the next foothold moves by
+        delta (``DcmPlan.landing_sensitivity``), so the error against the plan with the nominal foothold is
+        e_nom = e + s R(turn) delta, and delta = k_step R(turn)^T e_nom / s (past a deadband) takes the fraction
+        k_step of it into the step; the ankle keeps the rest."""
+        cfg = self.cfg
+        s = self.preview.landing_sensitivity(max(ph.dur - self.t_in, 0.0), cfg.gait.double_support_s)
+        Rt = G.rot(self.turn)
+        e_nom = self.e_xi_filt + s * (Rt @ self.swing_offset)
+        # per axis of the stance sole: the ankle takes forward errors over +-7 cm of sole, sideways over +-1.5 cm
+        Rs = G.rot(ph.feet[ph.to][2] + self.turn)
+        el = Rs.T @ e_nom
+        db = np.asarray(cfg.step_adjust_deadband_xy_m, float)
+        el = np.sign(el) * np.maximum(np.abs(el) - db, 0.0)
+        off = cfg.k_step * (Rt.T @ (Rs @ el)) / max(s, 1e-3)
+        n = float(np.linalg.norm(off))
+        if n > cfg.max_step_adjust_m:
+            off *= cfg.max_step_adjust_m / n
+        self._set_swing_target(ph, off)
+
+    def _set_swing_target(self, ph: G.Phase, off: np.ndarray) -> None:
+        """The swing target at the nominal one plus ``off``, the feet kept 0.15 m apart sideways."""
+        st = ph.feet[ph.to]
+        R = G.rot(st[2])
         target = self.swing_nominal.copy()
         target[:2] += off
         rel = R.T @ (target[:2] - st[:2])
-        sgn = G.SIGN[sw]
+        sgn = G.SIGN[G.OTHER[ph.to]]
         rel[1] = sgn * max(sgn * rel[1], 0.15)
         target[:2] = st[:2] + R @ rel
         ph.swing_to = target
-        self.swing_offset = off
+        self.swing_offset = target[:2] - self.swing_nominal[:2]
 
     def _load_share(self, ph: G.Phase, cop) -> dict:
         if ph.kind == "ss":

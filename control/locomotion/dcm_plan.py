@@ -1,0 +1,68 @@
+"""CoM reference from the DCM of the footstep plan (the alternative to ``preview``; ``walking.com_plan=dcm``).
+
+The gait gives the ZMP reference z_0 .. z_N over the horizon (``gait.zmp_preview``, period dt). The DCM
+xi = c + c_dot / omega obeys xi_dot = omega (xi - z); its only bounded solution for that ZMP is the backward
+recursion xi_k = z_k + a (xi_{k+1} - z_k), a = exp(-omega dt), with xi_N = z_N (the plan at rest at the horizon's
+end; the truncation error is a^N, 0.2 % for 1.6 s), i.e. one dot product:
+
+    xi_0 = sum_k (1 - a) a^k z_k + a^N z_N.
+
+The CoM follows it stably, c_dot = omega (xi - c), integrated in closed form over each period with z held at z_0
+(``sample``): the CoM stays continuous when the plan changes and the DCM jumps with it. Within an unchanged plan the
+recursion is exact, and the reference is the LIPM solution preview control converges to (with the ZMP on z).
+
+What it is for: the reference DCM is recomputed from the footsteps every period, so a footstep moved to catch a
+push (step adjustment) moves the reference DCM with it at once, by s delta (``landing_sensitivity``), and the
+reference CoM follows; preview control keeps its own state and took the moved foot only through its tracking
+transient, which left the error in place after touchdown (control/locomotion/README.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .dcm import com_after, dcm_after
+
+
+class DcmPlan:
+    """Same interface as ``preview.LipmPreview``: ``step(zmp_ref)`` once per period, ``sample(tau)`` in between."""
+
+    def __init__(self, dt: float, w: float, horizon_n: int, com_xy: np.ndarray):
+        if not (dt > 0 and w > 0 and horizon_n >= 1):
+            raise ValueError(f"DcmPlan: dt, omega > 0 and horizon_n >= 1 required, got {dt}, {w}, {horizon_n}")
+        self.dt, self.w, self.n = float(dt), float(w), int(horizon_n)
+        a = np.exp(-self.w * self.dt)
+        self.weights = np.empty(self.n + 1)
+        self.weights[:-1] = (1.0 - a) * a ** np.arange(self.n)
+        self.weights[-1] = a**self.n
+        c = np.asarray(com_xy, float)
+        self.c0, self.xi0, self.z = c.copy(), c.copy(), c.copy()
+
+    @property
+    def horizon(self) -> int:
+        return self.n
+
+    def dcm_of(self, zmp_ref: np.ndarray) -> np.ndarray:
+        """The plan's DCM at the first sample of ``zmp_ref`` (N + 1, 2)."""
+        return self.weights @ np.asarray(zmp_ref, float)[: self.n + 1]
+
+    def landing_sensitivity(self, t_touchdown_s: float, ramp_s: float) -> float:
+        """d xi_0 / d p: how far the DCM moves per metre the next foothold (and every later one with it) moves,
+        when the ZMP reaches it over a ramp of ``ramp_s`` starting ``t_touchdown_s`` from now."""
+        t = np.arange(self.n + 1) * self.dt
+        alpha = np.clip((t - t_touchdown_s) / max(ramp_s, 1e-9), 0.0, 1.0)
+        return float(self.weights @ alpha)
+
+    def step(self, zmp_ref: np.ndarray) -> None:
+        """Start a period: the CoM where the last one ended, the DCM from the plan, the ZMP held at z_0."""
+        c_end = self.sample(self.dt)[0]
+        self.c0 = c_end
+        self.xi0 = self.dcm_of(zmp_ref)
+        self.z = np.asarray(zmp_ref[0], float).copy()
+
+    def sample(self, tau: float) -> np.ndarray:
+        """State (3, 2) = [c, c_dot, c_ddot] ``tau`` seconds into the period (LIPM with the ZMP at z_0)."""
+        xi = dcm_after(self.xi0, self.z, self.w, tau)
+        c = com_after(self.c0, self.xi0, self.z, self.w, tau)
+        cd = self.w * (xi - c)
+        return np.array([c, cd, self.w**2 * (c - self.z)])
