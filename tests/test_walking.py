@@ -122,6 +122,60 @@ def test_zmp_preview_stays_on_the_support():
     assert np.all(np.diff(z[:, 0]) >= -1e-9)  # forward walking: the ZMP never goes back
 
 
+def test_dcm_plan_of_a_zmp_step_is_the_closed_form_dcm():
+    """The ZMP at 0 until T, then at p: the only bounded DCM is xi(0) = p exp(-omega T) (xi_dot = omega (xi - p)
+    backwards from rest on p), and the plan's CoM follows the LIPM with its ZMP on the reference."""
+    from control.locomotion.dcm_plan import DcmPlan
+
+    w, dt, N = dcm.omega(0.66), 0.01, 160
+    plan = DcmPlan(dt, w, N, np.zeros(2))
+    p = np.array([0.1, -0.05])
+    for K in (0, 20, 45):
+        ref = np.array([p if k >= K else np.zeros(2) for k in range(N + 1)])
+        assert np.allclose(plan.dcm_of(ref), p * np.exp(-w * K * dt), atol=1e-12)
+    # run it: CoM continuous, c_dot = omega (xi - c), c_ddot = omega^2 (c - z) (finite differences), settles on p
+    cs, zs = [], []
+    for k in range(400):
+        ref = np.array([p if k + j >= 100 else np.zeros(2) for j in range(N + 1)])
+        plan.step(ref)
+        for sub in range(5):
+            x = plan.sample(sub * 0.002)
+            cs.append(x.copy())
+            zs.append(plan.z.copy())
+    cs, zs = np.array(cs), np.array(zs)
+    h = 0.002
+    assert np.abs(np.diff(cs[:, 0], axis=0)).max() < 0.2 * h + 1e-9  # no jumps (speed < 0.2 m/s here)
+    fd_v = (cs[2:, 0] - cs[:-2, 0]) / (2 * h)
+    assert np.allclose(fd_v, cs[1:-1, 1], atol=2e-3)
+    fd_a = (cs[2:, 1] - cs[:-2, 1]) / (2 * h)
+    inner = np.ones(len(fd_a), bool)
+    inner[4::5] = inner[3::5] = False  # across a period boundary c_dot may kink (the plan's DCM is re-read)
+    assert np.allclose(fd_a[inner], cs[1:-1, 2][inner], atol=2e-2)
+    assert np.allclose(cs[:, 0] - cs[:, 2] / w**2, zs, atol=1e-9)  # its ZMP is the reference's, exactly
+    assert np.allclose(cs[-1, 0], p, atol=1e-3) and np.allclose(cs[-1, 1], 0.0, atol=1e-3)
+    assert cs[95 * 5, 0, 0] > 0.005  # the CoM starts toward the step before the ZMP moves
+
+
+def test_dcm_plan_landing_sensitivity_matches_moving_the_gaits_foothold():
+    """Moving the swing foot's target by delta moves the DCM of the gait's ZMP reference (the touchdown ramp and
+    every later footstep, planned from the landed foot) by s delta, s = ``landing_sensitivity``."""
+    from control.locomotion.dcm_plan import DcmPlan
+
+    p = G.GaitParams()
+    cmd = np.array([0.3, 0.0, 0.0])
+    _, phases = _walk_schedule(tuple(cmd), 6)
+    ph = next(x for x in phases[3:] if x.kind == "ss")
+    w, dt, N = dcm.omega(0.66), 0.01, 160
+    plan = DcmPlan(dt, w, N, np.zeros(2))
+    for t_in in (0.05, 0.15, 0.3):
+        base = plan.dcm_of(G.zmp_preview(ph, t_in, cmd, p, dt, N + 1))
+        moved = G.Phase(**{**ph.__dict__, "swing_to": ph.swing_to + np.array([0.03, -0.02, 0.0])})
+        shifted = plan.dcm_of(G.zmp_preview(moved, t_in, cmd, p, dt, N + 1))
+        s = plan.landing_sensitivity(ph.dur - t_in, p.double_support_s)
+        assert 0.05 < s < 1.0
+        assert np.allclose(shifted - base, s * np.array([0.03, -0.02]), atol=2e-4), (t_in, shifted - base, s)
+
+
 # ---------------------------------------------------------------- command layer
 
 
@@ -296,6 +350,30 @@ def test_survives_a_sideways_push_while_walking(flat_world):
     assert not mon.fell
     assert robot.data.qpos[0] - x_push > 0.5  # 3 s at 0.3 m/s: still walking forward
     assert mon.max_tilt_rad < 0.3
+
+
+@pytest.mark.slow
+def test_step_adjustment_on_the_dcm_plan_catches_a_sideways_push_the_ankle_cannot(tmp_path):
+    """The walker with the momentum task barely slips, and then a 0.3 m/s sideways push while walking at 0.3 m/s
+    is more than the sole's +-1.5 cm of lateral CoP can take: without steps it falls (ground truth). Step
+    adjustment on the DCM plan puts the swing foot out and the same push is survived (scripts/push_sweep.py:
+    36/36 against 26/36 over a gait cycle of push times)."""
+    from g1_stack.config import apply_overrides, from_dict
+    from g1_stack.scenario import Scenario
+    from g1_stack.tasks.walk import run_walk
+
+    fell = {}
+    for k_step in (0.0, 0.3):
+        raw = {"task": "walk", "scene": {"kind": "flat"},
+               "commands": [{"vx": 0.3, "vy": 0, "wz": 0, "duration_s": 4.5}],
+               "pushes": [{"t_s": 4.0, "dv_mps": [0.0, 0.3, 0.0]}]}
+        raw = apply_overrides(raw, ["walking.com_plan=dcm", "walking.ik.angmom_cost=100",
+                                    "walking.ik.torso_yaw_cost=5", f"walking.k_step={k_step}"])
+        scn = from_dict(Scenario, raw, "")
+        scn.name = "push"
+        m = run_walk(scn, 0, tmp_path / f"k{k_step}")
+        fell[k_step] = m["fell"]
+    assert fell == {0.0: True, 0.3: False}, fell
 
 
 def test_walking_bench_quick(tmp_path):
