@@ -32,9 +32,11 @@ class WalkingIkConfig:
     # Vertical angular momentum (resolved momentum control, Kajita et al. 2003, the z row only): the joints' motion
     # should carry no angular momentum about the vertical through the CoM, so the arms (and the waist, with a low
     # torso_yaw_cost) swing against the swing leg and the stance sole needs less friction torque. Its yaw slip limits
-    # the walking speed (control/locomotion/README.md). Opt-in: it made the walk less robust to pushes. 0: off.
-    angmom_cost: float = 0.0
-    torso_yaw_cost: float = 50.0  # the torso's heading (lower lets the waist yaw swing)
+    # the walking speed (control/locomotion/README.md). On by default since 2026-12-15 (third session), together with
+    # step adjustment on the DCM plan (``walking.com_plan=dcm``, ``k_step``): alone it lost sideways pushes, which
+    # the slipping sole had ridden out and which now need a step. 0: off.
+    angmom_cost: float = 100.0
+    torso_yaw_cost: float = 5.0  # the torso's heading (low: the waist yaw swings with the arms; 50 without the task)
     # only the arms and waist cancel: the legs' momentum (from the last IK step) is the task's error and the legs'
     # columns are out of its Jacobian, so the momentum task cannot bend the legs' motion
     angmom_arms_only: bool = False

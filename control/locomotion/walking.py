@@ -68,7 +68,7 @@ class WalkingConfig:
     preview_r: float = 1e-6
     # the CoM reference: "preview" (LIPM preview control, ``preview``) or "dcm" (the footstep plan's DCM, recomputed
     # every period, ``dcm_plan``; with it the step adjustment moves the reference DCM along with the foot)
-    com_plan: str = "preview"
+    com_plan: str = "dcm"
     k_cop: float = 2.5  # CoP offset = k_cop * (DCM error) [m/m]
     cop_margin_x_m: float = 0.015  # the commanded CoP stays this far inside the sole's support patch, along it
     cop_margin_y_m: float = 0.01  # ... and across it
@@ -85,15 +85,22 @@ class WalkingConfig:
     # error from the turn alone: walk_random 36/50 against 27/50 in the plan's axes (False). Its stance feet
     # creep forward ~1 cm per step, which kinematic odometry cannot see; ``odom_imu`` does
     dcm_sole_frame: bool = True
-    k_step: float = 0.0  # (off: hurt the 0.3 m/s pushes in closed loop) swing target offset = k_step * (DCM error predicted at touchdown) [m/m]
-    step_adjust_deadband_m: float = 0.03  # predicted errors below this do not move the foot (walking's own ripple)
+    # step adjustment. com_plan=dcm: the swing target moves by k_step x (the DCM error against the plan with the
+    # nominal foothold, past the per-axis deadband) / s, s the reference DCM's shift per metre of foothold, so the
+    # reference takes that share of the error; com_plan=preview (legacy, hurt every walk it was tried on): k_step x
+    # the DCM error predicted at touchdown [m/m]
+    k_step: float = 0.3
+    step_adjust_deadband_m: float = 0.03  # com_plan=preview: predicted errors below this do not move the foot
     step_adjust_deadband_xy_m: tuple = (0.06, 0.04)  # com_plan=dcm: along and across the stance sole
-    step_adjust_growth: bool = False  # legacy rule: scale the DCM error by exp(omega t_left) with the CoP held
-    step_adjust_predict: bool = True  # predict the touchdown error with the ankle strategy's CoP clipped to the sole
+    step_adjust_growth: bool = False  # com_plan=preview: scale the DCM error by exp(omega t_left), CoP held
+    step_adjust_predict: bool = True  # com_plan=preview: the touchdown error with the ankle's CoP clipped to the sole
     step_adjust_filter_hz: float = 10.0  # low-pass on the DCM error used for stepping (touchdown impacts)
     step_adjust_from: float = 0.15  # fraction of the swing before which the target is not moved
     step_adjust_until: float = 0.6  # fraction of the swing after which the target freezes
     max_step_adjust_m: float = 0.08
+    # com_plan=dcm: an adjusted landing at most this far from the stance sole (or the nominal distance, if longer):
+    # at 0.5 m/s the nominal step is already 0.32 m, and 8 cm more tripped the walker (0: no limit)
+    step_adjust_max_reach_m: float = 0.31
     # leg odometry: the point of the stance sole that stays put, (forward of the sole centre, towards the other
     # foot) [m]: the front inner contact sphere of the sole (ankle-roll frame (0.12, +-0.03)), about which the stance
     # foot yaws every step (measured, see README); (0, 0)
@@ -435,6 +442,12 @@ class WalkingController:
         n = float(np.linalg.norm(off))
         if n > cfg.max_step_adjust_m:
             off *= cfg.max_step_adjust_m / n
+        if cfg.step_adjust_max_reach_m > 0:  # the landing no further from the stance sole than this (or nominal)
+            d = self.swing_nominal[:2] - ph.feet[ph.to][:2]
+            r = max(cfg.step_adjust_max_reach_m, float(np.linalg.norm(d)))
+            a, b, c = off @ off, 2 * d @ off, d @ d - r * r  # |d + t off| = r, t in [0, 1]
+            if a > 1e-12 and a + b + c > 0:
+                off *= max((-b + np.sqrt(max(b * b - 4 * a * c, 0.0))) / (2 * a), 0.0)
         self._set_swing_target(ph, off)
 
     def _set_swing_target(self, ph: G.Phase, off: np.ndarray) -> None:
