@@ -56,7 +56,10 @@ class WalkingConfig:
     # collision-free against 4/4 with the hands in, so the offsets default to 0. walk_sequence at 0.45 m/s is
     # marginal to any arm change: it fell with elbow flex 0.58-0.78 (shoulder pitch -0.1/-0.2) and with wrist/
     # shoulder yaw 0.2/0.3 and 0.35/0.45.
-    arm_abduction_rad: float = 0.0  # shoulder roll outward beyond the stand pose (0.12 and 0.25 made walk_sequence fall)
+    # shoulder roll outward beyond the stand pose: 0.12 since the momentum task swings the arms (2026-12-15, third
+    # session): with 0 the swinging hands hit the hip links in every walk_path run (10 self contacts); the walker
+    # before fell on walk_sequence with 0.12 and 0.25
+    arm_abduction_rad: float = 0.12
     arm_shoulder_pitch_rad: float = 0.0  # added to both shoulder pitches (negative: upper arms forward)
     arm_elbow_flex_rad: float = 0.0  # elbow flexion beyond the stand pose (the G1 elbow flexes toward negative angles)
     arm_shoulder_yaw_rad: float = 0.0  # shoulder yaw, hands turned outward (left +, right -)
