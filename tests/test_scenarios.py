@@ -62,6 +62,7 @@ BAD = [
      "walk_sim.sensors.acc_bias_mps2: need 3 numbers [x, y, z], got [0.1, 0.2]"),
     ("task: walk\nwalking: {odom_imu: {slip_gate: 0}}\n", "walking.odom_imu.slip_gate: must be > 0, got 0"),
     ("task: walk\nwalking: {cop_margin_y_m: 0.03}\n", "walking.cop_margin_y_m: must be in [0, 0.025)"),
+    ("task: walk\nwalking: {com_plan: lipm}\n", "walking.com_plan: must be 'preview' or 'dcm'"),
     ("- just\n- a list\n", "a scenario file is a mapping"),
     ("task: [unclosed\n", "not valid YAML"),
 ]

@@ -6,14 +6,16 @@ Per control tick (no simulator ground truth anywhere):
    (``control.estimation.ImuLegFilter``, slipping stance feet) -> base state, CoM, DCM;
 2. gait schedule (``gait``): footsteps from the velocity command, phases stand/ds/ss, and the
    ZMP reference over the next 1.6 s;
-3. LIPM preview control (``preview``) -> the CoM reference (every 10 ms, interpolated);
+3. the CoM reference (every 10 ms, interpolated) from the DCM of the footsteps' ZMP (``dcm_plan``; LIPM
+   preview control, ``preview``, with ``com_plan=preview``);
 4. a kinematic reference robot (``control.ik.walking_ik``, mink) follows the CoM reference,
    the planted feet and the swing trajectory (``swing``) -> joint targets q*, dq*;
 5. feed-forward torques tau = g(q) - J^T w (``control.balance.contact_torques``) for the
    planned ground wrench: vertical m g, horizontal m c_ddot_ref, at the reference ZMP moved by
    DCM feedback (the ankle strategy), split between the soles in double support;
 6. balance feedback on the footsteps: the measured DCM error (relative to the stance foot)
-   shifts the swing target (step adjustment), which is what recovers pushes;
+   shifts the swing target (step adjustment), and the DCM plan moves with it, which is what recovers
+   pushes while walking;
 7. LowCmd = q*, dq*, tau, with moderate leg gains (``WalkingConfig.leg_kp/kd``).
 """
 
@@ -53,7 +55,7 @@ class WalkingConfig:
     # min -0.2 mm; counted as self contacts). Hands turned outward (shoulder yaw 0.4, wrist yaw 0.3) clear them
     # (walk_sequence min 4.5 cm, vel/yaw-rate RMS 0.077/0.137) but reach 10 cm further out (hand box edge 0.28 ->
     # 0.38 m from the pelvis): in explore (4 seeds with hand-obstacle contacts or falls, footprint check 0.35 m) 2/4
-    # collision-free against 4/4 with the hands in, so the offsets default to 0. walk_sequence at 0.45 m/s is
+    # collision-free against 4/4 with the hands in, so those offsets default to 0. walk_sequence at 0.45 m/s is
     # marginal to any arm change: it fell with elbow flex 0.58-0.78 (shoulder pitch -0.1/-0.2) and with wrist/
     # shoulder yaw 0.2/0.3 and 0.35/0.45.
     # shoulder roll outward beyond the stand pose: 0.12 since the momentum task swings the arms (2026-12-15, third
