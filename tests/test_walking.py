@@ -2,6 +2,7 @@
 the path follower (kinematic unicycle), and short closed-loop walks checked against ground
 truth (the controller itself only reads LowState)."""
 
+import dataclasses
 from pathlib import Path
 
 import mujoco
@@ -169,7 +170,7 @@ def test_dcm_plan_landing_sensitivity_matches_moving_the_gaits_foothold():
     plan = DcmPlan(dt, w, N, np.zeros(2))
     for t_in in (0.05, 0.15, 0.3):
         base = plan.dcm_of(G.zmp_preview(ph, t_in, cmd, p, dt, N + 1))
-        moved = G.Phase(**{**ph.__dict__, "swing_to": ph.swing_to + np.array([0.03, -0.02, 0.0])})
+        moved = dataclasses.replace(ph, swing_to=ph.swing_to + np.array([0.03, -0.02, 0.0]))
         shifted = plan.dcm_of(G.zmp_preview(moved, t_in, cmd, p, dt, N + 1))
         s = plan.landing_sensitivity(ph.dur - t_in, p.double_support_s)
         assert 0.05 < s < 1.0

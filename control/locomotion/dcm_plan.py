@@ -35,6 +35,7 @@ class DcmPlan:
         self.weights = np.empty(self.n + 1)
         self.weights[:-1] = (1.0 - a) * a ** np.arange(self.n)
         self.weights[-1] = a**self.n
+        self._t = np.arange(self.n + 1) * self.dt  # the samples' times
         c = np.asarray(com_xy, float)
         self.c0, self.xi0, self.z = c.copy(), c.copy(), c.copy()
 
@@ -49,8 +50,7 @@ class DcmPlan:
     def landing_sensitivity(self, t_touchdown_s: float, ramp_s: float) -> float:
         """d xi_0 / d p: how far the DCM moves per metre the next foothold (and every later one with it) moves,
         when the ZMP reaches it over a ramp of ``ramp_s`` starting ``t_touchdown_s`` from now."""
-        t = np.arange(self.n + 1) * self.dt
-        alpha = np.clip((t - t_touchdown_s) / max(ramp_s, 1e-9), 0.0, 1.0)
+        alpha = np.clip((self._t - t_touchdown_s) / max(ramp_s, 1e-9), 0.0, 1.0)
         return float(self.weights @ alpha)
 
     def step(self, zmp_ref: np.ndarray) -> None:

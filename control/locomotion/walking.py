@@ -37,10 +37,13 @@ from ..estimation import ImuFusionConfig, LegOdometry
 from ..ik.walking_ik import WalkingIK, WalkingIkConfig
 from ..kinematics import SOLE_FRAMES, pin_to_mj_qpos
 from . import gait as G
-from .dcm import dcm_error
+from .dcm import dcm_error, omega
 from .dcm_plan import DcmPlan
 from .preview import LipmPreview, preview_gains
 from .swing import swing_point
+
+
+SOLE_HALF_X_M = 0.5 * (C.SOLE_X_RANGE_M[1] - C.SOLE_X_RANGE_M[0])  # the sole's support patch, half its length
 
 
 @dataclass
@@ -120,11 +123,15 @@ class WalkingConfig:
     gait: G.GaitParams = field(default_factory=G.GaitParams)
     ik: WalkingIkConfig = field(default_factory=WalkingIkConfig)
 
+    @property
+    def cop_half_m(self) -> np.ndarray:
+        """Half sizes (along, across) of the rectangle the commanded CoP is clipped to, in the sole's frame."""
+        return np.array([SOLE_HALF_X_M - self.cop_margin_x_m, C.SOLE_Y_HALF_M - self.cop_margin_y_m])
+
     def validate(self, path: str) -> None:
         if self.com_plan not in ("preview", "dcm"):
             raise ConfigError(f"{path}.com_plan: must be 'preview' or 'dcm', got {self.com_plan!r}")
-        for k, half in (("cop_margin_x_m", 0.5 * (C.SOLE_X_RANGE_M[1] - C.SOLE_X_RANGE_M[0])),
-                        ("cop_margin_y_m", C.SOLE_Y_HALF_M)):
+        for k, half in (("cop_margin_x_m", SOLE_HALF_X_M), ("cop_margin_y_m", C.SOLE_Y_HALF_M)):
             v = getattr(self, k)
             if not 0.0 <= v < half:
                 raise ConfigError(f"{path}.{k}: must be in [0, {half:g}) (the sole's support patch half size), got {v}")
@@ -184,8 +191,7 @@ class WalkingController:
         self.t_in = 0.0
         self.tick = 0
         if self.cfg.com_plan == "dcm":
-            self.preview = DcmPlan(self.cfg.preview_dt_s, np.sqrt(GRAVITY / self.cfg.com_height_m),
-                                   len(self.gains.Gd), c[:2])
+            self.preview = DcmPlan(self.cfg.preview_dt_s, omega(self.cfg.com_height_m), len(self.gains.Gd), c[:2])
         else:
             self.preview = LipmPreview(self.gains, c[:2])
         self.turn = 0.0
@@ -286,7 +292,7 @@ class WalkingController:
         x = self.preview.sample(sub * self.dt)
         self.tick += 1
         c_ref, cd_ref, cdd_ref = x[0], x[1], x[2]
-        w = np.sqrt(GRAVITY / cfg.com_height_m)
+        w = omega(cfg.com_height_m)
         zmp_ref = c_ref - cdd_ref / w**2
         dz = cfg.com_height_rate_m_s * self.dt
         self.com_z += float(np.clip(self.com_z_goal - self.com_z, -dz, dz))
@@ -410,8 +416,7 @@ class WalkingController:
         e = np.asarray(e_xi_prev, float)
         if cfg.step_adjust_predict:
             el = R.T @ e
-            half = np.array([0.5 * (C.SOLE_X_RANGE_M[1] - C.SOLE_X_RANGE_M[0]) - cfg.cop_margin_x_m,
-                             C.SOLE_Y_HALF_M - cfg.cop_margin_y_m])
+            half = cfg.cop_half_m
             n = 8
             h = t_left / n
             g = np.exp(w * h)
@@ -438,7 +443,8 @@ class WalkingController:
         s = self.preview.landing_sensitivity(max(ph.dur - self.t_in, 0.0), cfg.gait.double_support_s)
         Rt = G.rot(self.turn)
         e_nom = self.e_xi_filt + s * (Rt @ self.swing_offset)
-        # per axis of the stance sole: the ankle takes forward errors over +-7 cm of sole, sideways over +-1.5 cm
+        # per axis of the stance sole (measured yaw = planned + turn): the ankle takes forward errors over +-7 cm of
+        # sole, sideways over +-1.5 cm
         Rs = G.rot(ph.feet[ph.to][2] + self.turn)
         el = Rs.T @ e_nom
         db = np.asarray(cfg.step_adjust_deadband_xy_m, float)
@@ -485,9 +491,8 @@ class WalkingController:
         center, yaw = self._sole_pose(side)
         R = G.rot(yaw)
         rel = R.T @ (np.asarray(p) - center)
-        half_x = 0.5 * (C.SOLE_X_RANGE_M[1] - C.SOLE_X_RANGE_M[0]) - self.cfg.cop_margin_x_m
-        half_y = C.SOLE_Y_HALF_M - self.cfg.cop_margin_y_m
-        rel = np.array([np.clip(rel[0], -half_x, half_x), np.clip(rel[1], -half_y, half_y)])
+        half = self.cfg.cop_half_m
+        rel = np.clip(rel, -half, half)
         return center + R @ rel
 
     def _split(self, cop, force):
