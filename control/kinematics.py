@@ -48,6 +48,12 @@ def base_yaw(q: np.ndarray) -> float:
     return float(pin.rpy.matrixToRpy(pin.Quaternion(w, x, y, z).toRotationMatrix())[2])
 
 
+def base_velocity_world(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Linear velocity of the base in world axes (Pinocchio's free-flyer ``v[0:3]`` is in the base frame) [m/s]."""
+    x, y, z, w = q[3:7]
+    return pin.Quaternion(w, x, y, z).toRotationMatrix() @ np.asarray(v[0:3], float)
+
+
 def mj_to_pin(table: JointTable, qpos: np.ndarray, qvel: np.ndarray | None = None):
     """MuJoCo state -> Pinocchio (q xyzw, v with the base velocity in the base frame).
 

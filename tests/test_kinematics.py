@@ -5,7 +5,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from control.kinematics import PALM_FRAMES, mj_to_pin
+from control.kinematics import PALM_FRAMES, base_velocity_world, mj_to_pin
 from models.g1 import constants as C
 
 from .conftest import random_qpos
@@ -82,3 +82,14 @@ def test_com_mass_and_gravity_agree(flat_world, pin_model):
     g = pin.computeGeneralizedGravity(pin_model, pd, q)
     t = flat_world.joints
     np.testing.assert_allclose(g[t.pin_v], d.qfrc_bias[t.mj_qvel], atol=1e-8)  # qvel = 0: bias is gravity
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_base_velocity_world_is_mujocos_free_joint_velocity(flat_world, seed):
+    """MuJoCo's free joint keeps the linear velocity in world axes, Pinocchio's free flyer in the base frame."""
+    m = flat_world.model
+    rng = np.random.default_rng(200 + seed)
+    qpos, qvel = random_qpos(m, rng), rng.normal(size=m.nv)
+    q, v = mj_to_pin(flat_world.joints, qpos, qvel)
+    assert np.linalg.norm(v[0:3] - qvel[0:3]) > 1e-3  # a tilted, turned base: the frames differ
+    np.testing.assert_allclose(base_velocity_world(q, v), qvel[0:3], atol=1e-12)

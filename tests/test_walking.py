@@ -227,6 +227,23 @@ def test_path_follower_reaches_the_goal_and_stops_kinematic_unicycle():
     assert np.all(np.abs(np.diff(traj[:, :2], axis=0)).sum(axis=1) / 0.02 <= cfg.cruise_speed_m_s * 1.5)
 
 
+def test_path_follower_takes_the_distance_short_by_the_stopping_lead():
+    """With the measured velocity, the follower commands what it would at the distance left after stop_lead_s of
+    travel toward the goal, stops that much earlier, and ignores motion away from the goal."""
+    pts = np.array([[0.0, 0.0], [1.0, 0.0]])
+    cfg = PathFollowerConfig(goal_tolerance_m=0.06, stop_lead_s=0.35)
+    for x, v in ((0.5, 0.3), (0.8, 0.2), (0.9, 0.1)):
+        ahead = PathFollower(pts, cfg).command(x, 0.0, 0.0, np.array([v, 0.0]))
+        shorter = PathFollower(pts, cfg).command(x + cfg.stop_lead_s * v, 0.0, 0.0)
+        np.testing.assert_allclose(ahead, shorter, atol=1e-12)
+        away = PathFollower(pts, cfg).command(x, 0.0, 0.0, np.array([-v, 0.05]))
+        np.testing.assert_allclose(away, PathFollower(pts, cfg).command(x, 0.0, 0.0), atol=1e-12)
+    f = PathFollower(pts, cfg)  # 0.1 m out at 0.2 m/s: 0.03 m left after the lead, inside the tolerance
+    assert np.any(f.command(0.9, 0.0, 0.0)) and not f.done
+    np.testing.assert_array_equal(f.command(0.9, 0.0, 0.0, np.array([0.2, 0.0])), np.zeros(3))
+    assert f.done
+
+
 def test_path_follower_aligns_final_heading():
     f = PathFollower(np.array([[0.0, 0.0], [1.0, 0.0]]), PathFollowerConfig(align_final_heading=True), final_heading=1.2)
     traj = _unicycle(f)

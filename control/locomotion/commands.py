@@ -10,7 +10,9 @@ robot's own locomotion service.
 - ``PathFollower``: waypoints in the world (odometry) frame -> (vx, vy, wz): pure pursuit on a
   carrot a lookahead distance along the path, speed reduced with the distance to the goal
   (v <= sqrt(2 a d), and a proportional law at the end) and with the heading error; stops
-  inside ``goal_tolerance_m`` and, when asked, turns in place to the final heading.
+  inside ``goal_tolerance_m`` and, when asked, turns in place to the final heading. Given the
+  measured velocity, d is the distance left after the walker's stopping lead (``stop_lead_s``):
+  a walker keeps going for about one step after its command drops.
 - ``PoseApproach``: a short holonomic move to a pose (the stance before a reach).
 """
 
@@ -30,8 +32,11 @@ class CommandLimits:
     min_vx_m_s: float = -0.3
     max_vy_m_s: float = 0.25
     max_wz_rad_s: float = 0.8
-    max_acc: tuple = (0.5, 0.4, 1.0)  # d/dt of (vx, vy, wz) [m/s^2, m/s^2, rad/s^2]
-    max_jerk: tuple = (2.0, 2.0, 4.0)
+    # d/dt of (vx, vy, wz) [m/s^2, m/s^2, rad/s^2]. The walker lags its command by about a step on top of this
+    # ramp; (0.5, 0.4, 1.0) with jerk (2, 2, 4) took 1.1 s to stop from 0.42 m/s and walk_random seeds 0-19 mean
+    # vel / yaw-rate RMS 0.067 / 0.113, these 0.061 / 0.105 (2026-12-15, control/locomotion/README.md)
+    max_acc: tuple = (1.0, 0.8, 1.5)
+    max_jerk: tuple = (4.0, 4.0, 6.0)
 
 
 class CommandLimiter:
@@ -82,6 +87,11 @@ class PathFollowerConfig:
     decel_m_s2: float = 0.15  # speed <= sqrt(2 a d) near the goal
     k_goal: float = 1.0  # ... and <= k_goal * d [1/s]
     lateral_gain: float = 0.0  # 0: walk forward and turn (unicycle); >0 also side-step toward the path
+    # the walker's stopping lead: the distance to the goal is taken short by (measured velocity toward the goal) x
+    # this, for the speed law and the stop. The walker lags its command by about a step (0.43 s) and then takes a
+    # square-up step: walk_path's goal error 0.108 m with 0 (it stopped past the goal), 0.071 with 0.5 (short of
+    # it), 0.053 with 0.35 [s]
+    stop_lead_s: float = 0.35
     align_final_heading: bool = False
 
 
@@ -127,11 +137,15 @@ class PathFollower:
             cur, k = pts[k], k + 1
         return pts[-1]
 
-    def command(self, x: float, y: float, yaw: float) -> np.ndarray:
-        """(vx, vy, wz) in the heading frame for the robot at (x, y, yaw) in the world frame."""
+    def command(self, x: float, y: float, yaw: float, v_xy=None) -> np.ndarray:
+        """(vx, vy, wz) in the heading frame for the robot at (x, y, yaw) in the world frame, moving at ``v_xy``
+        (world frame, measured; None: the stopping lead is not used)."""
         cfg = self.cfg
         p = np.array([x, y])
         d_goal = float(np.linalg.norm(self.goal - p))
+        if v_xy is not None and d_goal > 1e-9:
+            v_toward = max(0.0, float(np.dot(np.asarray(v_xy, float)[:2], self.goal - p)) / d_goal)
+            d_goal = max(0.0, d_goal - cfg.stop_lead_s * v_toward)
         if self.done or d_goal < cfg.goal_tolerance_m:
             if self.final_heading is not None and cfg.align_final_heading:
                 e = wrap(self.final_heading - yaw)

@@ -32,8 +32,10 @@ class GaitParams:
     # control/locomotion/README.md), 0.2 m/s lateral within max_lateral_extra_m, and more steps to catch pushes
     single_support_s: float = 0.35
     double_support_s: float = 0.08
-    start_hold_s: float = 0.4  # stand -> walk: the ZMP stays centred this long first (preview anticipation)
-    start_shift_s: float = 0.6  # ... then moves onto the first stance foot over this time
+    # stand -> walk: the ZMP stays centred this long first (the CoM plan's anticipation), then moves onto the first
+    # stance foot over start_shift_s. 0.4 + 0.6 s: walk_random seeds 0-19 vel RMS 0.061, these 0.053 (no falls)
+    start_hold_s: float = 0.2
+    start_shift_s: float = 0.4
     final_shift_s: float = 0.4  # last touchdown -> stand: the ZMP moves back to the centre
     width_m: float = 0.237  # nominal lateral distance between the sole centres
     max_forward_m: float = 0.32

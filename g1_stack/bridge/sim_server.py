@@ -26,11 +26,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 from cyclonedds.pub import DataWriter
 from cyclonedds.topic import Topic
 
-from control.kinematics import base_yaw, build_pin_model
+from control.kinematics import base_velocity_world, base_yaw, build_pin_model
 from control.reach import ReachController
 from models.g1 import constants as C
 
@@ -315,8 +314,7 @@ class SimServer:
         est = self.loco.walker.estimate if walking else self.loco.stand.estimate
         if est is None:
             return codec.odometry_state(t, np.zeros(3), np.zeros(3), 0.0, st.imu_state, mode=0)
-        R = pin.Quaternion(est.q[6], *est.q[3:6]).toRotationMatrix()
-        return codec.odometry_state(t, est.q[0:3], R @ est.v[0:3], float(st.imu_state.gyroscope[2]), st.imu_state,
+        return codec.odometry_state(t, est.q[0:3], base_velocity_world(est.q, est.v), float(st.imu_state.gyroscope[2]), st.imu_state,
                                     mode=int(self.loco.fsm != FSM_DAMP))
 
     def _serve_rpc(self) -> None:

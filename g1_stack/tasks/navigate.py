@@ -49,7 +49,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from control.kinematics import base_yaw, build_pin_model
+from control.kinematics import base_velocity_world, base_yaw, build_pin_model
 from control.locomotion.commands import CommandLimiter, PathFollower, PoseApproach
 from control.locomotion.walking import WalkingController
 
@@ -341,7 +341,7 @@ class VisionNavigator:
                 # footprint does not move; the turn direction alternates with each stop)
                 return np.array([0.0, 0.0, self.nav.search_turn_rad_s * (1 if self.no_plan_stops % 2 else -1)])
             return np.zeros(3)
-        return self.follower.command(est.q[0], est.q[1], base_yaw(est.q))
+        return self.follower.command(est.q[0], est.q[1], base_yaw(est.q), base_velocity_world(est.q, est.v))
 
     def report(self) -> dict:
         return {"plans": self.plans, "plans_rejected": self.rejected, "reject_reasons": dict(self.reasons),

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from control.kinematics import base_yaw, build_pin_model
+from control.kinematics import base_velocity_world, base_yaw, build_pin_model
 from control.locomotion.commands import CommandLimiter, PathFollower
 from control.locomotion.gait import rot
 from control.locomotion.walking import WalkingController
@@ -216,7 +216,7 @@ def _run(scn: Scenario, seed: int, out_dir: Path | None, video: bool, path_mode:
             est = ctrl.odometry._last
             if t >= ws.stand_before_s and est is not None:
                 R = base_yaw(est.q)
-                want = follower.command(est.q[0], est.q[1], R)
+                want = follower.command(est.q[0], est.q[1], R, base_velocity_world(est.q, est.v))
             else:
                 want = np.zeros(3)
             if follower.done and goal_reached_t is None:
