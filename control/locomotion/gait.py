@@ -33,9 +33,10 @@ class GaitParams:
     single_support_s: float = 0.35
     double_support_s: float = 0.08
     # stand -> walk: the ZMP stays centred this long first (the CoM plan's anticipation), then moves onto the first
-    # stance foot over start_shift_s. 0.4 + 0.6 s: walk_random seeds 0-19 vel RMS 0.061, these 0.053 (no falls)
-    start_hold_s: float = 0.2
-    start_shift_s: float = 0.4
+    # stance foot over start_shift_s. 0.2 + 0.4 s cut walk_random's vel RMS (seeds 0-19 mean 0.061 -> 0.053) but
+    # walk_random seeds 54 and 82 fell with it, and pass with these (control/locomotion/README.md)
+    start_hold_s: float = 0.4
+    start_shift_s: float = 0.6
     final_shift_s: float = 0.4  # last touchdown -> stand: the ZMP moves back to the centre
     width_m: float = 0.237  # nominal lateral distance between the sole centres
     max_forward_m: float = 0.32
