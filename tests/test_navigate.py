@@ -106,8 +106,8 @@ def _navigator(policy: str, plan_world, **nav_cfg):
 
     m = plan_world.model
     qpos = m.key_qpos[m.key("stand").id].copy()
-    q = mj_to_pin(plan_world.joints, qpos[:36])
-    est = SimpleNamespace(q=q)
+    q, v = mj_to_pin(plan_world.joints, qpos[:36], np.zeros(m.nv))  # standing still
+    est = SimpleNamespace(q=q, v=v)
     scn = Scenario(task="goal_nav", nav=NavConfig(**{"near_goal_no_plan": policy, "near_goal_m": 1.6, "freeze_m": 0.5,
                                                      "footprint_half_width_m": 0.0, **nav_cfg}))
     cam = SimpleNamespace(rgb=lambda data: np.zeros((64, 64, 3), np.uint8),
@@ -177,7 +177,8 @@ def _room_navigator(seed: int, back_m: float):
     yaw = np.arctan2(table.pos[1] - data.qpos[1], table.pos[0] - data.qpos[0])
     data.qpos[3:7] = Rotation.from_euler("z", yaw).as_quat(scalar_first=True)
     mujoco.mj_forward(m, data)
-    est = SimpleNamespace(q=mj_to_pin(world.joints, data.qpos[:36]))
+    q, v = mj_to_pin(world.joints, data.qpos[:36], np.zeros(m.nv))
+    est = SimpleNamespace(q=q, v=v)
     scn = Scenario(task="goal_nav", nav=NavConfig(goal_refine="depth"))
     cam = SimpleNamespace(intrinsics=SimpleNamespace(K=np.eye(3)))
     nav = VisionNavigator(scn, "goal_nav", None, cam, m, world.joints, seed, depth_camera=HeadCamera(m, 128, 128))
