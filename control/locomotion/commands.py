@@ -33,10 +33,11 @@ class CommandLimits:
     max_vy_m_s: float = 0.25
     max_wz_rad_s: float = 0.8
     # d/dt of (vx, vy, wz) [m/s^2, m/s^2, rad/s^2]. The walker lags its command by about a step on top of this
-    # ramp; (0.5, 0.4, 1.0) with jerk (2, 2, 4) took 1.1 s to stop from 0.42 m/s and walk_random seeds 0-19 mean
-    # vel / yaw-rate RMS 0.067 / 0.113, these 0.061 / 0.105 (2026-12-15, control/locomotion/README.md)
-    max_acc: tuple = (1.0, 0.8, 1.5)
-    max_jerk: tuple = (4.0, 4.0, 6.0)
+    # ramp; (0.5, 0.4, 1.0) with jerk (2, 2, 4) took 1.1 s to stop from 0.42 m/s. walk_random seeds 0-99: 93 pass,
+    # 1 fall with those; 93 pass, 0 falls, mean vel RMS 0.062 -> 0.056 with these; yaw at 1.5 rad/s^2 (jerk 6) made
+    # seed 83 fall in a mixed command (2026-12-15, control/locomotion/README.md)
+    max_acc: tuple = (1.0, 0.8, 1.0)
+    max_jerk: tuple = (4.0, 4.0, 4.0)
 
 
 class CommandLimiter:
