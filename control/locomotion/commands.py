@@ -91,7 +91,7 @@ class PathFollowerConfig:
     # the walker's stopping lead: the distance to the goal is taken short by (measured velocity toward the goal) x
     # this, for the speed law and the stop. The walker lags its command by about a step (0.43 s) and then takes a
     # square-up step: walk_path's goal error 0.108 m with 0 (it stopped past the goal), 0.071 with 0.5 (short of
-    # it), 0.053 with 0.35 [s]
+    # it), 0.053 with 0.35 (measured with a quicker start and yaw ramp; 0.013 on the defaults) [s]
     stop_lead_s: float = 0.35
     align_final_heading: bool = False
 
