@@ -314,8 +314,8 @@ class SimServer:
         est = self.loco.walker.estimate if walking else self.loco.stand.estimate
         if est is None:
             return codec.odometry_state(t, np.zeros(3), np.zeros(3), 0.0, st.imu_state, mode=0)
-        return codec.odometry_state(t, est.q[0:3], base_velocity_world(est.q, est.v), float(st.imu_state.gyroscope[2]), st.imu_state,
-                                    mode=int(self.loco.fsm != FSM_DAMP))
+        return codec.odometry_state(t, est.q[0:3], base_velocity_world(est.q, est.v), float(st.imu_state.gyroscope[2]),
+                                    st.imu_state, mode=int(self.loco.fsm != FSM_DAMP))
 
     def _serve_rpc(self) -> None:
         """RPC never stops the physics: a request that breaks the handler is counted and logged."""

@@ -341,9 +341,10 @@ class VisionNavigator:
                 # footprint does not move; the turn direction alternates with each stop)
                 return np.array([0.0, 0.0, self.nav.search_turn_rad_s * (1 if self.no_plan_stops % 2 else -1)])
             return np.zeros(3)
-        if isinstance(self.follower, PathFollower):  # the stopping lead needs the measured velocity
-            return self.follower.command(est.q[0], est.q[1], base_yaw(est.q), base_velocity_world(est.q, est.v))
-        return self.follower.command(est.q[0], est.q[1], base_yaw(est.q))
+        pose = (est.q[0], est.q[1], base_yaw(est.q))
+        if isinstance(self.follower, PathFollower):  # its stopping lead needs the measured velocity; PoseApproach's
+            return self.follower.command(*pose, base_velocity_world(est.q, est.v))  # short moves have none
+        return self.follower.command(*pose)
 
     def report(self) -> dict:
         return {"plans": self.plans, "plans_rejected": self.rejected, "reject_reasons": dict(self.reasons),
