@@ -287,11 +287,21 @@ def _deploy(srv, *extra):
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
+def _communicate_or_fail(p, timeout_s: float) -> str:
+    """The process's output; a hang fails with what it printed so far (it hung once in ~4 fresh-clone runs)."""
+    import subprocess
+    try:
+        return p.communicate(timeout=timeout_s)[0]
+    except subprocess.TimeoutExpired:
+        p.kill()
+        pytest.fail(f"deploy still running after {timeout_s} s; its output:\n{p.communicate()[0][-3000:]}")
+
+
 def test_deploy_dry_run_sends_nothing(srv, tmp_path):
     reset(srv)
     before = latest_truth(srv)
     p = _deploy(srv, "--out", str(tmp_path))
-    out, _ = p.communicate(timeout=90)
+    out = _communicate_or_fail(p, 90)
     assert p.returncode == 0, out[-2000:]
     assert "DRY RUN: nothing was sent" in out
     after = latest_truth(srv)
