@@ -179,14 +179,23 @@ def test_loco_rpc_fsm_and_set_velocity_makes_it_walk(srv):
     yaw0 = _yaw(latest_truth(srv).qpos)
     streamer = VelocityStreamer(srv.loco, period_s=0.3)  # Move() semantics: 1 s commands, re-sent
     streamer.set(0.0, 0.0, 0.4)  # turn in place (the table is in front)
-    time.sleep(4.0)
+    _sleep_robot_time(srv, 4.0)  # robot time: a loaded machine runs the sim server slower than the wall clock
     streamer.stop()
-    time.sleep(1.5)
+    _sleep_robot_time(srv, 1.5)
     tr = latest_truth(srv)
     turned = (_yaw(tr.qpos) - yaw0 + np.pi) % (2 * np.pi) - np.pi
     assert streamer.errors == 0
     assert turned > 0.6, f"turned {turned:.2f} rad in 4 s at 0.4 rad/s"
     assert tr.qpos[2] > 0.7, "still standing after the walk"
+
+
+def _sleep_robot_time(srv, seconds: float, wall_limit_s: float = 60.0) -> None:
+    """Wait until the sim server's clock has advanced ``seconds`` (its truth stream's time)."""
+    t_end = latest_truth(srv).time_s + seconds
+    wall_end = time.monotonic() + wall_limit_s
+    while latest_truth(srv).time_s < t_end:
+        assert time.monotonic() < wall_end, f"the sim server's clock did not advance {seconds} s in {wall_limit_s} s"
+        time.sleep(0.05)
 
 
 def _yaw(qpos) -> float:

@@ -132,7 +132,7 @@ def test_a_nested_config_given_in_part_keeps_its_factory_defaults():
     assert from_dict(Mid, {"inner": {"b": 5}}, "").inner.a == 10.0
 
 
-@pytest.mark.parametrize("kind", ["flat", "table", "room"])
+@pytest.mark.parametrize("kind", ["flat", "table", "room", "course"])
 def test_scenes_are_reproducible_from_seed(kind):
     from g1_stack.sim.scene import GENERATORS
 
@@ -141,6 +141,20 @@ def test_scenes_are_reproducible_from_seed(kind):
     assert a == b
     if kind != "flat":
         assert a != c and len(a.items) > 0
+
+
+def test_course_start_jitter_moves_only_the_robot_within_its_bounds():
+    from g1_stack.sim.scene import CourseParams
+
+    still, moved = CourseParams(), CourseParams(start_jitter_m=0.05, start_jitter_rad=0.1)
+    starts = []
+    for seed in range(20):
+        a, b = generate_scene("course", still, seed), generate_scene("course", moved, seed)
+        assert a.items == b.items and a.robot_start_xy_yaw == (0.0, 0.0, 0.0)
+        x, y, yaw = b.robot_start_xy_yaw
+        assert max(abs(x), abs(y)) <= 0.05 and abs(yaw) <= 0.1
+        starts.append(b.robot_start_xy_yaw)
+    assert len(set(starts)) == 20 and np.ptp(np.array(starts), axis=0).min() > 0.02
 
 
 def test_table_scene_places_target_on_table_within_reach_ranges():

@@ -340,20 +340,21 @@ def test_walk_scenarios_load():
     assert load_scenario(SCENARIOS / "walk_push.yaml").pushes
 
 
-def test_survives_a_sideways_push_while_walking(flat_world):
-    """0.3 m/s sideways push (instant base velocity change by the simulator) while walking at
-    0.3 m/s: no fall, and the robot keeps walking forward (ground truth)."""
+def _pushed_walk(world, cfg=None):
+    """Walk at 0.3 m/s, pushed 0.3 m/s sideways at 3 s (an instant base velocity change by the simulator), to 6 s.
+    Returns the robot, the contact monitor, x at the push and the largest per-tick move of a swing target."""
     from control.kinematics import build_pin_model
     from control.locomotion.walking import WalkingController
     from g1_stack.robot.mujoco_backend import MujocoRobot
     from g1_stack.sim.monitors import ContactMonitor
 
-    robot = MujocoRobot(flat_world)
-    ctrl = WalkingController(build_pin_model(), flat_world.joints, 0.002)
-    mon = ContactMonitor(flat_world)
-    ctrl.reset(robot.read(), flat_world.scene.robot_start_xy_yaw)
+    robot = MujocoRobot(world)
+    ctrl = WalkingController(build_pin_model(), world.joints, 0.002, cfg)
+    mon = ContactMonitor(world)
+    ctrl.reset(robot.read(), world.scene.robot_start_xy_yaw)
     pushed = False
     x_push = None
+    last, max_move, adjusted = None, 0.0, 0.0  # the swing target within one swing
     while robot.time_s < 6.0:
         t = robot.time_s
         if t >= 3.0 and not pushed:
@@ -361,13 +362,40 @@ def test_survives_a_sideways_push_while_walking(flat_world):
             pushed, x_push = True, float(robot.data.qpos[0])
         ctrl.set_command(*((0.3, 0.0, 0.0) if t >= 1.0 else (0.0, 0.0, 0.0)))
         robot.write(ctrl.step(robot.read(), t))
+        ph = ctrl.phase
+        if ph.kind == "ss":
+            if last is not None and last[0] is ph:
+                max_move = max(max_move, float(np.linalg.norm(ph.swing_to[:2] - last[1])))
+            last = (ph, ph.swing_to[:2].copy())
+            adjusted = max(adjusted, float(np.linalg.norm(ctrl.swing_offset)))
         robot.advance(0.002)
         mon.update(robot.data)
         if mon.fell:
             break
+    return robot, mon, x_push, max_move, adjusted
+
+
+def test_survives_a_sideways_push_while_walking(flat_world):
+    """0.3 m/s sideways push while walking at 0.3 m/s: no fall, and the robot keeps walking forward (ground
+    truth)."""
+    robot, mon, x_push, _, _ = _pushed_walk(flat_world)
     assert not mon.fell
     assert robot.data.qpos[0] - x_push > 0.5  # 3 s at 0.3 m/s: still walking forward
     assert mon.max_tilt_rad < 0.3
+
+
+def test_step_adjustment_rate_limit_bounds_the_swing_targets_motion(flat_world):
+    """With ``step_adjust_rate_m_s`` the pushed walk's adjusted swing target moves no faster than the limit (without
+    it, it jumps by more than that in a tick), and the push is still survived."""
+    from control.locomotion.walking import WalkingConfig
+
+    _, mon_free, _, move_free, adj_free = _pushed_walk(flat_world)
+    robot, mon, x_push, move, adj = _pushed_walk(flat_world, WalkingConfig(step_adjust_rate_m_s=0.5))
+    limit = 0.5 * 0.002
+    assert adj_free > 0.02 and adj > 0.02, "the push moved a swing target"
+    assert move_free > 2 * limit, "unlimited, the target jumps"
+    assert move <= limit + 1e-9
+    assert not mon.fell and robot.data.qpos[0] - x_push > 0.5
 
 
 @pytest.mark.slow

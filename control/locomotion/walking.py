@@ -106,6 +106,13 @@ class WalkingConfig:
     step_adjust_from: float = 0.15  # fraction of the swing before which the target is not moved
     step_adjust_until: float = 0.6  # fraction of the swing after which the target freezes
     max_step_adjust_m: float = 0.08
+    # com_plan=dcm: the adjusted swing target moves at most this fast [m/s] (0: at once). Without it the target can
+    # jump back and forth by up to 8 cm within a swing where the error crosses the deadband (after a push); the swing
+    # foot's reference jerks with it and the stance sole yaws up to 0.3 rad. 0.5 gives walk_random 96/100 against
+    # 93/100 (mean yaw-rate RMS 0.086 against 0.093), but is worse on the done sequence and 12 one-parameter
+    # neighbours of it (0 of 13 pass, 2 falls, against 3 of 13, 1 fall), whose 0.5 m/s segment needs quick
+    # adjustments; so it is off (control/locomotion/README.md)
+    step_adjust_rate_m_s: float = 0.0
     # com_plan=dcm: an adjusted landing at most this far from the stance sole (or the nominal distance, if longer):
     # at 0.5 m/s the nominal step is already 0.32 m, and 8 cm more tripped the walker (0: no limit)
     step_adjust_max_reach_m: float = 0.31
@@ -459,6 +466,12 @@ class WalkingController:
             a, b, c = off @ off, 2 * d @ off, d @ d - r * r  # |d + t off| = r, t in [0, 1]
             if a > 1e-12 and a + b + c > 0:
                 off *= max((-b + np.sqrt(max(b * b - 4 * a * c, 0.0))) / (2 * a), 0.0)
+        if cfg.step_adjust_rate_m_s > 0:
+            dv = off - self.swing_offset
+            lim = cfg.step_adjust_rate_m_s * self.dt
+            n = float(np.linalg.norm(dv))
+            if n > lim:
+                off = self.swing_offset + dv * (lim / n)
         self._set_swing_target(ph, off)
 
     def _set_swing_target(self, ph: G.Phase, off: np.ndarray) -> None:

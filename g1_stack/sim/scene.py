@@ -223,6 +223,10 @@ class CourseParams:
     obstacles: list[tuple[float, float, float]] = field(default_factory=lambda: [(1.2, 0.0, 0.2)])
     jitter_m: float = 0.05
     height_m: float = 0.6
+    # the robot's start pose moved by up to this much per seed (x and y [m], yaw [rad]), so that each seed is its own
+    # closed-loop walk and not only another box position for the same one
+    start_jitter_m: float = 0.0
+    start_jitter_rad: float = 0.0
 
 
 def _course_scene(p: CourseParams, rng: np.random.Generator, seed: int) -> Scene:
@@ -232,6 +236,9 @@ def _course_scene(p: CourseParams, rng: np.random.Generator, seed: int) -> Scene
         _, rgba = _color(rng)
         scene.items.append(SceneItem(f"obstacle{k}", "obstacle", (x + dx, y + dy, 0.0), 0.0,
                                      [SceneGeom("box", (s, s, p.height_m / 2), (0, 0, p.height_m / 2), rgba)]))
+    start = np.random.default_rng([seed, 0x57A]).uniform(-1.0, 1.0, 3)  # its own stream: the boxes stay as they were
+    scene.robot_start_xy_yaw = (float(start[0] * p.start_jitter_m), float(start[1] * p.start_jitter_m),
+                                float(start[2] * p.start_jitter_rad))
     return scene
 
 
