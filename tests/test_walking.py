@@ -378,23 +378,22 @@ def _pushed_walk(world, cfg=None):
 def test_survives_a_sideways_push_while_walking(flat_world):
     """0.3 m/s sideways push while walking at 0.3 m/s: no fall, and the robot keeps walking forward (ground
     truth)."""
-    robot, mon, x_push, _, _ = _pushed_walk(flat_world)
+    robot, mon, x_push, move, adjusted = _pushed_walk(flat_world)
     assert not mon.fell
     assert robot.data.qpos[0] - x_push > 0.5  # 3 s at 0.3 m/s: still walking forward
     assert mon.max_tilt_rad < 0.3
+    # the reference for the rate-limit test below: with no limit the adjusted target jumps within a tick
+    assert adjusted > 0.02 and move > 2 * 0.5 * 0.002, "unlimited, the target jumps"
 
 
 def test_step_adjustment_rate_limit_bounds_the_swing_targets_motion(flat_world):
     """With ``step_adjust_rate_m_s`` the pushed walk's adjusted swing target moves no faster than the limit (without
-    it, it jumps by more than that in a tick), and the push is still survived."""
+    it, it jumps by more than that in a tick: the sideways-push test above), and the push is still survived."""
     from control.locomotion.walking import WalkingConfig
 
-    _, mon_free, _, move_free, adj_free = _pushed_walk(flat_world)
     robot, mon, x_push, move, adj = _pushed_walk(flat_world, WalkingConfig(step_adjust_rate_m_s=0.5))
-    limit = 0.5 * 0.002
-    assert adj_free > 0.02 and adj > 0.02, "the push moved a swing target"
-    assert move_free > 2 * limit, "unlimited, the target jumps"
-    assert move <= limit + 1e-9
+    assert adj > 0.02, "the push moved a swing target"
+    assert move <= 0.5 * 0.002 + 1e-9
     assert not mon.fell and robot.data.qpos[0] - x_push > 0.5
 
 
