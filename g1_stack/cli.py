@@ -198,7 +198,12 @@ def _cmd_doctor(a) -> int:
 def _cmd_deploy(a) -> int:
     from .bridge.deploy import deploy
 
-    return deploy(a)
+    code = deploy(a)
+    # everything is sent and written: exit without CycloneDDS' teardown, which hung once in ~6 fresh-clone test runs
+    # after "wrote deploy.json" (deleting the domain waits on a receive thread, cyclonedds issue #1916)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 def build_parser() -> argparse.ArgumentParser:
