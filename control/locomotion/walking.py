@@ -78,7 +78,12 @@ class WalkingConfig:
     # every period, ``dcm_plan``; with it the step adjustment moves the reference DCM along with the foot)
     com_plan: str = "dcm"
     k_cop: float = 2.5  # CoP offset = k_cop * (DCM error) [m/m]
-    cop_margin_x_m: float = 0.015  # the commanded CoP stays this far inside the sole's support patch, along it
+    # the commanded CoP stays this far inside the sole's support patch, along it. 0.025 since the sixth session
+    # (2026-12-15; 0.015 before): at 0.5 m/s the CoP feedback sat on the toe or heel edge for most of each step (median
+    # demand 7.8 cm from the centre, the edge at 8.5), the sole rocked onto two contact spheres and yawed; 10 s at 0.5
+    # m/s: yaw-rate RMS 0.163 -> 0.096, the done sequence's 12 one-parameter neighbours 10 -> 12 of 12 pass,
+    # walk_random 94 -> 95 of 100 (one fall, seed 89), but fewer 0.4-0.5 m/s pushes survived (control/locomotion/README.md)
+    cop_margin_x_m: float = 0.025
     cop_margin_y_m: float = 0.01  # ... and across it
     dcm_filter_hz: float = 20.0  # first-order low-pass on the measured CoM velocity
     torso_kp: float = 300.0  # stance-hip torque per rad of pelvis roll/pitch error [N m/rad]
