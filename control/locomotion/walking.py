@@ -455,8 +455,8 @@ class WalkingController:
         s = self.preview.landing_sensitivity(max(ph.dur - self.t_in, 0.0), cfg.gait.double_support_s)
         Rt = G.rot(self.turn)
         e_nom = self.e_xi_filt + s * (Rt @ self.swing_offset)
-        # per axis of the stance sole (measured yaw = planned + turn): the ankle takes forward errors over +-7 cm of
-        # sole, sideways over +-1.5 cm
+        # per axis of the stance sole (measured yaw = planned + turn): the ankle takes forward errors over +-6 cm of
+        # sole (cop_margin_x_m 0.025), sideways over +-1.5 cm
         Rs = G.rot(ph.feet[ph.to][2] + self.turn)
         el = Rs.T @ e_nom
         db = np.asarray(cfg.step_adjust_deadband_xy_m, float)
