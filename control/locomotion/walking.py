@@ -78,12 +78,11 @@ class WalkingConfig:
     # every period, ``dcm_plan``; with it the step adjustment moves the reference DCM along with the foot)
     com_plan: str = "dcm"
     k_cop: float = 2.5  # CoP offset = k_cop * (DCM error) [m/m]
-    # the commanded CoP stays this far inside the sole's support patch, along it. 0.025 since the sixth session
-    # (2026-12-15; 0.015 before): at 0.5 m/s the CoP feedback sat on the toe or heel edge for most of each step (median
-    # demand 7.8 cm from the centre, the edge at 8.5), the sole rocked onto two contact spheres and yawed; 10 s at 0.5
-    # m/s: yaw-rate RMS 0.163 -> 0.096, the done sequence's 12 one-parameter neighbours 10 -> 12 of 12 pass,
-    # walk_random 94 -> 95 of 100 (one fall, seed 89), but fewer 0.4-0.5 m/s pushes survived (control/locomotion/README.md)
-    cop_margin_x_m: float = 0.025
+    # the commanded CoP stays this far inside the sole's support patch, along it. 0.025 (sixth session) keeps the
+    # sole off its toe and heel edges at 0.5 m/s (10 s there: yaw-rate RMS 0.163 -> 0.096; the done sequence's 12
+    # neighbours all pass) but loses pushes: walk_random 0-149 141/150 with 4 falls against 143/150 with 1
+    # (control/locomotion/README.md)
+    cop_margin_x_m: float = 0.015
     cop_margin_y_m: float = 0.01  # ... and across it
     dcm_filter_hz: float = 20.0  # first-order low-pass on the measured CoM velocity
     torso_kp: float = 300.0  # stance-hip torque per rad of pelvis roll/pitch error [N m/rad]
@@ -455,8 +454,8 @@ class WalkingController:
         s = self.preview.landing_sensitivity(max(ph.dur - self.t_in, 0.0), cfg.gait.double_support_s)
         Rt = G.rot(self.turn)
         e_nom = self.e_xi_filt + s * (Rt @ self.swing_offset)
-        # per axis of the stance sole (measured yaw = planned + turn): the ankle takes forward errors over +-6 cm of
-        # sole (cop_margin_x_m 0.025), sideways over +-1.5 cm
+        # per axis of the stance sole (measured yaw = planned + turn): the ankle takes forward errors over +-7 cm of
+        # sole, sideways over +-1.5 cm
         Rs = G.rot(ph.feet[ph.to][2] + self.turn)
         el = Rs.T @ e_nom
         db = np.asarray(cfg.step_adjust_deadband_xy_m, float)
