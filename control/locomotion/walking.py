@@ -114,8 +114,8 @@ class WalkingConfig:
     # jump back and forth by up to 8 cm within a swing where the error crosses the deadband (after a push); the swing
     # foot's reference jerks with it and the stance sole yaws up to 0.3 rad. 0.5 gives walk_random 96/100 against
     # 93/100 (mean yaw-rate RMS 0.086 against 0.093), but is worse on the done sequence and 12 one-parameter
-    # neighbours of it (0 of 13 pass, 2 falls, against 3 of 13, 1 fall; momentum task 100), whose 0.5 m/s segment needs quick
-    # adjustments; so it is off (control/locomotion/README.md)
+    # neighbours of it (0 of 13 pass, 2 falls, against 3 of 13, 1 fall; momentum task 100), whose 0.5 m/s segment
+    # needs quick adjustments; so it is off (control/locomotion/README.md)
     step_adjust_rate_m_s: float = 0.0
     # com_plan=dcm: an adjusted landing at most this far from the stance sole (or the nominal distance, if longer):
     # at 0.5 m/s the nominal step is already 0.32 m, and 8 cm more tripped the walker (0: no limit)
