@@ -83,8 +83,9 @@ def contact_torques(model: pin.Model, data, q: np.ndarray, v: np.ndarray, joint_
     jt_w = np.zeros(model.nv)
     for f, force, cop in contacts:
         o = data.oMf[f].translation
-        r = np.array([cop[0] - o[0], cop[1] - o[1], 0.0])
-        wrench = np.concatenate([force, np.cross(r, force)])
+        rx, ry = cop[0] - o[0], cop[1] - o[1]  # the CoP from the sole frame, in the ground plane
+        fx, fy, fz = force
+        wrench = np.array([fx, fy, fz, ry * fz, -rx * fz, rx * fy - ry * fx])  # (force, r x force)
         jt_w += pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED).T @ wrench  # (nv,)
     return (g - jt_w)[joint_cols]
 

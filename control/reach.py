@@ -53,6 +53,7 @@ class ReachController:
         self.hold_q = np.zeros(C.NUM_MOTORS)
         self.last_ik: IkResult | None = None
         self._still_since: float | None = None
+        self._t_last: float | None = None  # the last tick's time: the smoother keeps to the clock
 
     # -- lifecycle -----------------------------------------------------------------------
 
@@ -65,6 +66,7 @@ class ReachController:
         self.smoother.reset(est.q_motor)
         self.com_ref = self._com_of(est.q)
         self._path_q = None
+        self._t_last = None
 
     def plan_reach(self, p_target_world: np.ndarray, R_target_world: np.ndarray, hand: str,
                    t_now_s: float) -> IkResult:
@@ -113,7 +115,11 @@ class ReachController:
             j = min(i + 1, n)
             self.smoother.set_target((1 - a) * self._path_q[i] + a * self._path_q[j])
             self.com_ref = (1 - a) * self._path_com[i] + a * self._path_com[j]
-        q_ref, dq_ref, ddq_ref = self.smoother.update()
+        # a loop that missed ticks (a busy computer on a real-time robot) advances the
+        # reference by the time that passed, not by one period: the path keeps its timing
+        periods = 1 if self._t_last is None else int(np.clip(round((t_s - self._t_last) / self.dt), 1, 50))
+        self._t_last = t_s
+        q_ref, dq_ref, ddq_ref = self.smoother.update(periods)
         out = self.balance.compute(est, q_ref, dq_ref, self.com_ref, ddq_ref)
         out.fill(self.cmd, self.table.motor)
         self.last_balance = out

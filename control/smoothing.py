@@ -79,15 +79,17 @@ class JointSmoother:
             v = np.clip(np.asarray(dq, float), -np.array(self.inp.max_velocity), np.array(self.inp.max_velocity))
             self.inp.target_velocity = list(v)
 
-    def update(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Advance one period. Returns (q, dq, ddq), each (n,)."""
-        res = self.otg.update(self.inp, self.out)
-        if res not in (Result.Working, Result.Finished):
-            # Keep the last smoothed state (never jump); count and let the caller see it.
-            self.errors += 1
-            return (np.array(self.inp.current_position), np.array(self.inp.current_velocity),
-                    np.array(self.inp.current_acceleration))
-        self.out.pass_to_input(self.inp)
+    def update(self, periods: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Advance ``periods`` periods (more than one when the caller's loop missed ticks, so
+        the reference keeps to the clock). Returns (q, dq, ddq), each (n,)."""
+        for _ in range(max(1, int(periods))):
+            res = self.otg.update(self.inp, self.out)
+            if res not in (Result.Working, Result.Finished):
+                # Keep the last smoothed state (never jump); count and let the caller see it.
+                self.errors += 1
+                return (np.array(self.inp.current_position), np.array(self.inp.current_velocity),
+                        np.array(self.inp.current_acceleration))
+            self.out.pass_to_input(self.inp)
         return np.array(self.out.new_position), np.array(self.out.new_velocity), np.array(self.out.new_acceleration)
 
     @property

@@ -104,6 +104,28 @@ def test_lowstate_cdr_matches_cyclonedds_and_crc_matches_unitree_pack(seed):
     assert codec.lowstate_crc(st) == crc_bitwise(np.frombuffer(packed, dtype="<u4")[:-1])
 
 
+@pytest.mark.parametrize("kind", ["cmd", "state"])
+def test_one_pack_encode_and_wire_crc_check_match_unitree(kind):
+    """The 500 Hz path packs once and checks CRCs from the wire bytes: the same bytes as
+    cyclonedds with Unitree's CRC, and a flipped byte anywhere in the payload is caught."""
+    rng = np.random.default_rng(7)
+    msg, pack, to_idl = ((random_cmd(rng), unitree_pack_cmd, idl_cmd) if kind == "cmd"
+                         else (random_state(rng), unitree_pack_state, idl_state))
+    encode, decode = ((codec.encode_lowcmd_with_crc, codec.decode_lowcmd_checked) if kind == "cmd"
+                      else (codec.encode_lowstate_with_crc, codec.decode_lowstate_checked))
+    wire = encode(msg)
+    assert msg.crc == crc_bitwise(np.frombuffer(pack(to_idl(msg)), dtype="<u4")[:-1])
+    assert wire == to_idl(msg).serialize()
+    back, ok = decode(wire)
+    assert ok and back.crc == msg.crc
+    layout = codec.CMD_WIRE if kind == "cmd" else codec.STATE_WIRE
+    payload = np.setdiff1d(layout.cdr_idx, layout.cdr.fields["crc"][1])  # field bytes (CDR padding is not sent to the CRC)
+    for i in rng.choice(payload, 20, replace=False) + 4:  # + the encapsulation header
+        bad = bytearray(wire)
+        bad[i] ^= 0x10
+        assert not decode(bytes(bad))[1]
+
+
 def test_truncated_or_big_endian_bytes_are_rejected():
     data = codec.encode_lowcmd(LowCmd())
     with pytest.raises(codec.WireError, match="bytes"):

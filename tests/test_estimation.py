@@ -113,3 +113,35 @@ def test_imu_filter_estimates_the_accelerometer_bias_while_standing(flat_world, 
     assert np.abs(odo.imu.bias - bias).max() < 0.01, odo.imu.bias
     assert worst < 0.003, worst
 
+
+
+def _reach_palm_track(world, pin_model, skip_rng=None, t_end_s=2.5):
+    """Palm (truth) every 20 ms of a reach. With ``skip_rng`` the control loop sees the state
+    only every 2 or 3 physics steps, as a busy computer on a real-time robot does."""
+    from g1_stack.tasks.pregrasp import _palm_truth
+
+    robot = MujocoRobot(world)
+    ctrl = ReachController(pin_model, world.joints, world.model, [], 0.002)
+    ctrl.reset(robot.read(), (0.0, 0.0, 0.0))
+    ctrl.plan_reach(np.array([0.3, -0.25, 0.95]), np.eye(3), "right", 0.0)
+    track = {}
+    while robot.time_s < t_end_s:
+        robot.write(ctrl.step(robot.read(), robot.time_s))
+        n = 1 if skip_rng is None else int(skip_rng.integers(2, 4))
+        for _ in range(n):
+            robot.advance(0.002)
+            k = int(round(robot.time_s / 0.002))
+            if k % 10 == 0:
+                track[k] = _palm_truth(world.model, robot.data, "right")[0].copy()
+    return track
+
+
+def test_reach_keeps_its_timing_when_the_loop_misses_ticks(flat_world, pin_model):
+    """A loop at 200 Hz on average (every 2-3 physics steps) moves the palm along the same
+    trajectory in time as the 500 Hz loop: the reference advances by the time that passed.
+    (Advancing it one period per call ran the reach at half speed and then caught up.)"""
+    every = _reach_palm_track(flat_world, pin_model)
+    busy = _reach_palm_track(flat_world, pin_model, np.random.default_rng(0))
+    worst = max(float(np.linalg.norm(busy[k] - every[k])) for k in busy if k in every)
+    final = float(np.linalg.norm(busy[max(busy)] - every[max(busy)]))
+    assert worst < 0.015 and final < 0.003, (worst, final)  # 8.2 mm and 0.8 mm here; one period per call: 152 mm, 9 mm

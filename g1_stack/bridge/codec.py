@@ -113,28 +113,29 @@ class Layout:
             fields[path] = (dt, idx, offs.shape)
         return cls(size, fields)
 
+    def __post_init__(self):
+        # (parents, leaf, dtype, byte index, shape) per field, the path split once
+        self._steps = [(tuple(p.split(".")[:-1]), p.split(".")[-1], dt, idx, shape)
+                       for p, (dt, idx, shape) in self.fields.items()]
+
     def pack(self, msg) -> np.ndarray:
         buf = np.zeros(self.size, dtype=np.uint8)
-        for path, (dt, idx, shape) in self.fields.items():
-            buf[idx] = np.ascontiguousarray(_get(msg, path), dtype=dt).reshape(-1).view(np.uint8)
+        for parents, leaf, dt, idx, _ in self._steps:
+            buf[idx] = np.ascontiguousarray(getattr(_walk(msg, parents), leaf), dtype=dt).reshape(-1).view(np.uint8)
         return buf
 
     def unpack_into(self, buf: np.ndarray, msg) -> None:
-        for path, (dt, idx, shape) in self.fields.items():
-            val = buf[idx].view(dt).reshape(shape)
-            _set(msg, path, val)
+        for parents, leaf, dt, idx, shape in self._steps:
+            _set(_walk(msg, parents), leaf, buf[idx].view(dt).reshape(shape))
 
 
-def _get(msg, path: str):
-    for p in path.split("."):
+def _walk(msg, parents: tuple):
+    for p in parents:
         msg = getattr(msg, p)
     return msg
 
 
-def _set(msg, path: str, val: np.ndarray) -> None:
-    *parents, leaf = path.split(".")
-    for p in parents:
-        msg = getattr(msg, p)
+def _set(msg, leaf: str, val: np.ndarray) -> None:
     cur = getattr(msg, leaf)
     if isinstance(cur, np.ndarray):
         cur[...] = val
@@ -170,6 +171,43 @@ def _crc_of(layout: Layout, msg) -> int:
     return crc32_words(buf[:-4].view("<u4"))  # all words but the crc itself
 
 
+@dataclass
+class Wire:
+    """One message type on the wire: its CDR and C layouts and the byte map between them.
+
+    Both layouts hold the same fields in the same order, so the C struct's bytes are one
+    gather from the CDR body's (padding stays zero). The CRC of a received message is then
+    computed straight from its wire bytes, and an outgoing one is packed once, into the C
+    struct, and scattered from there into CDR, instead of being packed twice.
+    """
+
+    cdr: Layout
+    c: Layout
+
+    def __post_init__(self):
+        paths = list(self.cdr.fields)
+        self.cdr_idx = np.concatenate([self.cdr.fields[p][1] for p in paths])
+        self.c_idx = np.concatenate([self.c.fields[p][1] for p in paths])
+        self.crc_c = self.c.fields["crc"][1]
+        assert self.crc_c[-1] == self.c.size - 1, "crc must be the C struct's last word"
+
+    def crc_of_body(self, body: np.ndarray) -> int:
+        """Unitree's CRC of a message given as its CDR body (the bytes after the header)."""
+        buf = np.zeros(self.c.size, dtype=np.uint8)
+        buf[self.c_idx] = body[self.cdr_idx]
+        return crc32_words(buf[:-4].view("<u4"))
+
+    def encode_with_crc(self, msg) -> bytes:
+        """Set ``msg.crc`` to Unitree's CRC and return the CDR bytes, packing the fields once."""
+        buf = self.c.pack(msg)
+        crc = crc32_words(buf[:-4].view("<u4"))
+        msg.crc = crc
+        buf[self.crc_c] = np.array([crc], dtype="<u4").view(np.uint8)
+        body = np.zeros(self.cdr.size, dtype=np.uint8)
+        body[self.cdr_idx] = buf[self.c_idx]
+        return CDR_LE + body.tobytes()
+
+
 def lowcmd_crc(cmd: LowCmd) -> int:
     return _crc_of(CMD_C, cmd)
 
@@ -179,6 +217,9 @@ def lowstate_crc(state: LowState) -> int:
 
 
 # -- CDR encode / decode ---------------------------------------------------------------------
+
+
+CMD_WIRE, STATE_WIRE = Wire(CMD_CDR, CMD_C), Wire(STATE_CDR, STATE_C)
 
 
 def encode_lowcmd(cmd: LowCmd) -> bytes:
@@ -207,6 +248,32 @@ def decode_lowstate(data: bytes) -> LowState:
     st = LowState()
     STATE_CDR.unpack_into(_body(data, STATE_CDR, "LowState_"), st)
     return st
+
+
+def encode_lowcmd_with_crc(cmd: LowCmd) -> bytes:
+    """``cmd.crc = lowcmd_crc(cmd)``, then ``encode_lowcmd(cmd)``, in one pack."""
+    return CMD_WIRE.encode_with_crc(cmd)
+
+
+def encode_lowstate_with_crc(state: LowState) -> bytes:
+    """``state.crc = lowstate_crc(state)``, then ``encode_lowstate(state)``, in one pack."""
+    return STATE_WIRE.encode_with_crc(state)
+
+
+def decode_lowcmd_checked(data: bytes) -> tuple[LowCmd, bool]:
+    """The LowCmd and whether its CRC is right (computed from the wire bytes, no repack)."""
+    body = _body(data, CMD_CDR, "LowCmd_")
+    cmd = LowCmd()
+    CMD_CDR.unpack_into(body, cmd)
+    return cmd, cmd.crc == CMD_WIRE.crc_of_body(body)
+
+
+def decode_lowstate_checked(data: bytes) -> tuple[LowState, bool]:
+    """The LowState and whether its CRC is right (computed from the wire bytes, no repack)."""
+    body = _body(data, STATE_CDR, "LowState_")
+    st = LowState()
+    STATE_CDR.unpack_into(body, st)
+    return st, st.crc == STATE_WIRE.crc_of_body(body)
 
 
 def odometry_state(t_s: float, position, velocity, yaw_speed: float, imu, mode: int = 1) -> SimpleNamespace:

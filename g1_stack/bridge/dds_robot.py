@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 from cyclonedds.core import ReadCondition, WaitSet
 from cyclonedds.internal import InvalidSample
+from cyclonedds.qos import Policy, Qos
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
@@ -68,7 +69,9 @@ class DdsRobot:
         self._ws.attach(self._cond)
         self.world = world
         self._odom_r = DataReader(dp, Topic(dp, TOPIC_ODOM, idl.SportModeState_))
-        self._truth_r = DataReader(dp, Topic(dp, TOPIC_SIM_TRUTH, idl.SimTruth_)) if world is not None else None
+        # keep-last 1: only the newest truth is used, and cyclonedds deserialises every sample taken
+        self._truth_r = (DataReader(dp, Topic(dp, TOPIC_SIM_TRUTH, idl.SimTruth_), qos=Qos(Policy.History.KeepLast(1)))
+                         if world is not None else None)
         self._data = mujoco.MjData(world.model) if world is not None else None
         self._truth: idl.SimTruth_ | None = None
         self._truth_dirty = False
@@ -106,11 +109,11 @@ class DdsRobot:
             self.arm_weight = w
             cmd.motor_cmd.q[ARM_SDK_WEIGHT_SLOT] = w
         cmd.mode_machine = self._latest.mode_machine
-        cmd.crc = codec.lowcmd_crc(cmd)
         if self._cmd_w is None:
+            cmd.crc = codec.lowcmd_crc(cmd)
             self._record_dry(cmd)
             return
-        self._cmd_w.write(codec.encode_lowcmd(cmd))
+        self._cmd_w.write(codec.encode_lowcmd_with_crc(cmd))
         self.cmds_sent += 1
 
     def release_arm_sdk(self) -> None:
@@ -159,7 +162,7 @@ class DdsRobot:
     def data(self) -> mujoco.MjData | None:
         if self._truth_r is None:
             return None
-        for s in self._truth_r.take(64):
+        for s in self._truth_r.take(4):
             if not isinstance(s, InvalidSample):
                 self._truth, self._truth_dirty = s, True
         if self._truth is None:
@@ -173,7 +176,7 @@ class DdsRobot:
             d.qpos[:] = self._truth.qpos
             d.qvel[:] = self._truth.qvel
             d.time = self._truth.time_s
-            mujoco.mj_forward(self.world.model, d)
+            mujoco.mj_fwdPosition(self.world.model, d)  # poses and contacts: what the metrics read
             self._truth_dirty = False
         return self._data
 
@@ -199,11 +202,11 @@ class DdsRobot:
     def _pump(self) -> None:
         for data in self._state_r.take():
             try:
-                st = codec.decode_lowstate(data)
+                st, crc_ok = codec.decode_lowstate_checked(data)
             except codec.WireError:
                 self.malformed_states += 1
                 continue
-            if st.crc != codec.lowstate_crc(st):
+            if not crc_ok:
                 self.bad_crc_states += 1
                 continue
             self.states += 1

@@ -245,11 +245,11 @@ class SimServer:
 
     def _valid(self, data: bytes, check_mode_machine: bool = True) -> LowCmd | None:
         try:
-            cmd = codec.decode_lowcmd(data)
+            cmd, crc_ok = codec.decode_lowcmd_checked(data)
         except codec.WireError:
             self.n.malformed += 1
             return None
-        if cmd.crc != codec.lowcmd_crc(cmd):
+        if not crc_ok:
             self.n.bad_crc += 1
             return None
         if check_mode_machine and cmd.mode_machine != self.robot.mode_machine:
@@ -297,8 +297,7 @@ class SimServer:
 
     def _publish(self, k: int) -> None:
         st = self._state
-        st.crc = codec.lowstate_crc(st)
-        self._state_w.write(codec.encode_lowstate(st))
+        self._state_w.write(codec.encode_lowstate_with_crc(st))
         d = self.robot.data
         if k % max(1, int(round(self.cfg.rate_hz / self.cfg.truth_hz))) == 0:
             self._truth_w.write(idl.SimTruth_(float(d.time), d.qpos.tolist(), d.qvel.tolist(),

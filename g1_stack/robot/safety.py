@@ -209,12 +209,13 @@ class SafetyLayer:
         m = cmd.motor_cmd
         en = m.mode[s] == MOTOR_MODE_ENABLED
         vals = {f: getattr(m, f)[s] for f in ("q", "dq", "tau", "kp", "kd")}
-        bad = [f for f, v in vals.items() if not np.all(np.isfinite(v[en]))]
+        finite = np.isfinite(np.stack(list(vals.values()))[:, en])  # one check on the 500 Hz path ...
+        bad = [] if finite.all() else [f for f, ok in zip(vals, finite) if not ok.all()]  # ... names if it fails
         if bad:
             self._note("rejected_nonfinite", f"non-finite {', '.join(bad)} on motors "
                        f"{np.flatnonzero(en & ~np.all([np.isfinite(vals[f]) for f in bad], axis=0)).tolist()[:6]}")
             return None
-        if np.any(vals["kp"][en] < 0) or np.any(vals["kd"][en] < 0):
+        if (np.minimum(vals["kp"], vals["kd"])[en] < 0).any():
             self._note("rejected_negative_gain", "negative kp/kd")
             return None
         out = LowCmd(mode_pr=cmd.mode_pr, mode_machine=cmd.mode_machine)
@@ -247,10 +248,11 @@ class SafetyLayer:
         if ramp < 1.0:
             self.counts["gain_ramp"] += 1
             kp, kd = kp * ramp, np.maximum(kd * ramp, np.where(en, self.cfg.damping_kd * (1 - ramp), 0))
-        o.q[s], o.dq[s], o.tau[s], o.kp[s], o.kd[s] = qr, dq, tau, kp, kd
-        o.q[s] = np.where(en, o.q[s], 0.0)
+        o.q[s], o.dq[s], o.tau[s], o.kp[s], o.kd[s] = np.where(en, qr, 0.0), dq, tau, kp, kd
         self._last_q = qr.astype(np.float32)
         # slots beyond the G1's 29 motors pass through untouched (arm_sdk's weight lives in slot 29)
-        for f in ("mode", "q", "dq", "tau", "kp", "kd"):
-            getattr(o, f)[self._rest] = np.nan_to_num(getattr(m, f)[self._rest])
+        if len(self._rest):
+            for f in ("mode", "q", "dq", "tau", "kp", "kd"):
+                v = getattr(m, f)[self._rest]
+                getattr(o, f)[self._rest] = np.where(np.isfinite(v), v, 0)  # non-finite: 0, i.e. nothing asked
         return out

@@ -54,16 +54,13 @@ class ContactMonitor:
     def update(self, data: mujoco.MjData) -> None:
         m = self.world.model
         now: set[tuple[int, int]] = set()
-        for i in range(data.ncon):
-            c = data.contact[i]
-            g1, g2 = int(c.geom1), int(c.geom2)
-            r1, r2 = self._robot[g1], self._robot[g2]
-            if not (r1 or r2):
-                continue
-            other = g2 if r1 else g1
-            mine = g1 if r1 else g2
-            if self._foot[mine] and other == self.world.floor_geom:
-                continue
+        g = data.contact.geom[: data.ncon]  # (ncon, 2); screened in numpy, the few left in Python
+        r1, r2 = self._robot[g[:, 0]], self._robot[g[:, 1]]
+        mine = np.where(r1, g[:, 0], g[:, 1])
+        other = np.where(r1, g[:, 1], g[:, 0])
+        keep = (r1 | r2) & ~(self._foot[mine] & (other == self.world.floor_geom))
+        for (g1, g2), mine, other, r1, r2 in zip(g[keep].tolist(), mine[keep].tolist(), other[keep].tolist(),
+                                                 r1[keep].tolist(), r2[keep].tolist()):
             pair = (min(g1, g2), max(g1, g2))
             now.add(pair)
             if pair not in self._active:
