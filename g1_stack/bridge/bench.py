@@ -50,6 +50,11 @@ def _codec_costs() -> dict:
         "decode_lowcmd_us": _timeit(lambda: codec.decode_lowcmd(b_cmd), 2000)["median_us"],
         "crc_lowcmd_us": _timeit(lambda: codec.lowcmd_crc(cmd), 2000)["median_us"],
         "crc_lowstate_us": _timeit(lambda: codec.lowstate_crc(st), 2000)["median_us"],
+        # what the 500 Hz loops run: one pack with the CRC, and the CRC checked from the wire bytes
+        "crc_and_encode_lowcmd_us": _timeit(lambda: (codec.lowcmd_crc(cmd), codec.encode_lowcmd(cmd)), 2000)["median_us"],
+        "encode_lowcmd_with_crc_us": _timeit(lambda: codec.encode_lowcmd_with_crc(cmd), 2000)["median_us"],
+        "decode_and_crc_lowstate_us": _timeit(lambda: codec.lowstate_crc(codec.decode_lowstate(b_st)), 2000)["median_us"],
+        "decode_lowstate_checked_us": _timeit(lambda: codec.decode_lowstate_checked(b_st), 2000)["median_us"],
         "cyclonedds_serialize_lowstate_us": _timeit(ref_st.serialize, 300)["median_us"],
         "cyclonedds_deserialize_lowstate_us": _timeit(lambda: idl.LowState_.deserialize(b_st), 300)["median_us"],
         "cyclonedds_serialize_lowcmd_us": _timeit(ref_cmd.serialize, 300)["median_us"],
@@ -144,6 +149,9 @@ def format_bridge_bench(r: dict) -> str:
         f"  codec  LowState decode {c['decode_lowstate_us']:.0f} us (cyclonedds {c['cyclonedds_deserialize_lowstate_us']:.0f} us, "
         f"{c['speedup_lowstate_decode']:.0f}x), encode {c['encode_lowstate_us']:.0f} us; LowCmd encode "
         f"{c['encode_lowcmd_us']:.0f} us; CRC LowCmd {c['crc_lowcmd_us']:.0f} us, LowState {c['crc_lowstate_us']:.0f} us",
+        f"  500 Hz path  LowCmd CRC + encode in one pack {c['encode_lowcmd_with_crc_us']:.0f} us (two packs "
+        f"{c['crc_and_encode_lowcmd_us']:.0f} us); LowState decode + CRC from the wire bytes "
+        f"{c['decode_lowstate_checked_us']:.0f} us (with a repack {c['decode_and_crc_lowstate_us']:.0f} us)",
         f"  round trip LowCmd at 500 Hz: p50 {rt['rtt_us_p50']:.0f} us, p99 {rt['rtt_us_p99']:.0f} us, max "
         f"{rt['rtt_us_max']:.0f} us ({rt['received']}/{rt['n']} returned)",
         f"  closed loop {cl['seconds']:.0f} s: server {sl['rate_hz']:.0f} Hz (p99 period {sl['period_ms_p99']} ms, "
