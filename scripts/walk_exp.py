@@ -7,6 +7,7 @@ usage: python scripts/walk_exp.py --seq "0.3,0,0,4;0,0.2,0,4" --push "6,0,0.3" [
 """
 import argparse
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -62,9 +63,9 @@ def step(self, st, t):
 
 
 W.WalkingController.step = step
-m = run_walk(scn, a.seed, Path("/tmp/walk_exp"))
+m = run_walk(scn, a.seed, Path(os.environ.get("WALK_EXP_OUT", "/tmp/walk_exp")))
 from g1_stack.tasks.walk import _tracking
-tr = np.load("/tmp/walk_exp/trace.npz")
+tr = np.load(Path(os.environ.get("WALK_EXP_OUT", "/tmp/walk_exp")) / "trace.npz")
 T, V, CM = tr["t"], tr["v"], tr["cmd"]
 t0 = scn.walk_sim.stand_before_s
 chg = [t0] + list(t0 + np.cumsum([c.duration_s for c in scn.commands]))

@@ -421,6 +421,61 @@ def test_step_adjustment_on_the_dcm_plan_catches_a_sideways_push_the_ankle_canno
     assert fell == {0.0: True, 0.3: False}, fell
 
 
+def test_step_timing_lands_sooner_by_the_closed_form_and_keeps_the_swing_continuous(flat_world):
+    """Step timing: where the landing is clipped to |allowed| of the |asked| offset, the rest of the swing is
+    ln(|asked| / |allowed|) / omega shorter than the nominal schedule (a DCM error growing as exp(omega t) is that
+    much smaller at touchdown), never below its floors and never longer than it already is; the time warp keeps the
+    swing's progress, so the swing foot's reference does not jump (swing_point at the old and new clocks)."""
+    from control.kinematics import build_pin_model
+    from control.locomotion.walking import WalkingConfig, WalkingController
+
+    cfg = WalkingConfig(step_timing=True)
+    ctrl = WalkingController(build_pin_model(), flat_world.joints, 0.002, cfg)
+    w = dcm.omega(cfg.com_height_m)
+    T = cfg.gait.single_support_s
+    z = np.zeros(2)
+
+    def swing(t_in, dur=T, asked=(0.10, 0.0), allowed=(0.08, 0.0)):
+        ph = G.Phase("ss", dur, z, z, to="left", swing_from=np.array([0.0, -0.237, 0.0]),
+                     swing_to=np.array([0.2, -0.2, 0.1]))
+        ctrl.t_in = t_in
+        before = swing_point(ph.swing_from, ph.swing_to, ctrl.t_in, ph.dur, 0.06)[0]
+        ctrl._land_sooner(ph, np.array(asked), np.array(allowed))
+        after = swing_point(ph.swing_from, ph.swing_to, ctrl.t_in, ph.dur, 0.06)[0]
+        np.testing.assert_allclose(after, before, atol=1e-12)
+        assert ctrl.t_in / ph.dur == pytest.approx(t_in / dur)
+        return ph.dur - ctrl.t_in
+
+    assert swing(0.1) == pytest.approx(T - 0.1 - np.log(1.25) / w)  # 0.25 s left -> 0.192 s
+    assert swing(0.1, allowed=(0.095, 0.0)) == pytest.approx(T - 0.1)  # 5 mm short: under the 1 cm deficit
+    assert swing(0.1, asked=(0.0, -0.05), allowed=(0.0, 0.0)) == pytest.approx(
+        (1 - 0.1 / T) * cfg.min_swing_s)  # nothing fits (inward): as soon as the shortest swing allows
+    assert swing(0.27) == pytest.approx(cfg.min_swing_left_s)  # late in the swing: the last floor
+    assert swing(0.05, dur=0.2) == pytest.approx(0.15)  # already shorter than asked: never lengthened
+
+
+@pytest.mark.slow
+def test_step_timing_survives_half_metre_per_second_pushes_the_walker_without_it_falls_on(tmp_path):
+    """Walking at 0.3 m/s, a 0.5 m/s push to the right at 4.3 s or forward at 4.7 s: without step timing the landing
+    cannot go as far as the DCM error asks and the walker falls (ground truth); landing sooner it survives both.
+    (scripts/push_sweep.py --dv 0.5: 22 of 36 push times and directions survived with it, 19 without. It is off by
+    default: on random sequences it falls more, control/locomotion/README.md.)"""
+    from g1_stack.config import apply_overrides, from_dict
+    from g1_stack.scenario import Scenario
+    from g1_stack.tasks.walk import run_walk
+
+    fell = {}
+    for timing in (False, True):
+        for t_s, dv in ((4.3, (0.0, -0.5)), (4.7, (0.5, 0.0))):
+            raw = {"task": "walk", "scene": {"kind": "flat"},
+                   "commands": [{"vx": 0.3, "vy": 0, "wz": 0, "duration_s": 6}, {"vx": 0, "vy": 0, "wz": 0, "duration_s": 1}],
+                   "pushes": [{"t_s": t_s, "dv_mps": [dv[0], dv[1], 0.0]}]}
+            scn = from_dict(Scenario, apply_overrides(raw, [f"walking.step_timing={str(timing).lower()}"]), "")
+            scn.name = "push"
+            fell[timing, t_s] = run_walk(scn, 0, tmp_path / f"{timing}_{t_s}")["fell"]
+    assert fell == {(False, 4.3): True, (False, 4.7): True, (True, 4.3): False, (True, 4.7): False}, fell
+
+
 def test_walking_bench_quick(tmp_path):
     import json
 

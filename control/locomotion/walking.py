@@ -120,6 +120,16 @@ class WalkingConfig:
     # com_plan=dcm: an adjusted landing at most this far from the stance sole (or the nominal distance, if longer):
     # at 0.5 m/s the nominal step is already 0.32 m, and 8 cm more tripped the walker (0: no limit)
     step_adjust_max_reach_m: float = 0.31
+    # com_plan=dcm: step timing. Where the step adjustment cannot go as far as the DCM error asks (clipped to
+    # max_step_adjust_m or the reach, or into the stance leg), the swing lands sooner: an error that grows as
+    # exp(omega t) needs ln(asked / allowed) / omega less time to fit the step (the first step inward, where no
+    # landing fits, lands as soon as it may so that the next can step out). The swing is time-warped (its progress
+    # kept, the rest run faster) and never lengthened; it lasts at least ``min_swing_s`` and lands at least
+    # ``min_swing_left_s`` after the decision
+    step_timing: bool = False
+    min_swing_s: float = 0.22
+    min_swing_left_s: float = 0.06
+    step_timing_deficit_m: float = 0.01  # the landing is this much short of what is asked before it comes sooner
     # leg odometry: the point of the stance sole that stays put, (forward of the sole centre, towards the other
     # foot) [m]: the front inner contact sphere of the sole (ankle-roll frame (0.12, +-0.03)), about which the stance
     # foot yaws every step (measured, see README); (0, 0)
@@ -461,15 +471,12 @@ class WalkingController:
         db = np.asarray(cfg.step_adjust_deadband_xy_m, float)
         el = np.sign(el) * np.maximum(np.abs(el) - db, 0.0)
         off = cfg.k_step * (Rt.T @ (Rs @ el)) / max(s, 1e-3)
+        asked = off.copy()
         n = float(np.linalg.norm(off))
         if n > cfg.max_step_adjust_m:
             off *= cfg.max_step_adjust_m / n
-        if cfg.step_adjust_max_reach_m > 0:  # the landing no further from the stance sole than this (or nominal)
-            d = self.swing_nominal[:2] - ph.feet[ph.to][:2]
-            r = max(cfg.step_adjust_max_reach_m, float(np.linalg.norm(d)))
-            a, b, c = off @ off, 2 * d @ off, d @ d - r * r  # |d + t off| = r, t in [0, 1]
-            if a > 1e-12 and a + b + c > 0:
-                off *= max((-b + np.sqrt(max(b * b - 4 * a * c, 0.0))) / (2 * a), 0.0)
+        if cfg.step_adjust_max_reach_m > 0:
+            off *= self._reach_share(ph, off)
         if cfg.step_adjust_rate_m_s > 0:
             dv = off - self.swing_offset
             lim = cfg.step_adjust_rate_m_s * self.dt
@@ -477,6 +484,37 @@ class WalkingController:
             if n > lim:
                 off = self.swing_offset + dv * (lim / n)
         self._set_swing_target(ph, off)
+        if cfg.step_timing:
+            self._land_sooner(ph, asked, self.swing_offset)
+
+    def _reach_share(self, ph: G.Phase, off: np.ndarray) -> float:
+        """The share t in [0, 1] of ``off`` that keeps the landing no further from the stance sole than
+        ``step_adjust_max_reach_m`` (or the nominal distance, if longer): |d + t off| = r."""
+        d = self.swing_nominal[:2] - ph.feet[ph.to][:2]
+        r = max(self.cfg.step_adjust_max_reach_m, float(np.linalg.norm(d)))
+        a, b, c = off @ off, 2 * d @ off, d @ d - r * r
+        if a > 1e-12 and a + b + c > 0:
+            return float(max((-b + np.sqrt(max(b * b - 4 * a * c, 0.0))) / (2 * a), 0.0))
+        return 1.0
+
+    def _land_sooner(self, ph: G.Phase, asked: np.ndarray, allowed: np.ndarray) -> None:
+        """Step timing (``step_timing``): shorten the rest of the swing by ln(|asked| / |allowed|) / omega against
+        the nominal schedule when the landing could not go where the DCM error asks. Time-warped: the phase clock
+        and the swing's duration scale together, so the swing's progress t_in / dur stays and the rest runs faster."""
+        cfg = self.cfg
+        if float(np.linalg.norm(asked - allowed)) < cfg.step_timing_deficit_m:
+            return
+        w = omega(cfg.com_height_m)
+        ratio = float(np.linalg.norm(asked)) / max(float(np.linalg.norm(allowed)), 0.02)
+        progress = self.t_in / ph.dur
+        left_nominal = (1.0 - progress) * cfg.gait.single_support_s
+        left_now = ph.dur - self.t_in
+        floor = max(cfg.min_swing_left_s, (1.0 - progress) * cfg.min_swing_s)
+        want = max(left_nominal - np.log(max(ratio, 1.0)) / w, floor)
+        if want < left_now - 1e-6:
+            k = want / left_now
+            ph.dur *= k
+            self.t_in *= k
 
     def _set_swing_target(self, ph: G.Phase, off: np.ndarray) -> None:
         """The swing target at the nominal one plus ``off``, the feet kept 0.15 m apart sideways."""
