@@ -117,8 +117,8 @@ def train(data_dir: Path, out_path: Path, cfg: TrainConfig, init_checkpoint: Pat
             for pe, p in zip(ema.parameters(), net.parameters()):
                 pe.lerp_(p, 1 - cfg.ema)
         if step % 10 == 0:
-            history.append({"step": step, **{k: float(v) for k, v in ls.items()}})
-            bar.set_postfix(loss=f"{float(ls['total']):.3f}")
+            history.append({"step": step, **{k: float(v.detach()) for k, v in ls.items()}})
+            bar.set_postfix(loss=f"{float(ls['total'].detach()):.3f}")
     train_s = time.time() - t0
     meta = {"train_steps": cfg.steps, "batch": cfg.batch, "samples": n, "train_time_s": round(train_s, 1),
             "tasks": list(tasks or TASKS), "data_dir": str(data_dir),
