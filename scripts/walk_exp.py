@@ -4,6 +4,7 @@ included), with a per-step printout of the controller's diagnostics (ground trut
 usage: python scripts/walk_exp.py --seq "0.3,0,0,4;0,0.2,0,4" --push "6,0,0.3" [--set walking.k_step=1]
        python scripts/walk_exp.py --yaml scenarios/walk_velocity.yaml [--quiet]
        python scripts/walk_exp.py --yaml scenarios/walk_random.yaml --seed 16
+The run's files go to $WALK_EXP_OUT (default /tmp/walk_exp): give parallel runs their own.
 """
 import argparse
 import json
@@ -63,9 +64,10 @@ def step(self, st, t):
 
 
 W.WalkingController.step = step
-m = run_walk(scn, a.seed, Path(os.environ.get("WALK_EXP_OUT", "/tmp/walk_exp")))
+out = Path(os.environ.get("WALK_EXP_OUT", "/tmp/walk_exp"))
+m = run_walk(scn, a.seed, out)
 from g1_stack.tasks.walk import _tracking
-tr = np.load(Path(os.environ.get("WALK_EXP_OUT", "/tmp/walk_exp")) / "trace.npz")
+tr = np.load(out / "trace.npz")
 T, V, CM = tr["t"], tr["v"], tr["cmd"]
 t0 = scn.walk_sim.stand_before_s
 chg = [t0] + list(t0 + np.cumsum([c.duration_s for c in scn.commands]))

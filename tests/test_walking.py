@@ -403,22 +403,25 @@ def test_step_adjustment_on_the_dcm_plan_catches_a_sideways_push_the_ankle_canno
     is more than the sole's +-1.5 cm of lateral CoP can take: without steps it falls (ground truth). Step
     adjustment on the DCM plan puts the swing foot out and the same push is survived (scripts/push_sweep.py:
     36/36 against 26/36 over a gait cycle of push times)."""
+    fell = {}
+    for k_step in (0.0, 0.3):
+        fell[k_step] = _pushed_walk_falls(tmp_path / f"k{k_step}", [{"vx": 0.3, "vy": 0, "wz": 0, "duration_s": 4.5}],
+                                          4.0, (0.0, 0.3), ["walking.com_plan=dcm", "walking.ik.angmom_cost=100",
+                                                            "walking.ik.torso_yaw_cost=5", f"walking.k_step={k_step}"])
+    assert fell == {0.0: True, 0.3: False}, fell
+
+
+def _pushed_walk_falls(out: Path, commands: list, t_s: float, dv: tuple, overrides: list) -> bool:
+    """Run the walk task with ``commands`` and one instant push ``dv`` (x, y) at ``t_s``; True if it fell."""
     from g1_stack.config import apply_overrides, from_dict
     from g1_stack.scenario import Scenario
     from g1_stack.tasks.walk import run_walk
 
-    fell = {}
-    for k_step in (0.0, 0.3):
-        raw = {"task": "walk", "scene": {"kind": "flat"},
-               "commands": [{"vx": 0.3, "vy": 0, "wz": 0, "duration_s": 4.5}],
-               "pushes": [{"t_s": 4.0, "dv_mps": [0.0, 0.3, 0.0]}]}
-        raw = apply_overrides(raw, ["walking.com_plan=dcm", "walking.ik.angmom_cost=100",
-                                    "walking.ik.torso_yaw_cost=5", f"walking.k_step={k_step}"])
-        scn = from_dict(Scenario, raw, "")
-        scn.name = "push"
-        m = run_walk(scn, 0, tmp_path / f"k{k_step}")
-        fell[k_step] = m["fell"]
-    assert fell == {0.0: True, 0.3: False}, fell
+    raw = {"task": "walk", "scene": {"kind": "flat"}, "commands": commands,
+           "pushes": [{"t_s": t_s, "dv_mps": [dv[0], dv[1], 0.0]}]}
+    scn = from_dict(Scenario, apply_overrides(raw, overrides), "")
+    scn.name = "push"
+    return bool(run_walk(scn, 0, out)["fell"])
 
 
 def test_step_timing_lands_sooner_by_the_closed_form_and_keeps_the_swing_continuous(flat_world):
@@ -460,19 +463,12 @@ def test_step_timing_survives_half_metre_per_second_pushes_the_walker_without_it
     cannot go as far as the DCM error asks and the walker falls (ground truth); landing sooner it survives both.
     (scripts/push_sweep.py --dv 0.5: 22 of 36 push times and directions survived with it, 19 without. It is off by
     default: on random sequences it falls more, control/locomotion/README.md.)"""
-    from g1_stack.config import apply_overrides, from_dict
-    from g1_stack.scenario import Scenario
-    from g1_stack.tasks.walk import run_walk
-
+    commands = [{"vx": 0.3, "vy": 0, "wz": 0, "duration_s": 6}, {"vx": 0, "vy": 0, "wz": 0, "duration_s": 1}]
     fell = {}
     for timing in (False, True):
         for t_s, dv in ((4.3, (0.0, -0.5)), (4.7, (0.5, 0.0))):
-            raw = {"task": "walk", "scene": {"kind": "flat"},
-                   "commands": [{"vx": 0.3, "vy": 0, "wz": 0, "duration_s": 6}, {"vx": 0, "vy": 0, "wz": 0, "duration_s": 1}],
-                   "pushes": [{"t_s": t_s, "dv_mps": [dv[0], dv[1], 0.0]}]}
-            scn = from_dict(Scenario, apply_overrides(raw, [f"walking.step_timing={str(timing).lower()}"]), "")
-            scn.name = "push"
-            fell[timing, t_s] = run_walk(scn, 0, tmp_path / f"{timing}_{t_s}")["fell"]
+            fell[timing, t_s] = _pushed_walk_falls(tmp_path / f"{timing}_{t_s}", commands, t_s, dv,
+                                                   [f"walking.step_timing={str(timing).lower()}"])
     assert fell == {(False, 4.3): True, (False, 4.7): True, (True, 4.3): False, (True, 4.7): False}, fell
 
 
