@@ -198,11 +198,17 @@ class LegOdometry:
     anchored point's): the walking controller's DCM feedback was tuned on the former, and with
     the latter its stance feet yaw more (11 -> 17 deg per step at 0.3 m/s, walk_sequence's yaw
     tracking 0.137 -> 0.158 rad/s).
+
+    With ``velocity_crossover_hz`` > 0 the base velocity is a complementary filter instead: the IMU point's velocity
+    from the kinematics, low-passed at that frequency, plus the accelerometer's integral, high-passed at it (bias
+    from ``ImuLegFilter`` when fused, else none). A stance foot that rolls or chatters on its edge reads in the
+    kinematics as base motion (1-2 m/s swings at ~125 Hz, control/locomotion/README.md) that the accelerometer does
+    not feel; below the crossover the kinematics rule, so the estimate does not drift. 0: the kinematic velocity.
     """
 
     def __init__(self, model: pin.Model, table: JointTable,
                  contact_point: dict[str, np.ndarray] | None = None, velocity_at_contact: bool = False,
-                 imu: ImuFusionConfig | None = None, dt_s: float = 0.002):
+                 imu: ImuFusionConfig | None = None, dt_s: float = 0.002, velocity_crossover_hz: float = 0.0):
         self.model = model
         self.imu = ImuLegFilter(imu) if imu is not None and imu.enabled else None
         self.dt = dt_s
@@ -215,6 +221,10 @@ class LegOdometry:
         self.floor_z = 0.0
         self._last: BaseEstimate | None = None
         self.velocity_at_contact = velocity_at_contact
+        if not velocity_crossover_hz >= 0:
+            raise ValueError(f"LegOdometry: velocity_crossover_hz must be >= 0, got {velocity_crossover_hz}")
+        self._alpha_v = 1.0 - np.exp(-2 * np.pi * velocity_crossover_hz * dt_s) if velocity_crossover_hz > 0 else 1.0
+        self._v_imu: np.ndarray | None = None  # the complementary filter's IMU velocity (world)
         self.contact_point = {s: np.zeros(3) for s in ("left", "right")}
         for side, p in (contact_point or {}).items():
             self.contact_point[side] = np.asarray(p, float).reshape(3)
@@ -236,6 +246,7 @@ class LegOdometry:
         self._anchor = {s: p + np.array([x, y, z]) for s, p in soles.items()}
         if self.imu is not None:
             self.imu.reset(np.array([x, y, z]) + _rot(quat) @ self._r_imu, dict(self._anchor))
+        self._v_imu = None
 
     def set_contacts(self, left: bool, right: bool) -> None:
         """Declare which soles are on the ground from now on (the contact schedule)."""
@@ -265,6 +276,19 @@ class LegOdometry:
         """The anchored point of a sole in the world, from the current kinematics and ``base``."""
         M = self.data.oMf[self._sole_ids[side]]
         return M.translation + M.rotation @ self.contact_point[side] + base
+
+    def _complementary(self, R: np.ndarray, imu_state, v_base_kin: np.ndarray) -> np.ndarray:
+        """The base velocity (world) from the kinematic one and the accelerometer (``velocity_crossover_hz``)."""
+        w_world = R @ np.asarray(imu_state.gyroscope, float)
+        lever = np.cross(w_world, self._imu_world)  # the IMU point's velocity relative to the base origin
+        v_kin = v_base_kin + lever
+        if self._v_imu is None:
+            self._v_imu = v_kin.copy()
+        else:
+            bias = self.imu.bias if self.imu is not None else 0.0
+            self._v_imu += (R @ (np.asarray(imu_state.accelerometer, float) - bias) + ImuLegFilter.G) * self.dt
+            self._v_imu += self._alpha_v * (v_kin - self._v_imu)
+        return self._v_imu - lever
 
     def update(self, state) -> BaseEstimate:
         if all(a is None for a in self._anchor.values()):
@@ -299,6 +323,8 @@ class LegOdometry:
             self.imu.predict(self.dt, R, state.imu_state.accelerometer)
             self.imu.correct({s: pt - self._imu_world for s, pt in points.items()}, self.floor_z)
             p_base = self.imu.position - self._imu_world
+        if self._alpha_v < 1.0:
+            v_base_world = self._complementary(R, state.imu_state, v_base_world)
         q[0:3] = p_base
         v[0:3] = R.T @ v_base_world
         self._last = BaseEstimate(q, v, q_m, dq_m)

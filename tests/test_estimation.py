@@ -41,6 +41,38 @@ def test_odometry_tracks_truth_through_a_reach_and_contact_changes(flat_world, p
     assert np.sqrt(np.mean(sq)) < 0.02
 
 
+def _reach_velocity_errors(world, pin_model, crossover_hz):
+    """Per tick of a whole-body reach (after 0.1 s): the worst axis error of the base velocity against the truth."""
+    robot = MujocoRobot(world)
+    ctrl = ReachController(pin_model, world.joints, world.model, [], 0.002)
+    ctrl.reset(robot.read(), (0.0, 0.0, 0.0))
+    ctrl.plan_reach(np.array([0.3, -0.25, 0.95]), np.eye(3), "right", 0.0)
+    odo = LegOdometry(pin_model, world.joints, velocity_crossover_hz=crossover_hz)
+    odo.reset(robot.read(), (0.0, 0.0, 0.0))
+    errs = []
+    for k in range(1000):
+        robot.write(ctrl.step(robot.read(), robot.time_s))
+        robot.advance(0.002)
+        est = odo.update(robot.read())
+        if k >= 50:
+            R = robot.data.xmat[1].reshape(3, 3)
+            errs.append(float(np.abs(R @ est.v[:3] - robot.data.qvel[:3]).max()))
+    return np.array(errs)
+
+
+def test_complementary_velocity_is_closer_to_truth_than_the_kinematics(flat_world, pin_model):
+    """The soles rocking on their contact points read in the kinematics as base velocity (peaks ~0.06 m/s) that the
+    accelerometer does not feel: with the accelerometer above 5 Hz the worst and the RMS error against the simulator's
+    truth are at least 1.5 times smaller (measured: 0.061 -> 0.029 and 0.016 -> 0.0075 m/s)."""
+    kin = _reach_velocity_errors(flat_world, pin_model, 0.0)
+    comp = _reach_velocity_errors(flat_world, pin_model, 5.0)
+    assert comp.max() * 1.5 < kin.max(), (comp.max(), kin.max())
+    rms = lambda e: float(np.sqrt(np.mean(e**2)))  # noqa: E731
+    assert rms(comp) * 1.5 < rms(kin), (rms(comp), rms(kin))
+    with pytest.raises(ValueError, match="velocity_crossover_hz"):
+        LegOdometry(pin_model, flat_world.joints, velocity_crossover_hz=-1.0)
+
+
 def test_no_sole_in_contact_is_an_error(flat_world, pin_model):
     robot = MujocoRobot(flat_world)
     odo = LegOdometry(pin_model, flat_world.joints)

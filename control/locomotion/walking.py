@@ -139,6 +139,9 @@ class WalkingConfig:
     # instead of the kinematics alone (``odom_imu.enabled=false``); the controller's base velocity stays the
     # kinematic one either way
     odom_imu: ImuFusionConfig = field(default_factory=ImuFusionConfig)
+    # the base velocity: kinematic (0) or the kinematics below this frequency and the accelerometer above it
+    # (``LegOdometry``'s complementary filter) [Hz]
+    base_vel_crossover_hz: float = 0.0
     leg_kp: tuple = (200.0, 200.0, 100.0, 250.0, 80.0, 60.0)  # hip p/r/y, knee, ankle p/r
     leg_kd: tuple = (15.0, 15.0, 5.0, 8.0, 2.0, 1.5)
     gait: G.GaitParams = field(default_factory=G.GaitParams)
@@ -178,7 +181,8 @@ class WalkingController:
         self.dt = control_dt_s
         cx, cy = cfg.odom_contact_point_m
         self.odometry = LegOdometry(pin_model, table, {"left": (cx, -cy, 0.0), "right": (cx, cy, 0.0)},
-                                    imu=cfg.odom_imu, dt_s=control_dt_s)
+                                    imu=cfg.odom_imu, dt_s=control_dt_s,
+                                    velocity_crossover_hz=cfg.base_vel_crossover_hz)
         self.ik_model = ik_model if ik_model is not None else build_ik_model()
         self.ik = WalkingIK(self.ik_model, cfg.ik)
         self.mass = float(pin.computeTotalMass(pin_model))
