@@ -600,3 +600,41 @@ def test_dcm_error_in_the_stance_soles_frame_ignores_a_rigid_turn_about_the_sole
         assert np.linalg.norm(dcm.dcm_error(xi_meas, xi_ref)) == pytest.approx(
             2 * np.linalg.norm(xi_ref) * abs(np.sin(turn / 2)), rel=1e-9)
     assert np.allclose(dcm.dcm_error(xi_ref + [0.01, -0.02], xi_ref, 0.0), [0.01, -0.02])
+
+
+def _arm_error_and_yaw_torque(world, upper_id: bool):
+    """0.4 m/s forward, 2.5-4.5 s: the arms' RMS joint error against their reference, and the RMS rate of the
+    robot's angular momentum about the vertical through its CoM (MuJoCo's subtree momentum, truth): the yaw torque
+    the soles must carry."""
+    from control.kinematics import build_pin_model
+    from control.locomotion.walking import WalkingConfig, WalkingController
+    from g1_stack.robot.mujoco_backend import MujocoRobot
+
+    robot = MujocoRobot(world)
+    ctrl = WalkingController(build_pin_model(), world.joints, 0.002, WalkingConfig(upper_id=upper_id))
+    ctrl.reset(robot.read(), world.scene.robot_start_xy_yaw)
+    sl, pel = world.joints.motor, world.model.body(C.BASE_BODY).id
+    err, L = [], []
+    while robot.time_s < 4.5:
+        t = robot.time_s
+        ctrl.set_command(*((0.4, 0.0, 0.0) if t >= 1.0 else (0.0, 0.0, 0.0)))
+        state = robot.read()
+        cmd = ctrl.step(state, t)
+        robot.write(cmd)
+        robot.advance(0.002)
+        if t > 2.5:
+            err.append(cmd.motor_cmd.q[sl][15:29] - state.motor_state.q[sl][15:29])
+            mujoco.mj_subtreeVel(world.model, robot.data)
+            L.append(robot.data.subtree_angmom[pel][2])
+    rms = lambda x: float(np.sqrt(np.mean(np.square(x))))  # noqa: E731
+    return rms(err), rms(np.diff(L) / 0.002)
+
+
+def test_upper_body_inverse_dynamics_tracks_the_arm_swing_and_cuts_the_yaw_torque(flat_world):
+    """The momentum task swings the arms against the swing leg; with their reference acceleration in the
+    feed-forward (``upper_id``) the arms track it closer than by the PD alone and the robot's vertical angular
+    momentum changes less (measured: arm error 0.040 -> 0.015 rad, yaw torque 5.6 -> 4.4 N m RMS)."""
+    err0, tz0 = _arm_error_and_yaw_torque(flat_world, False)
+    err1, tz1 = _arm_error_and_yaw_torque(flat_world, True)
+    assert err1 * 2.0 < err0, (err1, err0)
+    assert tz1 < 0.9 * tz0, (tz1, tz0)

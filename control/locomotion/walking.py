@@ -89,6 +89,7 @@ class WalkingConfig:
     torso_kd: float = 30.0  # ... per rad/s of pelvis angular rate (IMU gyro) [N m s/rad]
     swing_id: bool = True  # inverse dynamics of the swing leg's reference acceleration in the feed-forward
     swing_acc_filter_hz: float = 25.0
+    upper_id: bool = False  # ... and of the waist and arms' (the momentum task's counter-swing)
     retarget_until: float = 0.0  # fraction of the swing up to which its target follows the current command (0: off)
     swing_lift_frac: float = 0.05  # fraction of the swing at each end with vertical motion only (lift-off, touchdown)
     swing_tilt_comp: bool = True  # swing hip counter-rotates the measured pelvis tilt (foot stays level)
@@ -385,6 +386,9 @@ class WalkingController:
             ddq = np.zeros(C.NUM_MOTORS)
             legs = slice(0, 6) if swing_side == "left" else slice(6, 12)
             ddq[legs] = self.acc_filt[legs]
+        if cfg.upper_id:
+            ddq = np.zeros(C.NUM_MOTORS) if ddq is None else ddq
+            ddq[12:] = self.acc_filt[12:]
         tau = contact_torques(m, d, est.q, est.v, self.table.pin_v, contacts, ddq)
 
         q_des = q_ref[self.table.mj_qpos].copy()
