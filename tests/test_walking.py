@@ -399,15 +399,14 @@ def test_step_adjustment_rate_limit_bounds_the_swing_targets_motion(flat_world):
 
 @pytest.mark.slow
 def test_step_adjustment_on_the_dcm_plan_catches_a_sideways_push_the_ankle_cannot(tmp_path):
-    """The walker with the momentum task barely slips, and then a 0.3 m/s sideways push while walking at 0.3 m/s
-    is more than the sole's +-1.5 cm of lateral CoP can take: without steps it falls (ground truth). Step
-    adjustment on the DCM plan puts the swing foot out and the same push is survived (scripts/push_sweep.py:
-    36/36 against 26/36 over a gait cycle of push times)."""
+    """A 0.35 m/s sideways push while walking at 0.3 m/s is more than the sole's +-1.5 cm of lateral CoP can take:
+    without steps the walker falls (ground truth). Step adjustment on the DCM plan puts the swing foot out and the
+    same push is survived (measured: the same at 4.0 and 4.2 s, to the left and to the right; 0.3 m/s, which the
+    walker before the upper-body inverse dynamics needed a step for, no longer does)."""
     fell = {}
     for k_step in (0.0, 0.3):
         fell[k_step] = _pushed_walk_falls(tmp_path / f"k{k_step}", [{"vx": 0.3, "vy": 0, "wz": 0, "duration_s": 4.5}],
-                                          4.0, (0.0, 0.3), ["walking.com_plan=dcm", "walking.ik.angmom_cost=100",
-                                                            "walking.ik.torso_yaw_cost=5", f"walking.k_step={k_step}"])
+                                          4.0, (0.0, 0.35), [f"walking.k_step={k_step}"])
     assert fell == {0.0: True, 0.3: False}, fell
 
 

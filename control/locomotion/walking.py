@@ -89,7 +89,10 @@ class WalkingConfig:
     torso_kd: float = 30.0  # ... per rad/s of pelvis angular rate (IMU gyro) [N m s/rad]
     swing_id: bool = True  # inverse dynamics of the swing leg's reference acceleration in the feed-forward
     swing_acc_filter_hz: float = 25.0
-    upper_id: bool = False  # ... and of the waist and arms' (the momentum task's counter-swing)
+    # ... and of the waist's and arms' (the momentum task's counter-swing; the PD alone lags it: arm error 0.040 against
+    # 0.015 rad at 0.4 m/s). Tenth session: walk_random 0-99 97/100 (2 falls) against 94 (1), 200-249 50/50
+    # against 48 (1); walk_sequence 0.070 / 0.110 against 0.081 / 0.135 (control/locomotion/README.md)
+    upper_id: bool = True
     retarget_until: float = 0.0  # fraction of the swing up to which its target follows the current command (0: off)
     swing_lift_frac: float = 0.05  # fraction of the swing at each end with vertical motion only (lift-off, touchdown)
     swing_tilt_comp: bool = True  # swing hip counter-rotates the measured pelvis tilt (foot stays level)
