@@ -460,8 +460,9 @@ def test_step_timing_lands_sooner_by_the_closed_form_and_keeps_the_swing_continu
 def test_step_timing_survives_half_metre_per_second_pushes_the_walker_without_it_falls_on(tmp_path):
     """Walking at 0.3 m/s, a 0.5 m/s push to the right at 4.3 s or forward at 4.7 s: without step timing the landing
     cannot go as far as the DCM error asks and the walker falls (ground truth); landing sooner it survives both.
-    (scripts/push_sweep.py --dv 0.5: 22 of 36 push times and directions survived with it, 19 without. It is off by
-    default: on random sequences it falls more, control/locomotion/README.md.)"""
+    (scripts/push_sweep.py --dv 0.5 on the ninth session's walker: 22 of 36 push times and directions survived with
+    it, 19 without; on the tenth's, with max_step_adjust_m 0.12, 27 against 15. It is off by default: on random
+    sequences it falls more, control/locomotion/README.md.)"""
     commands = [{"vx": 0.3, "vy": 0, "wz": 0, "duration_s": 6}, {"vx": 0, "vy": 0, "wz": 0, "duration_s": 1}]
     fell = {}
     for timing in (False, True):
@@ -613,6 +614,7 @@ def _arm_error_and_yaw_torque(world, upper_id: bool):
     ctrl = WalkingController(build_pin_model(), world.joints, 0.002, WalkingConfig(upper_id=upper_id))
     ctrl.reset(robot.read(), world.scene.robot_start_xy_yaw)
     sl, pel = world.joints.motor, world.model.body(C.BASE_BODY).id
+    arms = slice(C.NUM_MOTORS - len(C.ARM_JOINTS), C.NUM_MOTORS)
     err, L = [], []
     while robot.time_s < 4.5:
         t = robot.time_s
@@ -622,7 +624,7 @@ def _arm_error_and_yaw_torque(world, upper_id: bool):
         robot.write(cmd)
         robot.advance(0.002)
         if t > 2.5:
-            err.append(cmd.motor_cmd.q[sl][15:29] - state.motor_state.q[sl][15:29])
+            err.append(cmd.motor_cmd.q[sl][arms] - state.motor_state.q[sl][arms])
             mujoco.mj_subtreeVel(world.model, robot.data)
             L.append(robot.data.subtree_angmom[pel][2])
     rms = lambda x: float(np.sqrt(np.mean(np.square(x))))  # noqa: E731

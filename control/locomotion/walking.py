@@ -10,7 +10,8 @@ Per control tick (no simulator ground truth anywhere):
    preview control, ``preview``, with ``com_plan=preview``);
 4. a kinematic reference robot (``control.ik.walking_ik``, mink) follows the CoM reference,
    the planted feet and the swing trajectory (``swing``) -> joint targets q*, dq*;
-5. feed-forward torques tau = g(q) - J^T w (``control.balance.contact_torques``) for the
+5. feed-forward torques tau = g(q) - J^T w (``control.balance.contact_torques``), with the inverse dynamics of the
+   swing leg's and the waist's and arms' reference accelerations (``swing_id``, ``upper_id``), for the
    planned ground wrench: vertical m g, horizontal m c_ddot_ref, at the reference ZMP moved by
    DCM feedback (the ankle strategy), split between the soles in double support;
 6. balance feedback on the footsteps: the measured DCM error (relative to the stance foot)
@@ -391,7 +392,8 @@ class WalkingController:
             ddq[legs] = self.acc_filt[legs]
         if cfg.upper_id:
             ddq = np.zeros(C.NUM_MOTORS) if ddq is None else ddq
-            ddq[12:] = self.acc_filt[12:]
+            upper = slice(len(C.LEG_JOINTS), C.NUM_MOTORS)  # waist and arms
+            ddq[upper] = self.acc_filt[upper]
         tau = contact_torques(m, d, est.q, est.v, self.table.pin_v, contacts, ddq)
 
         q_des = q_ref[self.table.mj_qpos].copy()
