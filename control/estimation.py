@@ -204,11 +204,20 @@ class LegOdometry:
     from ``ImuLegFilter`` when fused, else none). A stance foot that rolls or chatters on its edge reads in the
     kinematics as base motion (1-2 m/s swings at ~125 Hz, control/locomotion/README.md) that the accelerometer does
     not feel; below the crossover the kinematics rule, so the estimate does not drift. 0: the kinematic velocity.
+
+    With ``velocity_slew_m_s2`` > 0 (it takes precedence) the base velocity is gated instead: each update the
+    accelerometer's prediction (v + a dt) moves toward the kinematic velocity by at most ``velocity_slew_m_s2 * dt``
+    per axis. The kinematics set the level (no drift) and pass whole-body motion; a sole's rocking, whose kinematic
+    velocity changes by metres per second within a few ticks, is cut to what the slew allows (walking controller
+    default 10 m/s^2: after a push, spikes of 3.8 m/s become 0.3, control/locomotion/README.md). A real push, a
+    force, is in the accelerometer; a simulated one, an instant velocity change, reaches the estimate within
+    (0.3 m/s) / slew = 30 ms.
     """
 
     def __init__(self, model: pin.Model, table: JointTable,
                  contact_point: dict[str, np.ndarray] | None = None, velocity_at_contact: bool = False,
-                 imu: ImuFusionConfig | None = None, dt_s: float = 0.002, velocity_crossover_hz: float = 0.0):
+                 imu: ImuFusionConfig | None = None, dt_s: float = 0.002, velocity_crossover_hz: float = 0.0,
+                 velocity_slew_m_s2: float = 0.0):
         self.model = model
         self.imu = ImuLegFilter(imu) if imu is not None and imu.enabled else None
         self.dt = dt_s
@@ -224,6 +233,9 @@ class LegOdometry:
         if not velocity_crossover_hz >= 0:
             raise ValueError(f"LegOdometry: velocity_crossover_hz must be >= 0, got {velocity_crossover_hz}")
         self._alpha_v = 1.0 - np.exp(-2 * np.pi * velocity_crossover_hz * dt_s) if velocity_crossover_hz > 0 else 1.0
+        if not velocity_slew_m_s2 >= 0:
+            raise ValueError(f"LegOdometry: velocity_slew_m_s2 must be >= 0, got {velocity_slew_m_s2}")
+        self._slew = velocity_slew_m_s2 * dt_s  # the most the kinematics may pull per update beyond the accelerometer
         self._v_imu: np.ndarray | None = None  # the complementary filter's IMU velocity (world)
         self.contact_point = {s: np.zeros(3) for s in ("left", "right")}
         for side, p in (contact_point or {}).items():
@@ -278,7 +290,9 @@ class LegOdometry:
         return M.translation + M.rotation @ self.contact_point[side] + base
 
     def _complementary(self, R: np.ndarray, imu_state, v_base_kin: np.ndarray) -> np.ndarray:
-        """The base velocity (world) from the kinematic one and the accelerometer (``velocity_crossover_hz``)."""
+        """The base velocity (world) from the kinematic one and the accelerometer: ``velocity_crossover_hz``'s
+        linear complementary filter, or ``velocity_slew_m_s2``'s gate (the accelerometer's prediction, moved toward
+        the kinematics by at most the slew times the period per update, per axis)."""
         w_world = R @ np.asarray(imu_state.gyroscope, float)
         lever = np.cross(w_world, self._imu_world)  # the IMU point's velocity relative to the base origin
         v_kin = v_base_kin + lever
@@ -287,7 +301,10 @@ class LegOdometry:
         else:
             bias = self.imu.bias if self.imu is not None else 0.0
             self._v_imu += (R @ (np.asarray(imu_state.accelerometer, float) - bias) + ImuLegFilter.G) * self.dt
-            self._v_imu += self._alpha_v * (v_kin - self._v_imu)
+            if self._slew > 0:
+                self._v_imu += np.clip(v_kin - self._v_imu, -self._slew, self._slew)
+            else:
+                self._v_imu += self._alpha_v * (v_kin - self._v_imu)
         return self._v_imu - lever
 
     def update(self, state) -> BaseEstimate:
@@ -323,7 +340,7 @@ class LegOdometry:
             self.imu.predict(self.dt, R, state.imu_state.accelerometer)
             self.imu.correct({s: pt - self._imu_world for s, pt in points.items()}, self.floor_z)
             p_base = self.imu.position - self._imu_world
-        if self._alpha_v < 1.0:
+        if self._alpha_v < 1.0 or self._slew > 0:
             v_base_world = self._complementary(R, state.imu_state, v_base_world)
         q[0:3] = p_base
         v[0:3] = R.T @ v_base_world

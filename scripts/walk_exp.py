@@ -90,6 +90,6 @@ elif not a.quiet:
             if t > tf - a.tail:
                 print(l)
 keys = ["fell", "fall_time_s", "vel_tracking_rms", "yaw_rate_tracking_rms", "vel_tracking_rms_instant",
-        "yaw_rate_tracking_rms_instant", "distance_m", "max_tilt_rad", "foot_slip_m", "steps", "real_time_factor"]
+        "yaw_rate_tracking_rms_instant", "distance_m", "max_tilt_rad", "foot_slip_m", "steps", "capture_steps", "real_time_factor"]
 print(json.dumps({k: m[k] for k in keys}))
 print("safety", {k: v for k, v in m["safety"]["counts"].items() if v})

@@ -69,8 +69,12 @@ def test_complementary_velocity_is_closer_to_truth_than_the_kinematics(flat_worl
     assert comp.max() * 1.5 < kin.max(), (comp.max(), kin.max())
     rms = lambda e: float(np.sqrt(np.mean(e**2)))  # noqa: E731
     assert rms(comp) * 1.5 < rms(kin), (rms(comp), rms(kin))
-    with pytest.raises(ValueError, match="velocity_crossover_hz"):
-        LegOdometry(pin_model, flat_world.joints, velocity_crossover_hz=-1.0)
+
+
+def test_velocity_options_are_checked(flat_world, pin_model):
+    for kw in ("velocity_crossover_hz", "velocity_slew_m_s2"):
+        with pytest.raises(ValueError, match=kw):
+            LegOdometry(pin_model, flat_world.joints, **{kw: -1.0})
 
 
 def test_no_sole_in_contact_is_an_error(flat_world, pin_model):

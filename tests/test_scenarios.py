@@ -63,6 +63,8 @@ BAD = [
     ("task: walk\nwalking: {odom_imu: {slip_gate: 0}}\n", "walking.odom_imu.slip_gate: must be > 0, got 0"),
     ("task: walk\nwalking: {cop_margin_y_m: 0.03}\n", "walking.cop_margin_y_m: must be in [0, 0.025)"),
     ("task: walk\nwalking: {com_plan: lipm}\n", "walking.com_plan: must be 'preview' or 'dcm'"),
+    ("task: walk\nwalking: {capture_dcm_m: [0.1]}\n", "walking.capture_dcm_m: must be two numbers >= 0"),
+    ("task: walk\nwalking: {base_vel_slew_m_s2: -1}\n", "walking.base_vel_slew_m_s2: must be >= 0"),
     ("- just\n- a list\n", "a scenario file is a mapping"),
     ("task: [unclosed\n", "not valid YAML"),
 ]

@@ -340,9 +340,10 @@ def test_walk_scenarios_load():
     assert load_scenario(SCENARIOS / "walk_push.yaml").pushes
 
 
-def _pushed_walk(world, cfg=None):
+def _pushed_walk(world, cfg=None, vel_err: list | None = None):
     """Walk at 0.3 m/s, pushed 0.3 m/s sideways at 3 s (an instant base velocity change by the simulator), to 6 s.
-    Returns the robot, the contact monitor, x at the push and the largest per-tick move of a swing target."""
+    Returns the robot, the contact monitor, x at the push and the largest per-tick move of a swing target.
+    ``vel_err``: gets (t, the controller's planar base velocity minus the truth) per tick once walking."""
     from control.kinematics import build_pin_model
     from control.locomotion.walking import WalkingController
     from g1_stack.robot.mujoco_backend import MujocoRobot
@@ -370,6 +371,9 @@ def _pushed_walk(world, cfg=None):
             adjusted = max(adjusted, float(np.linalg.norm(ctrl.swing_offset)))
         robot.advance(0.002)
         mon.update(robot.data)
+        if vel_err is not None and t >= 1.0:
+            R = robot.data.xmat[1].reshape(3, 3)  # the pelvis (truth), to take the estimate to the world
+            vel_err.append((t, *(R @ ctrl.odometry._last.v[:3] - robot.data.qvel[:3])[:2]))
         if mon.fell:
             break
     return robot, mon, x_push, max_move, adjusted
@@ -397,6 +401,30 @@ def test_step_adjustment_rate_limit_bounds_the_swing_targets_motion(flat_world):
     assert not mon.fell and robot.data.qpos[0] - x_push > 0.5
 
 
+def test_slew_gated_base_velocity_reads_a_pushed_walk_closer_to_the_truth(flat_world):
+    """A stance sole that rocks or rolls on its edge moves its centre, which the kinematic velocity takes for base
+    motion: after a push, spikes of 1-3 m/s (walk_random seed 69) that the accelerometer does not feel. Gated
+    (``base_vel_slew_m_s2``: the accelerometer's prediction, pulled toward the kinematics by at most 10 m/s^2), the
+    controller's own estimate in the pushed walk is closer to the simulator's truth: the worst error in the 1.5 s
+    after the push and the RMS over the walk at least 3 times smaller (measured: 3.76 -> 0.32 and 0.42 -> 0.062
+    m/s)."""
+    from control.locomotion.walking import WalkingConfig
+
+    def errors(slew):
+        log = []
+        robot, mon, x_push, _, _ = _pushed_walk(flat_world, WalkingConfig(base_vel_slew_m_s2=slew), log)
+        assert not mon.fell and robot.data.qpos[0] - x_push > 0.5
+        L = np.array(log)
+        after = (L[:, 0] >= 3.0) & (L[:, 0] < 4.5)
+        norm = np.linalg.norm(L[:, 1:3], axis=1)
+        return float(norm[after].max()), float(np.sqrt(np.mean(norm**2)))
+
+    worst_kin, rms_kin = errors(0.0)
+    worst, rms = errors(10.0)
+    assert worst * 3 < worst_kin, (worst, worst_kin)
+    assert rms * 3 < rms_kin, (rms, rms_kin)
+
+
 @pytest.mark.slow
 def test_step_adjustment_on_the_dcm_plan_catches_a_sideways_push_the_ankle_cannot(tmp_path):
     """A 0.35 m/s sideways push while walking at 0.3 m/s is more than the sole's +-1.5 cm of lateral CoP can take:
@@ -405,13 +433,13 @@ def test_step_adjustment_on_the_dcm_plan_catches_a_sideways_push_the_ankle_canno
     walker before the upper-body inverse dynamics needed a step for, no longer does)."""
     fell = {}
     for k_step in (0.0, 0.3):
-        fell[k_step] = _pushed_walk_falls(tmp_path / f"k{k_step}", [{"vx": 0.3, "vy": 0, "wz": 0, "duration_s": 4.5}],
-                                          4.0, (0.0, 0.35), [f"walking.k_step={k_step}"])
+        fell[k_step] = _pushed_walk_metrics(tmp_path / f"k{k_step}", [{"vx": 0.3, "vy": 0, "wz": 0, "duration_s": 4.5}],
+                                            4.0, (0.0, 0.35), [f"walking.k_step={k_step}"])["fell"]
     assert fell == {0.0: True, 0.3: False}, fell
 
 
-def _pushed_walk_falls(out: Path, commands: list, t_s: float, dv: tuple, overrides: list) -> bool:
-    """Run the walk task with ``commands`` and one instant push ``dv`` (x, y) at ``t_s``; True if it fell."""
+def _pushed_walk_metrics(out: Path, commands: list, t_s: float, dv: tuple, overrides: list) -> dict:
+    """Run the walk task with ``commands`` and one instant push ``dv`` (x, y) at ``t_s``; its metrics."""
     from g1_stack.config import apply_overrides, from_dict
     from g1_stack.scenario import Scenario
     from g1_stack.tasks.walk import run_walk
@@ -420,7 +448,20 @@ def _pushed_walk_falls(out: Path, commands: list, t_s: float, dv: tuple, overrid
            "pushes": [{"t_s": t_s, "dv_mps": [dv[0], dv[1], 0.0]}]}
     scn = from_dict(Scenario, apply_overrides(raw, overrides), "")
     scn.name = "push"
-    return bool(run_walk(scn, 0, out)["fell"])
+    return run_walk(scn, 0, out)
+
+
+@pytest.mark.slow
+def test_capture_step_out_of_standing_catches_pushes_the_ankle_cannot(tmp_path):
+    """Standing, pushed 0.45 m/s forward or backward: the ankle alone (``capture_dcm_m`` off) lets the robot fall
+    (ground truth); with the capture step it steps and stands again. (scripts/push_sweep.py --vx 0 --phases 2: 0.45
+    m/s survived 4/8 without it, 8/8 with it; 0.55 m/s 8/8 with it, 0.7 m/s 0/8.)"""
+    commands = [{"vx": 0, "vy": 0, "wz": 0, "duration_s": 7}]
+    for dv in ((0.45, 0.0), (-0.45, 0.0)):
+        off = _pushed_walk_metrics(tmp_path / f"off{dv[0]}", commands, 4.0, dv, ["walking.capture_dcm_m=[0,0]"])
+        on = _pushed_walk_metrics(tmp_path / f"on{dv[0]}", commands, 4.0, dv, [])
+        assert off["fell"] and off["capture_steps"] == 0, (dv, off["fell"])
+        assert not on["fell"] and on["capture_steps"] >= 1 and on["steps"] >= 1, (dv, on["capture_steps"])
 
 
 def test_step_timing_lands_sooner_by_the_closed_form_and_keeps_the_swing_continuous(flat_world):
@@ -458,18 +499,48 @@ def test_step_timing_lands_sooner_by_the_closed_form_and_keeps_the_swing_continu
 
 @pytest.mark.slow
 def test_step_timing_survives_half_metre_per_second_pushes_the_walker_without_it_falls_on(tmp_path):
-    """Walking at 0.3 m/s, a 0.5 m/s push to the right at 4.3 s or forward at 4.7 s: without step timing the landing
-    cannot go as far as the DCM error asks and the walker falls (ground truth); landing sooner it survives both.
-    (scripts/push_sweep.py --dv 0.5 on the ninth session's walker: 22 of 36 push times and directions survived with
-    it, 19 without; on the tenth's, with max_step_adjust_m 0.12, 27 against 15. It is off by default: on random
-    sequences it falls more, control/locomotion/README.md.)"""
+    """Walking at 0.3 m/s, a 0.5 m/s push to the left at 4.2 s or to the right at 4.5 s: without step timing the
+    landing cannot go as far as the DCM error asks and the walker falls (ground truth); landing sooner it survives
+    both. (scripts/push_sweep.py --dv 0.5, 36 push times and directions, on the eleventh session's defaults: 28
+    survived with it, 24 without; ninth session's walker 22 against 19. It is off by default: on random sequences
+    it fell more, control/locomotion/README.md.)"""
     commands = [{"vx": 0.3, "vy": 0, "wz": 0, "duration_s": 6}, {"vx": 0, "vy": 0, "wz": 0, "duration_s": 1}]
     fell = {}
     for timing in (False, True):
-        for t_s, dv in ((4.3, (0.0, -0.5)), (4.7, (0.5, 0.0))):
-            fell[timing, t_s] = _pushed_walk_falls(tmp_path / f"{timing}_{t_s}", commands, t_s, dv,
-                                                   [f"walking.step_timing={str(timing).lower()}"])
-    assert fell == {(False, 4.3): True, (False, 4.7): True, (True, 4.3): False, (True, 4.7): False}, fell
+        for t_s, dv in ((4.2, (0.0, 0.5)), (4.5, (0.0, -0.5))):
+            fell[timing, t_s] = _pushed_walk_metrics(tmp_path / f"{timing}_{t_s}", commands, t_s, dv,
+                                                     [f"walking.step_timing={str(timing).lower()}"])["fell"]
+    assert fell == {(False, 4.2): True, (False, 4.5): True, (True, 4.2): False, (True, 4.5): False}, fell
+
+
+def test_step_adjustment_reach_is_an_ellipse_in_the_stance_soles_frame(flat_world):
+    """The adjusted landing stops on the ellipse of half axes (step_adjust_max_reach_m along the stance sole,
+    step_adjust_max_reach_across_m across it), checked in the sole's own frame; inside it the offset is kept whole,
+    and a nominal landing outside the ellipse grows it to pass through the nominal (so the offset may only take
+    it back in)."""
+    from control.kinematics import build_pin_model
+    from control.locomotion.walking import WalkingConfig, WalkingController
+
+    rx, ry = 0.31, 0.40
+    ctrl = WalkingController(build_pin_model(), flat_world.joints, 0.002,
+                             WalkingConfig(step_adjust_max_reach_m=rx, step_adjust_max_reach_across_m=ry))
+    yaw = 0.7
+    st = np.array([0.3, -0.1, yaw])
+    R = G.rot(yaw)
+    ph = G.Phase("ss", 0.35, st[:2], st[:2], to="right", feet={"right": st, "left": st})
+    for nominal, off in (((0.05, 0.237), (0.0, 0.3)), ((0.05, 0.237), (0.3, 0.0)), ((0.2, 0.25), (0.2, 0.2))):
+        ctrl.swing_nominal = np.array([*(st[:2] + R @ np.array(nominal)), yaw])
+        off_w = R @ np.array(off)
+        t = ctrl._reach_share(ph, off_w)
+        land = R.T @ (ctrl.swing_nominal[:2] + t * off_w - st[:2])  # in the sole's frame
+        assert 0.0 < t < 1.0
+        assert (land[0] / rx) ** 2 + (land[1] / ry) ** 2 == pytest.approx(1.0)
+    ctrl.swing_nominal = np.array([*(st[:2] + R @ np.array([0.05, 0.237])), yaw])
+    assert ctrl._reach_share(ph, R @ np.array([0.02, 0.05])) == 1.0  # inside: whole
+    big = np.array([0.35, 0.1])  # the nominal itself outside: no further out, but back in whole
+    ctrl.swing_nominal = np.array([*(st[:2] + R @ big), yaw])
+    assert ctrl._reach_share(ph, R @ np.array([0.05, 0.0])) == 0.0
+    assert ctrl._reach_share(ph, R @ np.array([-0.05, 0.0])) == 1.0
 
 
 def test_walking_bench_quick(tmp_path):

@@ -3,7 +3,8 @@
 Per control tick (no simulator ground truth anywhere):
 
 1. leg odometry (IMU + encoders + this controller's contact schedule), its position fused with the accelerometer
-   (``control.estimation.ImuLegFilter``, slipping stance feet) -> base state, CoM, DCM;
+   (``control.estimation.ImuLegFilter``, slipping stance feet), its velocity gated by the accelerometer (a rocking
+   sole's spikes cut, ``base_vel_slew_m_s2``) -> base state, CoM, DCM;
 2. gait schedule (``gait``): footsteps from the velocity command, phases stand/ds/ss, and the
    ZMP reference over the next 1.6 s;
 3. the CoM reference (every 10 ms, interpolated) from the DCM of the footsteps' ZMP (``dcm_plan``; LIPM
@@ -16,7 +17,8 @@ Per control tick (no simulator ground truth anywhere):
    DCM feedback (the ankle strategy), split between the soles in double support;
 6. balance feedback on the footsteps: the measured DCM error (relative to the stance foot)
    shifts the swing target (step adjustment), and the DCM plan moves with it, which is what recovers
-   pushes while walking;
+   pushes while walking; standing (or in the last weight shift), an error past ``capture_dcm_m`` starts a capture
+   step;
 7. LowCmd = q*, dq*, tau, with moderate leg gains (``WalkingConfig.leg_kp/kd``).
 """
 
@@ -114,7 +116,7 @@ class WalkingConfig:
     step_adjust_filter_hz: float = 10.0  # low-pass on the DCM error used for stepping (touchdown impacts)
     step_adjust_from: float = 0.15  # fraction of the swing before which the target is not moved
     step_adjust_until: float = 0.6  # fraction of the swing after which the target freezes
-    max_step_adjust_m: float = 0.08
+    max_step_adjust_m: float = 0.12  # 0.08 until the eleventh session (with the lateral reach below)
     # com_plan=dcm: the adjusted swing target moves at most this fast [m/s] (0: at once). Without it the target can
     # jump back and forth by up to 8 cm within a swing where the error crosses the deadband (after a push); the swing
     # foot's reference jerks with it and the stance sole yaws up to 0.3 rad. 0.5 gives walk_random 96/100 against
@@ -125,6 +127,10 @@ class WalkingConfig:
     # com_plan=dcm: an adjusted landing at most this far from the stance sole (or the nominal distance, if longer):
     # at 0.5 m/s the nominal step is already 0.32 m, and 8 cm more tripped the walker (0: no limit)
     step_adjust_max_reach_m: float = 0.31
+    # ... and across the stance sole at most this far (0: the same): a lateral push needs a wider step than the
+    # forward reach allows (0.237 m apart nominal, 0.31 leaves 7 cm; walk_random seeds 162 and 191 fell stepping
+    # out 7 cm against a 0.2-0.3 m DCM error, and pass with 0.40 and max_step_adjust_m 0.12)
+    step_adjust_max_reach_across_m: float = 0.40
     # com_plan=dcm: step timing. Where the step adjustment cannot go as far as the DCM error asks (clipped to
     # max_step_adjust_m or the reach, or into the stance leg), the swing lands sooner: an error that grows as
     # exp(omega t) needs ln(asked / allowed) / omega less time to fit the step (the first step inward, where no
@@ -132,6 +138,13 @@ class WalkingConfig:
     # kept, the rest run faster) and never lengthened; it lasts at least ``min_swing_s`` and lands at least
     # ``min_swing_left_s`` after the decision
     step_timing: bool = False
+    # capture step out of standing or the last weight shift: once the measured DCM error (against the stand's
+    # reference, in the heading frame) exceeds (along, across) [m], the ZMP shifts onto the sole away from the error
+    # over ``capture_shift_s`` and the other foot steps (where the step adjustment puts it), then the gait squares
+    # up and stands again. The ankle alone holds less than the soles' span: walk_random seed 116 stood with a
+    # 0.11 m lateral error and tipped over the outer edge 1.6 s later. (0, 0): off
+    capture_dcm_m: tuple = (0.06, 0.06)
+    capture_shift_s: float = 0.1
     min_swing_s: float = 0.22
     min_swing_left_s: float = 0.06
     step_timing_deficit_m: float = 0.01  # the landing is this much short of what is asked before it comes sooner
@@ -145,8 +158,12 @@ class WalkingConfig:
     # kinematic one either way
     odom_imu: ImuFusionConfig = field(default_factory=ImuFusionConfig)
     # the base velocity: kinematic (0) or the kinematics below this frequency and the accelerometer above it
-    # (``LegOdometry``'s complementary filter) [Hz]
+    # (``LegOdometry``'s complementary filter) [Hz]; built in the tenth session, off (walk_random 200-249: 3 falls)
     base_vel_crossover_hz: float = 0.0
+    # ... or gated (default; takes precedence): the accelerometer's prediction pulled toward the kinematics by at most
+    # this acceleration [m/s^2] (0: off). A rocking stance sole read as 1-3 m/s spikes of base velocity after pushes
+    # (walk_random seed 69), which drove the CoP feedback and the step adjustment: seeds 22, 69, 115 fell without it
+    base_vel_slew_m_s2: float = 10.0
     leg_kp: tuple = (200.0, 200.0, 100.0, 250.0, 80.0, 60.0)  # hip p/r/y, knee, ankle p/r
     leg_kd: tuple = (15.0, 15.0, 5.0, 8.0, 2.0, 1.5)
     gait: G.GaitParams = field(default_factory=G.GaitParams)
@@ -164,6 +181,14 @@ class WalkingConfig:
             v = getattr(self, k)
             if not 0.0 <= v < half:
                 raise ConfigError(f"{path}.{k}: must be in [0, {half:g}) (the sole's support patch half size), got {v}")
+        cap = self.capture_dcm_m
+        if len(cap) != 2 or not all(isinstance(x, (int, float)) and x >= 0 for x in cap):
+            raise ConfigError(f"{path}.capture_dcm_m: must be two numbers >= 0 (along, across; [0, 0]: off), got {cap}")
+        if not self.capture_shift_s > 0:
+            raise ConfigError(f"{path}.capture_shift_s: must be > 0, got {self.capture_shift_s}")
+        for k in ("base_vel_slew_m_s2", "base_vel_crossover_hz", "step_adjust_max_reach_across_m"):
+            if not getattr(self, k) >= 0:
+                raise ConfigError(f"{path}.{k}: must be >= 0 (0: off), got {getattr(self, k)}")
 
 
 def _yaw(R: np.ndarray) -> float:
@@ -187,7 +212,8 @@ class WalkingController:
         cx, cy = cfg.odom_contact_point_m
         self.odometry = LegOdometry(pin_model, table, {"left": (cx, -cy, 0.0), "right": (cx, cy, 0.0)},
                                     imu=cfg.odom_imu, dt_s=control_dt_s,
-                                    velocity_crossover_hz=cfg.base_vel_crossover_hz)
+                                    velocity_crossover_hz=cfg.base_vel_crossover_hz,
+                                    velocity_slew_m_s2=cfg.base_vel_slew_m_s2)
         self.ik_model = ik_model if ik_model is not None else build_ik_model()
         self.ik = WalkingIK(self.ik_model, cfg.ik)
         self.mass = float(pin.computeTotalMass(pin_model))
@@ -241,6 +267,7 @@ class WalkingController:
         self.t_reset = 0.0
         self.ik.reset(q_mj, posture if cfg.arm_posture_ramp_s <= 0 else q_mj)
         self.steps = 0
+        self.captures = 0
         self.swing_offset = np.zeros(2)
         self.e_xi_last = np.zeros(2)
         self.e_xi_filt = np.zeros(2)
@@ -274,6 +301,9 @@ class WalkingController:
     def _advance_phase(self) -> None:
         ph = self.phase
         self.t_in += self.dt
+        if self._capture_due(ph):
+            self._start_capture(ph)
+            return
         if ph.kind == "stand":
             if not G.moving(self.command, self.cfg.gait):
                 return
@@ -419,10 +449,29 @@ class WalkingController:
         mc.kd[sl] = self.kd
         self.diag = {"phase": ph.kind, "stance": ph.to, "t_in": self.t_in, "com_ref": c_ref, "com": c_meas,
                      "com_vel": v_meas, "zmp_ref": zmp_ref, "cop": cop, "e_xi": e_xi, "steps": self.steps,
+                     "captures": self.captures,
                      "swing": None if swing_side is None else soles[swing_side][0], "swing_side": swing_side}
         return self.cmd
 
     # -- helpers -------------------------------------------------------------------------
+
+    def _capture_due(self, ph: G.Phase) -> bool:
+        thr = np.asarray(self.cfg.capture_dcm_m, float)
+        if not (ph.kind == "stand" or (ph.kind == "ds" and ph.final)) or not np.all(thr > 0):
+            return False
+        el = G.rot(self._heading(ph)).T @ self.e_xi_filt
+        return bool(np.any(np.abs(el) > thr))
+
+    def _start_capture(self, ph: G.Phase) -> None:
+        """Replace standing (or the last weight shift) by a quick shift onto the sole away from the DCM error; the
+        gait's next phase is then a step of the other foot (``capture_dcm_m``)."""
+        el = G.rot(self._heading(ph)).T @ self.e_xi_filt
+        st = "right" if el[1] > 0 else "left"  # an error to the left: the left foot steps
+        feet = {k: v.copy() for k, v in ph.feet.items()}
+        z0 = ph.zmp_at(min(self.t_in, ph.dur)) if ph.kind == "ds" else ph.zmp0
+        self.phase = G.Phase("ds", self.cfg.capture_shift_s, np.array(z0, float), feet[st][:2].copy(), to=st, feet=feet)
+        self.t_in = 0.0
+        self.captures += 1
 
     def _heading(self, ph: G.Phase) -> float:
         yl, yr = ph.feet["left"][2], ph.feet["right"][2]
@@ -501,11 +550,19 @@ class WalkingController:
             self._land_sooner(ph, asked, self.swing_offset)
 
     def _reach_share(self, ph: G.Phase, off: np.ndarray) -> float:
-        """The share t in [0, 1] of ``off`` that keeps the landing no further from the stance sole than
-        ``step_adjust_max_reach_m`` (or the nominal distance, if longer): |d + t off| = r."""
-        d = self.swing_nominal[:2] - ph.feet[ph.to][:2]
-        r = max(self.cfg.step_adjust_max_reach_m, float(np.linalg.norm(d)))
-        a, b, c = off @ off, 2 * d @ off, d @ d - r * r
+        """The share t in [0, 1] of ``off`` that keeps the landing within ``step_adjust_max_reach_m`` of the stance
+        sole along it and ``step_adjust_max_reach_across_m`` across it (an ellipse in the sole's frame, grown to
+        hold the nominal landing if that lies outside): |S (d + t off)| = r with S scaling the across axis."""
+        cfg = self.cfg
+        st = ph.feet[ph.to]
+        R = G.rot(st[2])
+        rx = cfg.step_adjust_max_reach_m
+        ry = cfg.step_adjust_max_reach_across_m or rx
+        S = np.array([1.0, rx / ry])
+        d = S * (R.T @ (self.swing_nominal[:2] - st[:2]))
+        o = S * (R.T @ off)
+        r = max(rx, float(np.linalg.norm(d)))
+        a, b, c = o @ o, 2 * d @ o, d @ d - r * r
         if a > 1e-12 and a + b + c > 0:
             return float(max((-b + np.sqrt(max(b * b - 4 * a * c, 0.0))) / (2 * a), 0.0))
         return 1.0

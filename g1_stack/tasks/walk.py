@@ -281,6 +281,7 @@ def _run(scn: Scenario, seed: int, out_dir: Path | None, video: bool, path_mode:
         "foot_slip_total_m": round(slip.total, 4),
         "odometry_drift_m": round(float(np.linalg.norm(XY[-1] - np.array(log_est[-1]))), 4) if len(XY) else None,
         "steps": ctrl.steps,
+        "capture_steps": ctrl.captures,
         "real_time_factor": round(sim_t / max(loop_wall, 1e-9), 3),
         "wall_time_s": round(time.perf_counter() - wall0, 3),
         "sim_time_s": round(sim_t, 3),
