@@ -75,12 +75,15 @@ def _walk_schedule(cmd, n_phases=40):
     return p, phases
 
 
-@pytest.mark.parametrize("cmd", [(0.3, 0.0, 0.0), (0.0, 0.2, 0.0), (0.0, 0.0, 0.5), (0.2, 0.1, 0.2)])
+@pytest.mark.parametrize("cmd", [(0.3, 0.0, 0.0), (0.0, 0.2, 0.0), (0.0, 0.0, 0.5), (0.2, 0.1, 0.2), (0.6, 0.0, 0.0),
+                                 (0.55, 0.0, 0.0)])
 def test_footsteps_realise_the_commanded_velocity(cmd):
     p, phases = _walk_schedule(cmd)
     ss = [ph for ph in phases if ph.kind == "ss"]
-    t_step = p.step_period_s
-    # mean over 10 steps in steady state, in the start heading frame (small angles for the turn)
+    # mean over 10 steps in steady state, in the start heading frame (small angles for the turn); the time they take
+    # summed from the phases themselves (the single support is shorter above 0.5 m/s)
+    ia, ib = [i for i, ph in enumerate(phases) if ph.kind == "ss"][4:15:10]
+    t_step = sum(ph.dur for ph in phases[ia:ib]) / 10
     a, b = ss[4], ss[14]
     mid_a = 0.5 * (a.feet["left"][:2] + a.feet["right"][:2])
     mid_b = 0.5 * (b.feet["left"][:2] + b.feet["right"][:2])
@@ -97,6 +100,28 @@ def test_footsteps_realise_the_commanded_velocity(cmd):
         st, sw = ph.feet[ph.to], ph.swing_to
         rel = G.rot(st[2]).T @ (sw[:2] - st[:2])
         assert G.SIGN[G.OTHER[ph.to]] * rel[1] >= p.width_m - 0.02
+
+
+def test_single_support_shortens_only_above_the_default_speed_limit():
+    p = G.GaitParams()
+    lo, hi = p.fast_speed_m_s
+    for vx in (0.0, 0.3, lo, -lo):  # up to fast_speed_m_s[0] (0.5, the default command limit) nothing changes
+        assert p.single_support_for(np.array([vx, 0.2, 0.5])) == p.single_support_s
+    assert p.single_support_for(np.array([hi, 0.0, 0.0])) == pytest.approx(p.fast_single_support_s)
+    assert p.single_support_for(np.array([2.0, 0.0, 0.0])) == pytest.approx(p.fast_single_support_s)
+    mid = p.single_support_for(np.array([0.5 * (lo + hi), 0.0, 0.0]))
+    assert mid == pytest.approx(0.5 * (p.single_support_s + p.fast_single_support_s))
+    _, phases = _walk_schedule((0.6, 0.0, 0.0))
+    assert {round(ph.dur, 9) for ph in phases if ph.kind == "ss"} == {p.fast_single_support_s}
+
+
+@pytest.mark.parametrize("field, value", [("fast_speed_m_s", [0.6, 0.5]), ("fast_speed_m_s", [0.5]),
+                                          ("fast_single_support_s", 0.0), ("single_support_s", -0.1)])
+def test_gait_timing_options_are_checked(field, value):
+    from g1_stack.config import ConfigError, from_dict
+
+    with pytest.raises(ConfigError, match=field):
+        from_dict(G.GaitParams, {field: value}, "walking.gait")
 
 
 def test_stopping_squares_the_feet_and_ends_standing():

@@ -9,7 +9,8 @@ command holds).
 
 Foot poses are (x, y, yaw) of the sole centre on the floor, in the odometry (world) frame.
 
-Footsteps from a command (vx, vy, wz) in the heading frame, step period T = T_ss + T_ds:
+Footsteps from a command (vx, vy, wz) in the heading frame, step period T = T_ss + T_ds (T_ss shorter at speed,
+``GaitParams.single_support_for``):
 the swing foot lands at the stance foot + R(yaw') [vx T, s (W + extra)], yaw' = yaw + wz T,
 with s = +1 for the left foot, W the nominal distance between the soles and extra = 2 vy T
 when the swing foot is on the side the robot moves to (0 otherwise): the leading foot opens,
@@ -21,6 +22,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+
+from g1_stack.config import ConfigError
 
 OTHER = {"left": "right", "right": "left"}
 SIGN = {"left": 1.0, "right": -1.0}
@@ -45,10 +48,31 @@ class GaitParams:
     max_step_yaw_rad: float = 0.35
     stop_speed_m_s: float = 0.015
     stop_yaw_rate: float = 0.03
+    # fast walking: above fast_speed_m_s[0] forward the single support shortens, linearly, to fast_single_support_s
+    # at fast_speed_m_s[1] and beyond (shorter, quicker steps). At 0.6 m/s for 10 s: 0.35 s fell, 0.30 s held and
+    # tracked (velocity RMS 0.097); at 0.5 m/s 0.32 s tracked worse than 0.35 (0.112 against 0.101), so nothing
+    # changes up to 0.5 m/s, the default command limit (control/locomotion/README.md, twelfth session)
+    fast_single_support_s: float = 0.30
+    fast_speed_m_s: tuple = (0.5, 0.6)
 
     @property
     def step_period_s(self) -> float:
+        """The nominal step period (walking at up to ``fast_speed_m_s[0]``)."""
         return self.single_support_s + self.double_support_s
+
+    def single_support_for(self, cmd: np.ndarray) -> float:
+        """The single support's duration for the command: ``single_support_s``, shortened at speed."""
+        lo, hi = self.fast_speed_m_s
+        a = float(np.clip((abs(cmd[0]) - lo) / max(hi - lo, 1e-9), 0.0, 1.0))
+        return (1.0 - a) * self.single_support_s + a * min(self.fast_single_support_s, self.single_support_s)
+
+    def validate(self, path: str) -> None:
+        lo_hi = self.fast_speed_m_s
+        if len(lo_hi) != 2 or not all(isinstance(x, (int, float)) for x in lo_hi) or not 0 <= lo_hi[0] <= lo_hi[1]:
+            raise ConfigError(f"{path}.fast_speed_m_s: must be two speeds 0 <= from <= to [m/s], got {lo_hi}")
+        for k in ("single_support_s", "fast_single_support_s", "double_support_s"):
+            if not getattr(self, k) > 0:
+                raise ConfigError(f"{path}.{k}: must be > 0 [s], got {getattr(self, k)}")
 
 
 @dataclass
@@ -103,7 +127,7 @@ def step_target(stance: np.ndarray, swing_side: str, cmd: np.ndarray, p: GaitPar
     """Landing pose of the swing foot for the command (see module docstring)."""
     if not moving(cmd, p):
         return square_pose(stance, swing_side, p)
-    T = p.step_period_s
+    T = p.single_support_for(cmd) + p.double_support_s
     s = SIGN[swing_side]
     dyaw = float(np.clip(cmd[2] * T, -p.max_step_yaw_rad, p.max_step_yaw_rad))
     yaw = stance[2] + dyaw
@@ -141,7 +165,7 @@ def next_phase(ph: Phase, feet: dict, cmd: np.ndarray, p: GaitParams) -> Phase:
         sw = OTHER[st]
         target = step_target(feet[st], sw, cmd, p)
         z = feet[st][:2].copy()
-        return Phase("ss", p.single_support_s, z, z, to=st, swing_from=feet[sw].copy(), swing_to=target, feet=feet)
+        return Phase("ss", p.single_support_for(cmd), z, z, to=st, swing_from=feet[sw].copy(), swing_to=target, feet=feet)
     # ss: the swing foot has landed on its target
     st, sw = ph.to, OTHER[ph.to]
     feet[sw] = ph.swing_to.copy()

@@ -577,7 +577,7 @@ class WalkingController:
         w = omega(cfg.com_height_m)
         ratio = float(np.linalg.norm(asked)) / max(float(np.linalg.norm(allowed)), 0.02)
         progress = self.t_in / ph.dur
-        left_nominal = (1.0 - progress) * cfg.gait.single_support_s
+        left_nominal = (1.0 - progress) * cfg.gait.single_support_for(self.command)
         left_now = ph.dur - self.t_in
         floor = max(cfg.min_swing_left_s, (1.0 - progress) * cfg.min_swing_s)
         want = max(left_nominal - np.log(max(ratio, 1.0)) / w, floor)
