@@ -568,6 +568,55 @@ def test_step_adjustment_reach_is_an_ellipse_in_the_stance_soles_frame(flat_worl
     assert ctrl._reach_share(ph, R @ np.array([-0.05, 0.0])) == 1.0
 
 
+def test_step_adjustment_behind_the_plan_takes_its_own_gain_and_cap(flat_world):
+    """com_plan=dcm, no turn, the reach not binding: a DCM error behind the stance sole's forward axis moves the
+    landing by k_step_back x (the error past the deadband) / s, capped at max_step_adjust_back_m; one ahead or
+    across by k_step, capped at max_step_adjust_m (s the plan's landing sensitivity), in the sole's own frame."""
+    from control.kinematics import build_pin_model
+    from control.locomotion.dcm import omega
+    from control.locomotion.dcm_plan import DcmPlan
+    from control.locomotion.walking import WalkingConfig, WalkingController
+
+    cfg = WalkingConfig(k_step=0.3, k_step_back=1.0, max_step_adjust_m=0.12, max_step_adjust_back_m=0.25,
+                        step_adjust_max_reach_m=0.0)
+    ctrl = WalkingController(build_pin_model(), flat_world.joints, 0.002, cfg)
+    ctrl.preview = DcmPlan(cfg.preview_dt_s, omega(cfg.com_height_m), 160, np.zeros(2))
+    yaw = 0.4
+    st = np.array([0.3, -0.1, yaw])
+    R = G.rot(yaw)
+    ph = G.Phase("ss", 0.35, st[:2], st[:2], to="right", feet={"right": st, "left": st})
+    ctrl.t_in, ctrl.turn = 0.1, 0.0
+    s = ctrl.preview.landing_sensitivity(ph.dur - ctrl.t_in, cfg.gait.double_support_s)
+    db = np.asarray(cfg.step_adjust_deadband_xy_m)
+    for e_sole, k, cap in (((-0.10, 0.0), 1.0, 0.25), ((0.10, 0.0), 0.3, 0.12), ((-0.30, 0.0), 1.0, 0.25),
+                           ((0.0, 0.09), 0.3, 0.12), ((-0.09, 0.06), np.array([1.0, 0.3]), 0.25)):
+        e = np.asarray(e_sole)
+        ctrl.swing_nominal = np.array([*(st[:2] + R @ np.array([0.05, 0.237])), yaw])
+        ctrl.swing_offset = np.zeros(2)
+        ctrl.e_xi_filt = R @ e
+        ctrl._adjust_step_dcm(ph)
+        want = k * np.sign(e) * np.maximum(np.abs(e) - db, 0.0) / s
+        if np.linalg.norm(want) > cap:
+            want *= cap / np.linalg.norm(want)
+        assert np.allclose(R.T @ ctrl.swing_offset, want, atol=1e-9), (e_sole, R.T @ ctrl.swing_offset, want)
+    assert np.linalg.norm(R.T @ ctrl.swing_offset) > 0.0
+
+
+@pytest.mark.slow
+def test_a_backward_push_while_walking_needs_the_stronger_backward_step(tmp_path):
+    """Walking 0.3 m/s forward, pushed 0.5 m/s backward at 4.2 s: with the forward gain and cap behind the plan too
+    (the default: k_step 0.3, 0.12 m) the steps only shorten to beside the stance foot while the DCM error grows, and
+    the robot falls (ground truth); with k_step_back 1.0 / max_step_adjust_back_m 0.25 it steps back and walks on.
+    (scripts/push_sweep.py --dv 0.5: backward pushes 3/9 survived without, 9/9 with; the option is off by default,
+    walk_random 0-99 passes 94 with it against 97.)"""
+    commands = [{"vx": 0.3, "vy": 0, "wz": 0, "duration_s": 6}]
+    off = _pushed_walk_metrics(tmp_path / "off", commands, 4.2, (-0.5, 0.0),
+                               ["walking.k_step_back=0", "walking.max_step_adjust_back_m=0"])
+    on = _pushed_walk_metrics(tmp_path / "on", commands, 4.2, (-0.5, 0.0),
+                              ["walking.k_step_back=1.0", "walking.max_step_adjust_back_m=0.25"])
+    assert off["fell"] and not on["fell"], (off["fell"], on["fell"])
+
+
 def test_walking_bench_quick(tmp_path):
     import json
 

@@ -109,6 +109,13 @@ class WalkingConfig:
     # reference takes that share of the error; com_plan=preview (legacy, hurt every walk it was tried on): k_step x
     # the DCM error predicted at touchdown [m/m]
     k_step: float = 0.3
+    # com_plan=dcm: the gain on errors behind the stance sole's forward axis (the DCM behind its plan: a shorter or
+    # backward step), and the most such a step moves back [m] (0: k_step and max_step_adjust_m). Walking 0.3 m/s,
+    # a 0.5 m/s backward push with k_step 0.3 and 0.12 m only shortened the steps to beside the stance foot while
+    # the DCM error grew (push_sweep.py --dv 0.5: backward 3 of 9 survived; with 1.0 and 0.25 m 9 of 9, all 24 -> 30
+    # of 36), but walk_random 0-99 passed 94 against 97 (yaw misses after overshooting steps): not the default
+    k_step_back: float = 0.0
+    max_step_adjust_back_m: float = 0.0
     step_adjust_deadband_m: float = 0.03  # com_plan=preview: predicted errors below this do not move the foot
     step_adjust_deadband_xy_m: tuple = (0.06, 0.04)  # com_plan=dcm: along and across the stance sole
     step_adjust_growth: bool = False  # com_plan=preview: scale the DCM error by exp(omega t_left), CoP held
@@ -186,7 +193,8 @@ class WalkingConfig:
             raise ConfigError(f"{path}.capture_dcm_m: must be two numbers >= 0 (along, across; [0, 0]: off), got {cap}")
         if not self.capture_shift_s > 0:
             raise ConfigError(f"{path}.capture_shift_s: must be > 0, got {self.capture_shift_s}")
-        for k in ("base_vel_slew_m_s2", "base_vel_crossover_hz", "step_adjust_max_reach_across_m"):
+        for k in ("base_vel_slew_m_s2", "base_vel_crossover_hz", "step_adjust_max_reach_across_m", "k_step_back",
+                  "max_step_adjust_back_m"):
             if not getattr(self, k) >= 0:
                 raise ConfigError(f"{path}.{k}: must be >= 0 (0: off), got {getattr(self, k)}")
 
@@ -532,11 +540,14 @@ class WalkingController:
         el = Rs.T @ e_nom
         db = np.asarray(cfg.step_adjust_deadband_xy_m, float)
         el = np.sign(el) * np.maximum(np.abs(el) - db, 0.0)
-        off = cfg.k_step * (Rt.T @ (Rs @ el)) / max(s, 1e-3)
+        back = el[0] < 0
+        k = np.array([cfg.k_step_back if back and cfg.k_step_back > 0 else cfg.k_step, cfg.k_step])
+        off = Rt.T @ (Rs @ (k * el)) / max(s, 1e-3)
         asked = off.copy()
+        cap = cfg.max_step_adjust_back_m if back and cfg.max_step_adjust_back_m > 0 else cfg.max_step_adjust_m
         n = float(np.linalg.norm(off))
-        if n > cfg.max_step_adjust_m:
-            off *= cfg.max_step_adjust_m / n
+        if n > cap:
+            off *= cap / n
         if cfg.step_adjust_max_reach_m > 0:
             off *= self._reach_share(ph, off)
         if cfg.step_adjust_rate_m_s > 0:
