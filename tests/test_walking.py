@@ -82,9 +82,9 @@ def test_footsteps_realise_the_commanded_velocity(cmd):
     ss = [ph for ph in phases if ph.kind == "ss"]
     # mean over 10 steps in steady state, in the start heading frame (small angles for the turn); the time they take
     # summed from the phases themselves (the single support is shorter above 0.5 m/s)
-    ia, ib = [i for i, ph in enumerate(phases) if ph.kind == "ss"][4:15:10]
-    t_step = sum(ph.dur for ph in phases[ia:ib]) / 10
     a, b = ss[4], ss[14]
+    ia, ib = (next(i for i, ph in enumerate(phases) if ph is x) for x in (a, b))
+    t_step = sum(ph.dur for ph in phases[ia:ib]) / 10
     mid_a = 0.5 * (a.feet["left"][:2] + a.feet["right"][:2])
     mid_b = 0.5 * (b.feet["left"][:2] + b.feet["right"][:2])
     yaw_a = a.feet["left"][2] + 0.5 * G.wrap(a.feet["right"][2] - a.feet["left"][2])
