@@ -222,7 +222,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     v = sub.add_parser("validate", help="run many seeds; writes OUT/seed_<N>/ and OUT/summary.json")
     v.add_argument("scenario")
-    v.add_argument("--seeds", required=True, help="A:B (A included, B excluded)")
+    v.add_argument("--seeds", required=True, help="A:B (A included, B excluded), N, or a,b,c")
     v.add_argument("--out", required=True)
     v.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     v.add_argument("--jobs", type=int, default=None, help="worker processes (default: min(cores, 2))")

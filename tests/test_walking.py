@@ -503,9 +503,9 @@ def test_step_timing_lands_sooner_by_the_closed_form_and_keeps_the_swing_continu
     T = cfg.gait.single_support_s
     z = np.zeros(2)
 
-    def swing(t_in, dur=T, asked=(0.10, 0.0), allowed=(0.08, 0.0)):
+    def swing(t_in, dur=T, asked=(0.10, 0.0), allowed=(0.08, 0.0), planned=T):
         ph = G.Phase("ss", dur, z, z, to="left", swing_from=np.array([0.0, -0.237, 0.0]),
-                     swing_to=np.array([0.2, -0.2, 0.1]))
+                     swing_to=np.array([0.2, -0.2, 0.1]), planned_dur=planned)
         ctrl.t_in = t_in
         before = swing_point(ph.swing_from, ph.swing_to, ctrl.t_in, ph.dur, 0.06)[0]
         ctrl._land_sooner(ph, np.array(asked), np.array(allowed))
@@ -520,6 +520,11 @@ def test_step_timing_lands_sooner_by_the_closed_form_and_keeps_the_swing_continu
         (1 - 0.1 / T) * cfg.min_swing_s)  # nothing fits (inward): as soon as the shortest swing allows
     assert swing(0.27) == pytest.approx(cfg.min_swing_left_s)  # late in the swing: the last floor
     assert swing(0.05, dur=0.2) == pytest.approx(0.15)  # already shorter than asked: never lengthened
+    # the nominal is the swing's own planned duration (a quick step planned at speed), not the current command's
+    fast = cfg.gait.fast_single_support_s
+    ctrl.command = np.zeros(3)
+    assert swing(0.1, dur=fast, allowed=(0.09, 0.0), planned=fast) == pytest.approx(
+        fast - 0.1 - np.log(0.1 / 0.09) / w)
 
 
 @pytest.mark.slow
@@ -630,6 +635,24 @@ def test_walking_bench_quick(tmp_path):
     assert res["nominal"]["fell"] is False and res["real_time_factor"] > 0
     text = format_walking_bench(res)
     assert "forward" in text and "push standing" in text
+
+
+def test_walking_bench_rung_that_fell_in_the_first_half_has_no_achieved_velocity():
+    """A rung that fell before the second half of its hold has no samples to average: its achieved velocity is None
+    (valid JSON, no NaN), it is not 'tracked', and the summary says when it fell instead of printing a number."""
+    import json
+
+    from g1_stack.tasks.walk_bench import _mean_vel, format_walking_bench
+
+    tr = {"t": np.arange(0.0, 3.0, 0.002), "v": np.tile([0.6, 0.0, 0.0], (1500, 1))}
+    assert _mean_vel(tr, 1.0, 2.0) == pytest.approx([0.6, 0.0, 0.0])
+    assert _mean_vel(tr, 6.0, 11.0) is None  # the run ended at 3 s
+    rung = {"command": 0.7, "fell": True, "fall_time_s": 3.75, "achieved": None}
+    ok = {"command": 0.6, "fell": False, "fall_time_s": None, "achieved": 0.581}
+    res = {"runs": 2, "forward": {"max_held": 0.6, "max_tracked": 0.4, "unit": "m/s", "hold_s": 10.0,
+                                  "rungs": [ok, rung]}}
+    text = format_walking_bench(json.loads(json.dumps(res, allow_nan=False)))
+    assert "0.6->+0.58" in text and "0.7 fell at 3.8 s" in text and "nan" not in text
 
 
 def test_vertical_momentum_task_matches_mujoco_angular_momentum():

@@ -87,6 +87,13 @@ class Phase:
     swing_from: np.ndarray | None = None  # ss: lift-off pose of the swing foot (x, y, yaw)
     swing_to: np.ndarray | None = None  # ss: its target pose
     feet: dict = field(default_factory=dict)  # planted foot poses at the start of the phase
+    # the duration the phase was planned with (0: ``dur``); step timing shortens ``dur`` as the swing runs, and the
+    # cadence depends on the command, which may change mid-swing, so this is the swing's own nominal schedule
+    planned_dur: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.planned_dur <= 0:
+            self.planned_dur = self.dur
 
     def zmp_at(self, t: float) -> np.ndarray:
         if self.kind != "ds" or self.dur <= 0:

@@ -582,15 +582,16 @@ class WalkingController:
 
     def _land_sooner(self, ph: G.Phase, asked: np.ndarray, allowed: np.ndarray) -> None:
         """Step timing (``step_timing``): shorten the rest of the swing by ln(|asked| / |allowed|) / omega against
-        the nominal schedule when the landing could not go where the DCM error asks. Time-warped: the phase clock
-        and the swing's duration scale together, so the swing's progress t_in / dur stays and the rest runs faster."""
+        the nominal schedule (the duration the swing was planned with) when the landing could not go where the DCM
+        error asks. Time-warped: the phase clock and the swing's duration scale together, so the swing's progress
+        t_in / dur stays and the rest runs faster."""
         cfg = self.cfg
         if float(np.linalg.norm(asked - allowed)) < cfg.step_timing_deficit_m:
             return
         w = omega(cfg.com_height_m)
         ratio = float(np.linalg.norm(asked)) / max(float(np.linalg.norm(allowed)), 0.02)
         progress = self.t_in / ph.dur
-        left_nominal = (1.0 - progress) * cfg.gait.single_support_for(self.command)
+        left_nominal = (1.0 - progress) * ph.planned_dur
         left_now = ph.dur - self.t_in
         floor = max(cfg.min_swing_left_s, (1.0 - progress) * cfg.min_swing_s)
         want = max(left_nominal - np.log(max(ratio, 1.0)) / w, floor)

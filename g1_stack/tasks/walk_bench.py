@@ -91,12 +91,21 @@ class _Runs:
         return m, tr
 
 
-def _mean_vel(tr: dict, t0: float, t1: float) -> list[float]:
+def _mean_vel(tr: dict, t0: float, t1: float) -> list[float] | None:
+    """The mean planar base velocity (vx, vy, wz; ground truth) over [t0, t1), or None where the run ended before it
+    (a fall in the first half of the hold)."""
     t = tr["t"]
     k = (t >= t0) & (t < t1)
     if k.sum() < 2:
-        return [float("nan")] * 3
+        return None
     return [round(float(x), 4) for x in tr["v"][k].mean(axis=0)]
+
+
+def _rung_text(r: dict) -> str:
+    """One ladder rung for the summary: command -> achieved, or where it fell."""
+    fell = f" fell at {r['fall_time_s']:.1f} s" if r["fell"] else ""
+    got = f"->{r['achieved']:+.2f}" if r["achieved"] is not None else ""
+    return f"{r['command']:g}{got}{fell}"
 
 
 def _ladder(runs: _Runs, axis: str, values, hold_s: float) -> dict:
@@ -112,9 +121,9 @@ def _ladder(runs: _Runs, axis: str, values, hold_s: float) -> dict:
         mv = _mean_vel(tr, t_walk + 0.5 * hold_s, t_walk + hold_s)
         ok_track = (m["vel_tracking_rms"] is not None and m["vel_tracking_rms"] <= VEL_OK
                     and (m["yaw_rate_tracking_rms"] is None or m["yaw_rate_tracking_rms"] <= YAW_OK)
-                    and abs(mv[idx] - v) <= ACHIEVED_TOL * abs(v))
+                    and mv is not None and abs(mv[idx] - v) <= ACHIEVED_TOL * abs(v))
         rungs.append({"command": v, "fell": m["fell"], "fall_time_s": m["fall_time_s"],
-                      "mean_velocity_second_half": mv, "achieved": mv[idx],
+                      "mean_velocity_second_half": mv, "achieved": mv[idx] if mv else None,
                       "vel_tracking_rms": m["vel_tracking_rms"], "yaw_rate_tracking_rms": m["yaw_rate_tracking_rms"],
                       "vel_tracking_rms_instant": m["vel_tracking_rms_instant"],
                       "yaw_rate_tracking_rms_instant": m["yaw_rate_tracking_rms_instant"],
@@ -184,9 +193,9 @@ def format_walking_bench(res: dict) -> str:
         a = res.get(axis)
         if not a:
             continue
-        rr = ", ".join(f"{r['command']:g}{'X' if r['fell'] else ''}->{r['achieved']:+.2f}" for r in a["rungs"])
+        rr = ", ".join(_rung_text(r) for r in a["rungs"])
         lines.append(f"  {axis:8s} max held {a['max_held']} {a['unit']} (tracked within spec: {a['max_tracked']}) "
-                     f"for {a['hold_s']:g} s  [cmd->achieved, X fell: {rr}]")
+                     f"for {a['hold_s']:g} s  [cmd->achieved over the hold's second half: {rr}]")
     for k, label in (("push_standing", "push standing"), ("push_walking", "push walking")):
         p = res.get(k)
         if p:
