@@ -610,15 +610,13 @@ def test_step_adjustment_behind_the_plan_takes_its_own_gain_and_cap(flat_world):
 @pytest.mark.slow
 def test_a_backward_push_while_walking_needs_the_stronger_backward_step(tmp_path):
     """Walking 0.3 m/s forward, pushed 0.5 m/s backward at 4.2 s: with the forward gain and cap behind the plan too
-    (the default: k_step 0.3, 0.12 m) the steps only shorten to beside the stance foot while the DCM error grows, and
-    the robot falls (ground truth); with k_step_back 1.0 / max_step_adjust_back_m 0.25 it steps back and walks on.
-    (scripts/push_sweep.py --dv 0.5: backward pushes 3/9 survived without, 9/9 with; the option is off by default,
-    walk_random 0-99 passes 94 with it against 97.)"""
+    (k_step 0.3, 0.12 m) the steps only shorten to beside the stance foot while the DCM error grows, and the robot
+    falls (ground truth); with the default k_step_back 0.6 / max_step_adjust_back_m 0.25 it steps back and walks on.
+    (scripts/push_sweep.py --dv 0.5: backward pushes 3/9 survived without, 9/9 with.)"""
     commands = [{"vx": 0.3, "vy": 0, "wz": 0, "duration_s": 6}]
     off = _pushed_walk_metrics(tmp_path / "off", commands, 4.2, (-0.5, 0.0),
                                ["walking.k_step_back=0", "walking.max_step_adjust_back_m=0"])
-    on = _pushed_walk_metrics(tmp_path / "on", commands, 4.2, (-0.5, 0.0),
-                              ["walking.k_step_back=1.0", "walking.max_step_adjust_back_m=0.25"])
+    on = _pushed_walk_metrics(tmp_path / "on", commands, 4.2, (-0.5, 0.0), [])
     assert off["fell"] and not on["fell"], (off["fell"], on["fell"])
 
 

@@ -112,10 +112,11 @@ class WalkingConfig:
     # com_plan=dcm: the gain on errors behind the stance sole's forward axis (the DCM behind its plan: a shorter or
     # backward step), and the most such a step moves back [m] (0: k_step and max_step_adjust_m). Walking 0.3 m/s,
     # a 0.5 m/s backward push with k_step 0.3 and 0.12 m only shortened the steps to beside the stance foot while
-    # the DCM error grew (push_sweep.py --dv 0.5: backward 3 of 9 survived; with 1.0 and 0.25 m 9 of 9, all 24 -> 30
-    # of 36), but walk_random 0-99 passed 94 against 97 (yaw misses after overshooting steps): not the default
-    k_step_back: float = 0.0
-    max_step_adjust_back_m: float = 0.0
+    # the DCM error grew (push_sweep.py --dv 0.5: backward 3 of 9 survived, 24 of 36 in all). 0.6 and 0.25 m
+    # (thirteenth session): 9 of 9, 30 of 36, and walk_random 0-99 98 with no fall against 97 with one, 100-199
+    # 98 against 98 (the same two misses); 1.0 overshot (the ankle acts too) and passed 94 of 0-99 (control/locomotion/README.md)
+    k_step_back: float = 0.6
+    max_step_adjust_back_m: float = 0.25
     step_adjust_deadband_m: float = 0.03  # com_plan=preview: predicted errors below this do not move the foot
     step_adjust_deadband_xy_m: tuple = (0.06, 0.04)  # com_plan=dcm: along and across the stance sole
     step_adjust_growth: bool = False  # com_plan=preview: scale the DCM error by exp(omega t_left), CoP held
