@@ -576,7 +576,8 @@ def test_step_adjustment_reach_is_an_ellipse_in_the_stance_soles_frame(flat_worl
 def test_step_adjustment_behind_the_plan_takes_its_own_gain_and_cap(flat_world):
     """com_plan=dcm, no turn, the reach not binding: a DCM error behind the stance sole's forward axis moves the
     landing by k_step_back x (the error past the deadband) / s, capped at max_step_adjust_back_m; one ahead or
-    across by k_step, capped at max_step_adjust_m (s the plan's landing sensitivity), in the sole's own frame."""
+    across by k_step, capped at max_step_adjust_m (s the plan's landing sensitivity), in the sole's own frame. Over
+    the gait's fast-walking speeds the gain behind fades to k_step."""
     from control.kinematics import build_pin_model
     from control.locomotion.dcm import omega
     from control.locomotion.dcm_plan import DcmPlan
@@ -605,6 +606,15 @@ def test_step_adjustment_behind_the_plan_takes_its_own_gain_and_cap(flat_world):
             want *= cap / np.linalg.norm(want)
         assert np.allclose(R.T @ ctrl.swing_offset, want, atol=1e-9), (e_sole, R.T @ ctrl.swing_offset, want)
     assert np.linalg.norm(R.T @ ctrl.swing_offset) > 0.0
+    # over the fast-walking speeds (0.5 -> 0.6 m/s forward) the gain behind fades linearly to k_step
+    lo, hi = cfg.gait.fast_speed_m_s
+    for vx, k in ((lo, 1.0), (0.5 * (lo + hi), 0.5 * (1.0 + 0.3)), (hi, 0.3), (0.8, 0.3)):
+        ctrl.command = np.array([vx, 0.0, 0.0])
+        ctrl.swing_nominal = np.array([*(st[:2] + R @ np.array([0.05, 0.237])), yaw])
+        ctrl.swing_offset = np.zeros(2)
+        ctrl.e_xi_filt = R @ np.array([-0.10, 0.0])
+        ctrl._adjust_step_dcm(ph)
+        assert (R.T @ ctrl.swing_offset) == pytest.approx([-k * 0.04 / s, 0.0], abs=1e-9), (vx, k)
 
 
 @pytest.mark.slow

@@ -60,10 +60,15 @@ class GaitParams:
         """The nominal step period (walking at up to ``fast_speed_m_s[0]``)."""
         return self.single_support_s + self.double_support_s
 
+    def fast_share(self, cmd: np.ndarray) -> float:
+        """How far the command is into fast walking: 0 up to ``fast_speed_m_s[0]`` forward, 1 from ``[1]``, linear
+        between."""
+        lo, hi = self.fast_speed_m_s
+        return float(np.clip((abs(cmd[0]) - lo) / max(hi - lo, 1e-9), 0.0, 1.0))
+
     def single_support_for(self, cmd: np.ndarray) -> float:
         """The single support's duration for the command: ``single_support_s``, shortened at speed."""
-        lo, hi = self.fast_speed_m_s
-        a = float(np.clip((abs(cmd[0]) - lo) / max(hi - lo, 1e-9), 0.0, 1.0))
+        a = self.fast_share(cmd)
         return (1.0 - a) * self.single_support_s + a * min(self.fast_single_support_s, self.single_support_s)
 
     def validate(self, path: str) -> None:

@@ -531,7 +531,8 @@ class WalkingController:
         delta (``DcmPlan.landing_sensitivity``), so the error against the plan with the nominal foothold is
         e_nom = e + s R(turn) delta, and delta = k_step R(turn)^T e_nom / s (past a deadband) takes the fraction
         k_step of it into the step; the ankle keeps the rest. Behind the stance sole's forward axis ``k_step_back``
-        and ``max_step_adjust_back_m`` replace k_step and the cap where set."""
+        and ``max_step_adjust_back_m`` replace k_step and the cap where set; the gain fades back to k_step over the
+        gait's fast-walking speeds (``GaitParams.fast_share``), where the DCM runs behind its plan steadily."""
         cfg = self.cfg
         s = self.preview.landing_sensitivity(max(ph.dur - self.t_in, 0.0), cfg.gait.double_support_s)
         Rt = G.rot(self.turn)
@@ -543,8 +544,10 @@ class WalkingController:
         db = np.asarray(cfg.step_adjust_deadband_xy_m, float)
         el = np.sign(el) * np.maximum(np.abs(el) - db, 0.0)
         back = el[0] < 0
-        if back and cfg.k_step_back > 0:  # its own gain behind the plan (called only with k_step > 0)
-            el = np.array([cfg.k_step_back / cfg.k_step * el[0], el[1]])
+        if back and cfg.k_step_back > 0:  # its own gain behind the plan (called only with k_step > 0) ...
+            a = cfg.gait.fast_share(self.command)  # ... fading to k_step over the fast-walking speeds
+            kb = (1.0 - a) * cfg.k_step_back + a * cfg.k_step
+            el = np.array([kb / cfg.k_step * el[0], el[1]])
         off = cfg.k_step * (Rt.T @ (Rs @ el)) / max(s, 1e-3)
         asked = off.copy()
         cap = cfg.max_step_adjust_back_m if back and cfg.max_step_adjust_back_m > 0 else cfg.max_step_adjust_m
