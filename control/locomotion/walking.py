@@ -114,7 +114,10 @@ class WalkingConfig:
     # a 0.5 m/s backward push with k_step 0.3 and 0.12 m only shortened the steps to beside the stance foot while
     # the DCM error grew (push_sweep.py --dv 0.5: backward 3 of 9 survived, 24 of 36 in all). 0.6 and 0.25 m
     # (thirteenth session): 9 of 9, 30 of 36, and walk_random 0-99 98 with no fall against 97 with one, 100-199
-    # 98 against 98 (the same two misses); 1.0 overshot (the ankle acts too) and passed 94 of 0-99 (control/locomotion/README.md)
+    # 98 against 98 (the same two misses); 1.0 overshot (the ankle acts too) and passed 94 of 0-99
+    # (control/locomotion/README.md).
+    # The gain fades to k_step over the gait's fast-walking speeds (0.5 -> 0.6 m/s): at 0.65 m/s the DCM runs
+    # behind its plan steadily, and the full gain shortened the steps (0.54 m/s achieved against 0.63)
     k_step_back: float = 0.6
     max_step_adjust_back_m: float = 0.25
     step_adjust_deadband_m: float = 0.03  # com_plan=preview: predicted errors below this do not move the foot
