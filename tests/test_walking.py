@@ -14,6 +14,7 @@ from control.locomotion import gait as G
 from control.locomotion.commands import CommandLimiter, CommandLimits, PathFollower, PathFollowerConfig
 from control.locomotion.preview import LipmPreview, preview_gains
 from control.locomotion.swing import swing_point
+from g1_stack.config import ConfigError
 from models.g1 import constants as C
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
@@ -571,6 +572,59 @@ def test_step_adjustment_reach_is_an_ellipse_in_the_stance_soles_frame(flat_worl
     ctrl.swing_nominal = np.array([*(st[:2] + R @ big), yaw])
     assert ctrl._reach_share(ph, R @ np.array([0.05, 0.0])) == 0.0
     assert ctrl._reach_share(ph, R @ np.array([-0.05, 0.0])) == 1.0
+
+
+def test_the_commanded_cop_is_kept_off_the_soles_corners(flat_world):
+    """cop_corner_cut: the CoP clipped to the sole's support patch less its corners, |u| + |v| <= 2 - cut in the
+    patch's half sizes (u, v), checked in the (yawed) sole's frame against the nearest point of that octagon found by
+    brute force over a grid (in u, v); a CoP inside it is kept, and cut 0 is the plain rectangle."""
+    from control.kinematics import build_pin_model
+    from control.locomotion.walking import WalkingConfig, WalkingController
+
+    center, yaw = np.array([0.4, -0.2]), 0.6
+    R = G.rot(yaw)
+    rng = np.random.default_rng(3)
+    g = np.linspace(-1.0, 1.0, 801)
+    U, V = np.meshgrid(g, g)
+    for cut in (0.5, 0.8):
+        ctrl = WalkingController(build_pin_model(), flat_world.joints, 0.002, WalkingConfig(cop_corner_cut=cut))
+        ctrl._sole_pose = lambda side: (center, yaw)
+        half = ctrl.cfg.cop_half_m
+        inside = np.abs(U) + np.abs(V) <= 2.0 - cut
+        grid = np.stack([U[inside], V[inside]], axis=1)
+        for _ in range(20):  # in the patch, past the cut
+            uv = rng.uniform(1.0 - cut / 2.0, 1.0, 2) * rng.choice([-1.0, 1.0], 2)
+            got = R.T @ (ctrl._clip_to_sole(center + R @ (uv * half), "left") - center) / half
+            best = grid[np.argmin(np.sum((grid - uv) ** 2, axis=1))]
+            assert np.abs(got).sum() == pytest.approx(2.0 - cut)
+            assert got == pytest.approx(best, abs=4e-3), (uv, got, best)
+        far = ctrl._clip_to_sole(center + R @ np.array([1.0, -1.0]), "left")  # far past a corner
+        assert R.T @ (far - center) == pytest.approx((1.0 - cut / 2.0) * half * np.array([1.0, -1.0]))
+        p = center + R @ (np.array([0.9, 0.05]) * half)  # inside the octagon: kept
+        assert ctrl._clip_to_sole(p, "left") == pytest.approx(p)
+    ctrl = WalkingController(build_pin_model(), flat_world.joints, 0.002, WalkingConfig(cop_corner_cut=0.0))
+    ctrl._sole_pose = lambda side: (center, yaw)
+    corner = ctrl._clip_to_sole(center + R @ np.array([1.0, 1.0]), "right")
+    assert R.T @ (corner - center) == pytest.approx(ctrl.cfg.cop_half_m)
+    with pytest.raises(ConfigError, match="cop_corner_cut"):
+        WalkingConfig(cop_corner_cut=1.5).validate("walking")
+
+
+@pytest.mark.slow
+def test_a_cop_kept_off_the_soles_corners_stops_the_stance_sole_turning_after_a_push(tmp_path):
+    """walk_random seed 30's first 11 s (walking, turning, then a stop pushed 0.3 m/s sideways at 9.42 s): with the
+    CoP allowed into the sole's corners (cop_corner_cut 0) the recovery steps stand on one contact sphere and the
+    stance soles turn, the base yaw rate and the feet's slip (ground truth) well past the done limits; with the
+    default cut the robot stands the push out. (Measured: yaw-rate RMS 0.244 against 0.067, slip 0.132 against
+    0.016 m; walk_random 0-99 mean yaw-rate RMS 0.079 -> 0.069.)"""
+    commands = [{"vx": 0.265, "vy": 0.133, "wz": -0.257, "duration_s": 3.06},
+                {"vx": 0.217, "vy": -0.112, "wz": 0.371, "duration_s": 3.51},
+                {"vx": 0.0, "vy": 0.0, "wz": 0.0, "duration_s": 4.43}]
+    corner = _pushed_walk_metrics(tmp_path / "corner", commands, 9.42, (0.065, -0.293), ["walking.cop_corner_cut=0"])
+    cut = _pushed_walk_metrics(tmp_path / "cut", commands, 9.42, (0.065, -0.293), [])
+    assert not corner["fell"] and not cut["fell"]
+    assert corner["yaw_rate_tracking_rms"] > 0.15 and corner["foot_slip_m"] > 0.08, corner
+    assert cut["yaw_rate_tracking_rms"] < 0.10 and cut["foot_slip_m"] < 0.05, cut
 
 
 def test_step_adjustment_behind_the_plan_takes_its_own_gain_and_cap(flat_world):

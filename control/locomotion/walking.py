@@ -87,6 +87,13 @@ class WalkingConfig:
     # (control/locomotion/README.md)
     cop_margin_x_m: float = 0.015
     cop_margin_y_m: float = 0.01  # ... and across it
+    # ... and off its corners: in the patch's half sizes (u, v in [-1, 1]) the CoP keeps |u| + |v| <= 2 - cut (0: the
+    # rectangle; 1: the diamond). A sole on its corner stands on one contact sphere, which holds no yaw moment:
+    # walk_random seeds 30 and 116 after their pushes, a corner-clipped CoP 31% / 58% of single support with the
+    # stance sole turning at 1.3-1.4 rad/s, against 0.06-0.26 rad/s unclipped or clipped on one axis. 0.5 (fourteenth
+    # session): at the lateral edge the CoP goes at most half way to the toe or heel; walk_random 0-99 mean yaw-rate
+    # RMS 0.079 -> 0.069, 98 of 100 either way (control/locomotion/README.md)
+    cop_corner_cut: float = 0.5
     dcm_filter_hz: float = 20.0  # first-order low-pass on the measured CoM velocity
     torso_kp: float = 300.0  # stance-hip torque per rad of pelvis roll/pitch error [N m/rad]
     torso_kd: float = 30.0  # ... per rad/s of pelvis angular rate (IMU gyro) [N m s/rad]
@@ -197,6 +204,9 @@ class WalkingConfig:
             raise ConfigError(f"{path}.capture_dcm_m: must be two numbers >= 0 (along, across; [0, 0]: off), got {cap}")
         if not self.capture_shift_s > 0:
             raise ConfigError(f"{path}.capture_shift_s: must be > 0, got {self.capture_shift_s}")
+        if not 0.0 <= self.cop_corner_cut <= 1.0:
+            raise ConfigError(f"{path}.cop_corner_cut: must be in [0, 1] (0: the rectangle, 1: the diamond), "
+                              f"got {self.cop_corner_cut}")
         for k in ("base_vel_slew_m_s2", "base_vel_crossover_hz", "step_adjust_max_reach_across_m", "k_step_back",
                   "max_step_adjust_back_m"):
             if not getattr(self, k) >= 0:
@@ -639,6 +649,12 @@ class WalkingController:
         rel = R.T @ (np.asarray(p) - center)
         half = self.cfg.cop_half_m
         rel = np.clip(rel, -half, half)
+        cut = self.cfg.cop_corner_cut
+        if cut > 0:
+            u = np.abs(rel) / half
+            over = u.sum() - (2.0 - cut)
+            if over > 0:  # both axes give up the same share of their half size (the patch's aspect kept)
+                rel = np.sign(rel) * np.maximum(u - 0.5 * over, 0.0) * half
         return center + R @ rel
 
     def _split(self, cop, force):
