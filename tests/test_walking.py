@@ -577,7 +577,8 @@ def test_step_adjustment_reach_is_an_ellipse_in_the_stance_soles_frame(flat_worl
 def test_the_commanded_cop_is_kept_off_the_soles_corners(flat_world):
     """cop_corner_cut: the CoP clipped to the sole's support patch less its corners, |u| + |v| <= 2 - cut in the
     patch's half sizes (u, v), checked in the (yawed) sole's frame against the nearest point of that octagon found by
-    brute force over a grid (in u, v); a CoP inside it is kept, and cut 0 is the plain rectangle."""
+    brute force over a grid (in u, v); a CoP inside it is kept, cut 0 is the plain rectangle, and the cut fades out
+    linearly over the gait's fast-walking speeds."""
     from control.kinematics import build_pin_model
     from control.locomotion.walking import WalkingConfig, WalkingController
 
@@ -602,6 +603,12 @@ def test_the_commanded_cop_is_kept_off_the_soles_corners(flat_world):
         assert R.T @ (far - center) == pytest.approx((1.0 - cut / 2.0) * half * np.array([1.0, -1.0]))
         p = center + R @ (np.array([0.9, 0.05]) * half)  # inside the octagon: kept
         assert ctrl._clip_to_sole(p, "left") == pytest.approx(p)
+    # over the fast-walking speeds (0.5 -> 0.6 m/s forward) the cut fades out
+    lo, hi = ctrl.cfg.gait.fast_speed_m_s
+    for vx, k in ((0.5 * (lo + hi), 1.0 - cut / 4.0), (hi, 1.0), (0.8, 1.0)):
+        ctrl.command = np.array([vx, 0.0, 0.0])
+        fast = ctrl._clip_to_sole(center + R @ np.array([1.0, -1.0]), "left")
+        assert R.T @ (fast - center) == pytest.approx(k * half * np.array([1.0, -1.0])), vx
     ctrl = WalkingController(build_pin_model(), flat_world.joints, 0.002, WalkingConfig(cop_corner_cut=0.0))
     ctrl._sole_pose = lambda side: (center, yaw)
     corner = ctrl._clip_to_sole(center + R @ np.array([1.0, 1.0]), "right")

@@ -92,7 +92,9 @@ class WalkingConfig:
     # walk_random seeds 30 and 116 after their pushes, a corner-clipped CoP 31% / 58% of single support with the
     # stance sole turning at 1.3-1.4 rad/s, against 0.06-0.26 rad/s unclipped or clipped on one axis. 0.5 (fourteenth
     # session): at the lateral edge the CoP goes at most half way to the toe or heel; walk_random 0-99 mean yaw-rate
-    # RMS 0.079 -> 0.069, 98 of 100 either way (control/locomotion/README.md)
+    # RMS 0.079 -> 0.069, 98 of 100 either way (control/locomotion/README.md). It fades to 0 over the gait's
+    # fast-walking speeds (0.5 -> 0.6 m/s forward, ``GaitParams.fast_share``): at 0.6 m/s the toe is needed (bench
+    # 0.164 / 0.199 against 0.109 / 0.153, and 0.65 fell at 4.6 s)
     cop_corner_cut: float = 0.5
     dcm_filter_hz: float = 20.0  # first-order low-pass on the measured CoM velocity
     torso_kp: float = 300.0  # stance-hip torque per rad of pelvis roll/pitch error [N m/rad]
@@ -649,7 +651,7 @@ class WalkingController:
         rel = R.T @ (np.asarray(p) - center)
         half = self.cfg.cop_half_m
         rel = np.clip(rel, -half, half)
-        cut = self.cfg.cop_corner_cut
+        cut = self.cfg.cop_corner_cut * (1.0 - self.cfg.gait.fast_share(self.command))  # faded out at speed
         if cut > 0:
             u = np.abs(rel) / half
             over = u.sum() - (2.0 - cut)
