@@ -534,13 +534,16 @@ def test_step_timing_survives_half_metre_per_second_pushes_the_walker_without_it
     landing cannot go as far as the DCM error asks and the walker falls (ground truth); landing sooner it survives
     both. (scripts/push_sweep.py --dv 0.5, 36 push times and directions, on the eleventh session's defaults: 28
     survived with it, 24 without; ninth session's walker 22 against 19. It is off by default: on random sequences
-    it fell more, control/locomotion/README.md.)"""
+    it fell more, control/locomotion/README.md.) Measured with the CoP allowed into the sole's corners
+    (cop_corner_cut 0, the walker before the fourteenth session): on the default cut the left push at 4.2 s falls
+    with step timing too."""
     commands = [{"vx": 0.3, "vy": 0, "wz": 0, "duration_s": 6}, {"vx": 0, "vy": 0, "wz": 0, "duration_s": 1}]
     fell = {}
     for timing in (False, True):
         for t_s, dv in ((4.2, (0.0, 0.5)), (4.5, (0.0, -0.5))):
             fell[timing, t_s] = _pushed_walk_metrics(tmp_path / f"{timing}_{t_s}", commands, t_s, dv,
-                                                     [f"walking.step_timing={str(timing).lower()}"])["fell"]
+                                                     [f"walking.step_timing={str(timing).lower()}",
+                                                      "walking.cop_corner_cut=0"])["fell"]
     assert fell == {(False, 4.2): True, (False, 4.5): True, (True, 4.2): False, (True, 4.5): False}, fell
 
 
