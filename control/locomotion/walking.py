@@ -655,8 +655,8 @@ class WalkingController:
         if cut > 0:
             u = np.abs(rel) / half
             over = u.sum() - (2.0 - cut)
-            if over > 0:  # both axes give up the same share of their half size (the patch's aspect kept)
-                rel = np.sign(rel) * np.maximum(u - 0.5 * over, 0.0) * half
+            if over > 0:  # both axes give up the same share of their half size (the patch's aspect kept; over <=
+                rel = np.sign(rel) * (u - 0.5 * over) * half  # u - 1 + cut, so u - over / 2 >= 0)
         return center + R @ rel
 
     def _split(self, cop, force):
