@@ -66,6 +66,7 @@ BAD = [
     ("task: walk\nwalking: {capture_dcm_m: [0.1]}\n", "walking.capture_dcm_m: must be two numbers >= 0"),
     ("task: walk\nwalking: {base_vel_slew_m_s2: -1}\n", "walking.base_vel_slew_m_s2: must be >= 0"),
     ("task: walk\nwalking: {k_step_back: -0.5}\n", "walking.k_step_back: must be >= 0"),
+    ("task: walk\nwalking: {k_step_across: -0.7}\n", "walking.k_step_across: must be >= 0"),
     ("task: walk\nwalking: {gait: {fast_speed_m_s: [0.6, 0.5]}}\n", "walking.gait.fast_speed_m_s: must be two speeds"),
     ("- just\n- a list\n", "a scenario file is a mapping"),
     ("task: [unclosed\n", "not valid YAML"),

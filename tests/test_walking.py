@@ -637,48 +637,71 @@ def test_a_cop_kept_off_the_soles_corners_stops_the_stance_sole_turning_after_a_
     assert cut["yaw_rate_tracking_rms"] < 0.10 and cut["foot_slip_m"] < 0.05, cut
 
 
-def test_step_adjustment_behind_the_plan_takes_its_own_gain_and_cap(flat_world):
-    """com_plan=dcm, no turn, the reach not binding: a DCM error behind the stance sole's forward axis moves the
-    landing by k_step_back x (the error past the deadband) / s, capped at max_step_adjust_back_m; one ahead or
-    across by k_step, capped at max_step_adjust_m (s the plan's landing sensitivity), in the sole's own frame. Over
-    the gait's fast-walking speeds the gain behind fades to k_step."""
+def _step_adjuster(flat_world, **cfg_kw):
+    """A walking controller in single support on the right sole (yaw 0.4), mid-swing, with the DCM plan set up for
+    ``_adjust_step_dcm``; returns it, the phase, the sole's rotation and the plan's landing sensitivity s."""
     from control.kinematics import build_pin_model
     from control.locomotion.dcm import omega
     from control.locomotion.dcm_plan import DcmPlan
     from control.locomotion.walking import WalkingConfig, WalkingController
 
-    cfg = WalkingConfig(k_step=0.3, k_step_back=1.0, max_step_adjust_m=0.12, max_step_adjust_back_m=0.25,
-                        step_adjust_max_reach_m=0.0)
+    cfg = WalkingConfig(k_step=0.3, max_step_adjust_m=0.12, step_adjust_max_reach_m=0.0, **cfg_kw)
     ctrl = WalkingController(build_pin_model(), flat_world.joints, 0.002, cfg)
     ctrl.preview = DcmPlan(cfg.preview_dt_s, omega(cfg.com_height_m), 160, np.zeros(2))
     yaw = 0.4
     st = np.array([0.3, -0.1, yaw])
-    R = G.rot(yaw)
     ph = G.Phase("ss", 0.35, st[:2], st[:2], to="right", feet={"right": st, "left": st})
     ctrl.t_in, ctrl.turn = 0.1, 0.0
     s = ctrl.preview.landing_sensitivity(ph.dur - ctrl.t_in, cfg.gait.double_support_s)
-    db = np.asarray(cfg.step_adjust_deadband_xy_m)
+    return ctrl, ph, G.rot(yaw), s
+
+
+def _adjusted_offset(ctrl, ph, R, e_sole) -> np.ndarray:
+    """The landing offset (in the stance sole's frame) ``_adjust_step_dcm`` gives a DCM error e_sole (same frame)."""
+    st = ph.feet[ph.to]
+    ctrl.swing_nominal = np.array([*(st[:2] + R @ np.array([0.05, 0.237])), st[2]])
+    ctrl.swing_offset = np.zeros(2)
+    ctrl.e_xi_filt = R @ np.asarray(e_sole, float)
+    ctrl._adjust_step_dcm(ph)
+    return R.T @ ctrl.swing_offset
+
+
+def test_step_adjustment_behind_the_plan_takes_its_own_gain_and_cap(flat_world):
+    """com_plan=dcm, no turn, the reach not binding: a DCM error behind the stance sole's forward axis moves the
+    landing by k_step_back x (the error past the deadband) / s, capped at max_step_adjust_back_m; one ahead or
+    across by k_step, capped at max_step_adjust_m (s the plan's landing sensitivity), in the sole's own frame. Over
+    the gait's fast-walking speeds the gain behind fades to k_step."""
+    ctrl, ph, R, s = _step_adjuster(flat_world, k_step_back=1.0, max_step_adjust_back_m=0.25)
+    db = np.asarray(ctrl.cfg.step_adjust_deadband_xy_m)
     for e_sole, k, cap in (((-0.10, 0.0), 1.0, 0.25), ((0.10, 0.0), 0.3, 0.12), ((-0.30, 0.0), 1.0, 0.25),
                            ((0.0, 0.09), 0.3, 0.12), ((-0.09, 0.06), np.array([1.0, 0.3]), 0.25)):
         e = np.asarray(e_sole)
-        ctrl.swing_nominal = np.array([*(st[:2] + R @ np.array([0.05, 0.237])), yaw])
-        ctrl.swing_offset = np.zeros(2)
-        ctrl.e_xi_filt = R @ e
-        ctrl._adjust_step_dcm(ph)
+        got = _adjusted_offset(ctrl, ph, R, e)
         want = k * np.sign(e) * np.maximum(np.abs(e) - db, 0.0) / s
         if np.linalg.norm(want) > cap:
             want *= cap / np.linalg.norm(want)
-        assert np.allclose(R.T @ ctrl.swing_offset, want, atol=1e-9), (e_sole, R.T @ ctrl.swing_offset, want)
-    assert np.linalg.norm(R.T @ ctrl.swing_offset) > 0.0
+        assert np.allclose(got, want, atol=1e-9), (e_sole, got, want)
+        assert np.linalg.norm(got) > 0.0
     # over the fast-walking speeds (0.5 -> 0.6 m/s forward) the gain behind fades linearly to k_step
-    lo, hi = cfg.gait.fast_speed_m_s
+    lo, hi = ctrl.cfg.gait.fast_speed_m_s
     for vx, k in ((lo, 1.0), (0.5 * (lo + hi), 0.5 * (1.0 + 0.3)), (hi, 0.3), (0.8, 0.3)):
         ctrl.command = np.array([vx, 0.0, 0.0])
-        ctrl.swing_nominal = np.array([*(st[:2] + R @ np.array([0.05, 0.237])), yaw])
-        ctrl.swing_offset = np.zeros(2)
-        ctrl.e_xi_filt = R @ np.array([-0.10, 0.0])
-        ctrl._adjust_step_dcm(ph)
-        assert (R.T @ ctrl.swing_offset) == pytest.approx([-k * 0.04 / s, 0.0], abs=1e-9), (vx, k)
+        assert _adjusted_offset(ctrl, ph, R, (-0.10, 0.0)) == pytest.approx([-k * 0.04 / s, 0.0], abs=1e-9), (vx, k)
+
+
+def test_step_adjustment_across_the_sole_takes_its_own_gain(flat_world):
+    """k_step_across replaces k_step for the error across the stance sole only (past the deadband, / s); along and
+    behind keep theirs, and 0 is k_step."""
+    ctrl, ph, R, s = _step_adjuster(flat_world, k_step_back=0.6, k_step_across=0.7, max_step_adjust_back_m=0.25)
+    db = np.asarray(ctrl.cfg.step_adjust_deadband_xy_m)
+    for e_sole, k in (((0.0, 0.07), 0.7), ((0.0, -0.06), 0.7), ((0.08, 0.05), np.array([0.3, 0.7])),
+                      ((-0.08, -0.05), np.array([0.6, 0.7]))):
+        e = np.asarray(e_sole)
+        want = k * np.sign(e) * np.maximum(np.abs(e) - db, 0.0) / s
+        assert np.linalg.norm(want) < 0.12  # below the cap
+        assert _adjusted_offset(ctrl, ph, R, e) == pytest.approx(want, abs=1e-9), e_sole
+    plain, ph, R, s = _step_adjuster(flat_world, k_step_across=0.0)
+    assert _adjusted_offset(plain, ph, R, (0.0, 0.07)) == pytest.approx([0.0, 0.3 * 0.03 / s], abs=1e-9)
 
 
 @pytest.mark.slow

@@ -129,6 +129,9 @@ class WalkingConfig:
     # behind its plan steadily, and the full gain shortened the steps (0.54 m/s achieved against 0.63)
     k_step_back: float = 0.6
     max_step_adjust_back_m: float = 0.25
+    # com_plan=dcm: the gain on errors across the stance sole (0: k_step). The ankle holds +-1.5 cm across against
+    # +-7 cm along, so the share the step leaves to it sideways stays in the DCM for several steps
+    k_step_across: float = 0.0
     step_adjust_deadband_m: float = 0.03  # com_plan=preview: predicted errors below this do not move the foot
     step_adjust_deadband_xy_m: tuple = (0.06, 0.04)  # com_plan=dcm: along and across the stance sole
     step_adjust_growth: bool = False  # com_plan=preview: scale the DCM error by exp(omega t_left), CoP held
@@ -210,7 +213,7 @@ class WalkingConfig:
             raise ConfigError(f"{path}.cop_corner_cut: must be in [0, 1] (0: the rectangle, 1: the diamond), "
                               f"got {self.cop_corner_cut}")
         for k in ("base_vel_slew_m_s2", "base_vel_crossover_hz", "step_adjust_max_reach_across_m", "k_step_back",
-                  "max_step_adjust_back_m"):
+                  "max_step_adjust_back_m", "k_step_across"):
             if not getattr(self, k) >= 0:
                 raise ConfigError(f"{path}.{k}: must be >= 0 (0: off), got {getattr(self, k)}")
 
@@ -563,6 +566,8 @@ class WalkingController:
             a = cfg.gait.fast_share(self.command)  # ... fading to k_step over the fast-walking speeds
             kb = (1.0 - a) * cfg.k_step_back + a * cfg.k_step
             el = np.array([kb / cfg.k_step * el[0], el[1]])
+        if cfg.k_step_across > 0:
+            el = np.array([el[0], cfg.k_step_across / cfg.k_step * el[1]])
         off = cfg.k_step * (Rt.T @ (Rs @ el)) / max(s, 1e-3)
         asked = off.copy()
         cap = cfg.max_step_adjust_back_m if back and cfg.max_step_adjust_back_m > 0 else cfg.max_step_adjust_m
