@@ -80,7 +80,6 @@ def test_pregrasp_path_keeps_clear_of_table_and_objects(plan_world, table_scene)
     cfg = IkConfig()
     res = PreGraspIK(m, tgt.hand, cfg, obst).solve(d.qpos.copy(), tgt.p_world, tgt.R_world)
     assert res.reachable, res.reason
-    assert res.per_iter_ms < 5.0  # generous: the benchmark tracks the real figure
     arm = [int(g) for g in plan_world.arm_geoms[tgt.hand]]
     ft = np.zeros(6)
     dd = mujoco.MjData(m)
