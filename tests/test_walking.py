@@ -625,8 +625,8 @@ def test_a_cop_kept_off_the_soles_corners_stops_the_stance_sole_turning_after_a_
     """walk_random seed 30's first 11 s (walking, turning, then a stop pushed 0.3 m/s sideways at 9.42 s): with the
     CoP allowed into the sole's corners (cop_corner_cut 0) the recovery steps stand on one contact sphere and the
     stance soles turn, the base yaw rate and the feet's slip (ground truth) well past the done limits; with the
-    default cut the robot stands the push out. (Measured: yaw-rate RMS 0.244 against 0.067, slip 0.132 against
-    0.016 m; walk_random 0-99 mean yaw-rate RMS 0.079 -> 0.069.)"""
+    default cut the robot stands the push out. (Measured: yaw-rate RMS 0.244 against 0.069 on the default 0.3 and
+    0.067 on 0.5, slip 0.132 against 0.021 and 0.016 m; walk_random 0-99 mean yaw-rate RMS 0.079 -> 0.069 on 0.5.)"""
     commands = [{"vx": 0.265, "vy": 0.133, "wz": -0.257, "duration_s": 3.06},
                 {"vx": 0.217, "vy": -0.112, "wz": 0.371, "duration_s": 3.51},
                 {"vx": 0.0, "vy": 0.0, "wz": 0.0, "duration_s": 4.43}]

@@ -47,6 +47,7 @@ from .swing import swing_point
 
 
 SOLE_HALF_X_M = 0.5 * (C.SOLE_X_RANGE_M[1] - C.SOLE_X_RANGE_M[0])  # the sole's support patch, half its length
+MIN_FEET_APART_M = 0.15  # an adjusted swing target lands at least this far across the stance sole
 
 
 @dataclass
@@ -92,10 +93,12 @@ class WalkingConfig:
     # walk_random seeds 30 and 116 after their pushes, a corner-clipped CoP 31% / 58% of single support with the
     # stance sole turning at 1.3-1.4 rad/s, against 0.06-0.26 rad/s unclipped or clipped on one axis. 0.5 (fourteenth
     # session): at the lateral edge the CoP goes at most half way to the toe or heel; walk_random 0-99 mean yaw-rate
-    # RMS 0.079 -> 0.069, 98 of 100 either way (control/locomotion/README.md). It fades to 0 over the gait's
-    # fast-walking speeds (0.5 -> 0.6 m/s forward, ``GaitParams.fast_share``): at 0.6 m/s the toe is needed (bench
-    # 0.164 / 0.199 against 0.109 / 0.153, and 0.65 fell at 4.6 s)
-    cop_corner_cut: float = 0.5
+    # RMS 0.079 -> 0.069, 98 of 100 either way. 0.3 (the default since the sixteenth session; at the
+    # lateral edge 0.7 of the way): walk_random 0-249 249 with no fall against 246 with one on 0.5, the same machine
+    # and day, at a 4-7% higher mean yaw-rate RMS; 0.7 fell three times on 0-99 (control/locomotion/README.md). It
+    # fades to 0 over the gait's fast-walking speeds (0.5 -> 0.6 m/s forward, ``GaitParams.fast_share``): at 0.6 m/s
+    # the toe is needed (bench 0.164 / 0.199 against 0.109 / 0.153, and 0.65 fell at 4.6 s)
+    cop_corner_cut: float = 0.3
     dcm_filter_hz: float = 20.0  # first-order low-pass on the measured CoM velocity
     torso_kp: float = 300.0  # stance-hip torque per rad of pelvis roll/pitch error [N m/rad]
     torso_kd: float = 30.0  # ... per rad/s of pelvis angular rate (IMU gyro) [N m s/rad]
@@ -517,7 +520,7 @@ class WalkingController:
         clip(k_cop e) to what the sole can take around the nominal ZMP (LIPM closed form per
         substep). While the CoP feedback is not saturated the error decays and the foot stays
         where planned; a push that saturates it grows the error, and the foot goes to catch
-        it. Clipped to ``max_step_adjust_m`` and so that the feet keep at least 0.15 m apart
+        it. Clipped to ``max_step_adjust_m`` and so that the feet keep at least ``MIN_FEET_APART_M`` apart
         sideways."""
         cfg = self.cfg
         t_left = max(ph.dur - self.t_in, 0.0) + 0.5 * cfg.gait.double_support_s
@@ -625,14 +628,14 @@ class WalkingController:
             self.t_in *= k
 
     def _set_swing_target(self, ph: G.Phase, off: np.ndarray) -> None:
-        """The swing target at the nominal one plus ``off``, the feet kept 0.15 m apart sideways."""
+        """The swing target at the nominal one plus ``off``, the feet kept ``MIN_FEET_APART_M`` apart sideways."""
         st = ph.feet[ph.to]
         R = G.rot(st[2])
         target = self.swing_nominal.copy()
         target[:2] += off
         rel = R.T @ (target[:2] - st[:2])
         sgn = G.SIGN[G.OTHER[ph.to]]
-        rel[1] = sgn * max(sgn * rel[1], 0.15)
+        rel[1] = sgn * max(sgn * rel[1], MIN_FEET_APART_M)
         target[:2] = st[:2] + R @ rel
         ph.swing_to = target
         self.swing_offset = target[:2] - self.swing_nominal[:2]
