@@ -494,7 +494,8 @@ def test_step_timing_lands_sooner_by_the_closed_form_and_keeps_the_swing_continu
     """Step timing: where the landing is clipped to |allowed| of the |asked| offset, the rest of the swing is
     ln(|asked| / |allowed|) / omega shorter than the nominal schedule (a DCM error growing as exp(omega t) is that
     much smaller at touchdown), never below its floors and never longer than it already is; the time warp keeps the
-    swing's progress, so the swing foot's reference does not jump (swing_point at the old and new clocks)."""
+    swing's progress, so the swing foot's reference does not jump (swing_point at the old and new clocks). With
+    ``step_timing_max_speed_m_s`` it acts only at planar command speeds up to that."""
     from control.kinematics import build_pin_model
     from control.locomotion.walking import WalkingConfig, WalkingController
 
@@ -526,6 +527,14 @@ def test_step_timing_lands_sooner_by_the_closed_form_and_keeps_the_swing_continu
     ctrl.command = np.zeros(3)
     assert swing(0.1, dur=fast, allowed=(0.09, 0.0), planned=fast) == pytest.approx(
         fast - 0.1 - np.log(0.1 / 0.09) / w)
+    # step_timing_max_speed_m_s: above the commanded planar speed it acts at, the swing keeps its schedule
+    ctrl.cfg.step_timing_max_speed_m_s = 0.35
+    ctrl.command = np.array([0.3, 0.2, 0.0])  # 0.36 m/s
+    assert swing(0.1) == pytest.approx(T - 0.1)
+    ctrl.command = np.array([0.3, 0.19, 0.5])  # 0.355 m/s: still over
+    assert swing(0.1) == pytest.approx(T - 0.1)
+    ctrl.command = np.array([0.2, -0.2, 0.8])  # 0.283 m/s (the turn rate does not count)
+    assert swing(0.1) == pytest.approx(T - 0.1 - np.log(1.25) / w)
 
 
 @pytest.mark.slow

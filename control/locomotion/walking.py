@@ -164,6 +164,9 @@ class WalkingConfig:
     # kept, the rest run faster) and never lengthened; it lasts at least ``min_swing_s`` and lands at least
     # ``min_swing_left_s`` after the decision
     step_timing: bool = False
+    # ... only while the commanded planar speed is at most this [m/s] (0: at any speed). At speed the nominal step
+    # already fills the reach, so any outward ask is clipped and the swing comes short
+    step_timing_max_speed_m_s: float = 0.0
     # capture step out of standing or the last weight shift: once the measured DCM error (against the stand's
     # reference, in the heading frame) exceeds (along, across) [m], the ZMP shifts onto the sole away from the error
     # over ``capture_shift_s`` and the other foot steps (where the step adjustment puts it), then the gait squares
@@ -216,7 +219,7 @@ class WalkingConfig:
             raise ConfigError(f"{path}.cop_corner_cut: must be in [0, 1] (0: the rectangle, 1: the diamond), "
                               f"got {self.cop_corner_cut}")
         for k in ("base_vel_slew_m_s2", "base_vel_crossover_hz", "step_adjust_max_reach_across_m", "k_step_back",
-                  "max_step_adjust_back_m", "k_step_across"):
+                  "max_step_adjust_back_m", "k_step_across", "step_timing_max_speed_m_s"):
             if not getattr(self, k) >= 0:
                 raise ConfigError(f"{path}.{k}: must be >= 0 (0: off), got {getattr(self, k)}")
 
@@ -610,10 +613,13 @@ class WalkingController:
     def _land_sooner(self, ph: G.Phase, asked: np.ndarray, allowed: np.ndarray) -> None:
         """Step timing (``step_timing``): shorten the rest of the swing by ln(|asked| / |allowed|) / omega against
         the nominal schedule (the duration the swing was planned with) when the landing could not go where the DCM
-        error asks. Time-warped: the phase clock and the swing's duration scale together, so the swing's progress
-        t_in / dur stays and the rest runs faster."""
+        error asks, and the commanded speed is at most ``step_timing_max_speed_m_s`` (where set). Time-warped: the
+        phase clock and the swing's duration scale together, so the swing's progress t_in / dur stays and the rest
+        runs faster."""
         cfg = self.cfg
         if float(np.linalg.norm(asked - allowed)) < cfg.step_timing_deficit_m:
+            return
+        if 0 < cfg.step_timing_max_speed_m_s < float(np.hypot(*self.command[:2])):
             return
         w = omega(cfg.com_height_m)
         ratio = float(np.linalg.norm(asked)) / max(float(np.linalg.norm(allowed)), 0.02)
