@@ -542,8 +542,9 @@ def test_step_timing_survives_half_metre_per_second_pushes_the_walker_without_it
     """Walking at 0.3 m/s, a 0.5 m/s push to the left at 4.2 s or to the right at 4.5 s: without step timing the
     landing cannot go as far as the DCM error asks and the walker falls (ground truth); landing sooner it survives
     both. (scripts/push_sweep.py --dv 0.5, 36 push times and directions, on the eleventh session's defaults: 28
-    survived with it, 24 without; ninth session's walker 22 against 19. It is off by default: on random sequences
-    it fell more, control/locomotion/README.md.) Measured with the CoP allowed into the sole's corners
+    survived with it, 24 without; ninth session's walker 22 against 19; sixteenth session's, 34 against 28. On by
+    default since then, below 0.35 m/s: ungated it fell more on random sequences, control/locomotion/README.md.)
+    Measured with the CoP allowed into the sole's corners
     (cop_corner_cut 0, the walker before the fourteenth session): on the cut 0.5 the left push at 4.2 s falls with
     step timing too, on the default 0.3 both do (where step timing survives the other 34 of 36)."""
     commands = [{"vx": 0.3, "vy": 0, "wz": 0, "duration_s": 6}, {"vx": 0, "vy": 0, "wz": 0, "duration_s": 1}]

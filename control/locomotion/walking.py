@@ -162,11 +162,14 @@ class WalkingConfig:
     # exp(omega t) needs ln(asked / allowed) / omega less time to fit the step (the first step inward, where no
     # landing fits, lands as soon as it may so that the next can step out). The swing is time-warped (its progress
     # kept, the rest run faster) and never lengthened; it lasts at least ``min_swing_s`` and lands at least
-    # ``min_swing_left_s`` after the decision
-    step_timing: bool = False
-    # ... only while the commanded planar speed is at most this [m/s] (0: at any speed). At speed the nominal step
-    # already fills the reach, so any outward ask is clipped and the swing comes short
-    step_timing_max_speed_m_s: float = 0.0
+    # ``min_swing_left_s`` after the decision. On by default since the sixteenth session, with the gate below: the
+    # 0.5 m/s pushes walking 0.3 m/s 34/36 against 28/36, walk_random 0-99 99 with no fall either way
+    # (control/locomotion/README.md)
+    step_timing: bool = True
+    # ... only while the commanded planar speed is at most this [m/s] (0: at any speed). Ungated, walk_random seed
+    # 29 fell (pushed while walking 0.48 m/s; its swings cut to 0.24 s while the lateral DCM error grew step by
+    # step): 97 of 0-99 against 99
+    step_timing_max_speed_m_s: float = 0.35
     # capture step out of standing or the last weight shift: once the measured DCM error (against the stand's
     # reference, in the heading frame) exceeds (along, across) [m], the ZMP shifts onto the sole away from the error
     # over ``capture_shift_s`` and the other foot steps (where the step adjustment puts it), then the gait squares
