@@ -418,10 +418,11 @@ def test_survives_a_sideways_push_while_walking(flat_world):
 
 def test_step_adjustment_rate_limit_bounds_the_swing_targets_motion(flat_world):
     """With ``step_adjust_rate_m_s`` the pushed walk's adjusted swing target moves no faster than the limit (without
-    it, it jumps by more than that in a tick: the sideways-push test above), and the push is still survived."""
+    it, it jumps by more than that in a tick: the sideways-push test above), and the push is still survived. Step
+    timing off: landing sooner, the rate-limited target does not get as far (0.017 m)."""
     from control.locomotion.walking import WalkingConfig
 
-    robot, mon, x_push, move, adj = _pushed_walk(flat_world, WalkingConfig(step_adjust_rate_m_s=0.5))
+    robot, mon, x_push, move, adj = _pushed_walk(flat_world, WalkingConfig(step_adjust_rate_m_s=0.5, step_timing=False))
     assert adj > 0.02, "the push moved a swing target"
     assert move <= 0.5 * 0.002 + 1e-9
     assert not mon.fell and robot.data.qpos[0] - x_push > 0.5
@@ -649,13 +650,14 @@ def test_a_cop_kept_off_the_soles_corners_stops_the_stance_sole_turning_after_a_
 
 def _step_adjuster(flat_world, **cfg_kw):
     """A walking controller in single support on the right sole (yaw 0.4), mid-swing, with the DCM plan set up for
-    ``_adjust_step_dcm``; returns it, the phase, the sole's rotation and the plan's landing sensitivity s."""
+    ``_adjust_step_dcm`` (step timing off: the swing's clock stays put); returns it, the phase, the sole's rotation
+    and the plan's landing sensitivity s."""
     from control.kinematics import build_pin_model
     from control.locomotion.dcm import omega
     from control.locomotion.dcm_plan import DcmPlan
     from control.locomotion.walking import WalkingConfig, WalkingController
 
-    cfg = WalkingConfig(k_step=0.3, max_step_adjust_m=0.12, step_adjust_max_reach_m=0.0, **cfg_kw)
+    cfg = WalkingConfig(k_step=0.3, max_step_adjust_m=0.12, step_adjust_max_reach_m=0.0, step_timing=False, **cfg_kw)
     ctrl = WalkingController(build_pin_model(), flat_world.joints, 0.002, cfg)
     ctrl.preview = DcmPlan(cfg.preview_dt_s, omega(cfg.com_height_m), 160, np.zeros(2))
     yaw = 0.4
