@@ -51,8 +51,11 @@ class GaitParams:
     # fast walking: above fast_speed_m_s[0] forward the single support shortens, linearly, to fast_single_support_s
     # at fast_speed_m_s[1] and beyond (shorter, quicker steps). At 0.6 m/s for 10 s: 0.35 s fell, 0.30 s held and
     # tracked (velocity RMS 0.097); at 0.5 m/s 0.32 s tracked worse than 0.35 (0.112 against 0.101), so nothing
-    # changes up to 0.5 m/s, the default command limit (control/locomotion/README.md, twelfth session)
-    fast_single_support_s: float = 0.30
+    # changes up to 0.5 m/s, the default command limit (control/locomotion/README.md, twelfth session). 0.28 since the
+    # seventeenth session: over 48 fast cases (``scripts/fast_eval.py``, two phase samples) 6 falls against 13 with
+    # 0.30 (0.27: 2 of 24, 0.29 and 0.26: 5, 0.32: 13), every forward hold of 0.55-0.65 m/s survived, at a slightly
+    # higher yaw-rate RMS (3 of 48 within both done limits against 8)
+    fast_single_support_s: float = 0.28
     fast_speed_m_s: tuple = (0.5, 0.6)
 
     @property
