@@ -77,4 +77,7 @@ for ss, tag in ((0, "d"), (1, "s")):
             bins.append(f"{tag}{lo:.2f} {err[k].mean():+.2f}/{np.sqrt(np.mean(err[k] ** 2)):.2f}")
 print("CoM velocity error mean/RMS by phase time [m/s]:", " ".join(bins))
 print(f"RMS over the walk at speed: {np.sqrt(np.mean(err[steady] ** 2)):.3f} m/s ({steady.sum()} ticks)")
+end = min(1.0 + a.hold, (m["fall_time_s"] or 1e9) - 0.5)
+last = (T > end - 4.0) & (T < end)
+print(f"achieved forward velocity over the 4 s before {end:.1f} s: {true_v[last].mean():.3f} m/s (truth, CoM)")
 print(json.dumps({k: m[k] for k in ("fell", "fall_time_s", "vel_tracking_rms", "yaw_rate_tracking_rms", "foot_slip_m")}))
