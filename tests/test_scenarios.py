@@ -68,6 +68,7 @@ BAD = [
     ("task: walk\nwalking: {k_step_back: -0.5}\n", "walking.k_step_back: must be >= 0"),
     ("task: walk\nwalking: {k_step_across: -0.7}\n", "walking.k_step_across: must be >= 0"),
     ("task: walk\nwalking: {step_timing_max_speed_m_s: -0.3}\n", "walking.step_timing_max_speed_m_s: must be >= 0"),
+    ("task: walk\nwalking: {k_step_back_fast: -0.6}\n", "walking.k_step_back_fast: must be >= 0"),
     ("task: walk\nwalking: {gait: {fast_speed_m_s: [0.6, 0.5]}}\n", "walking.gait.fast_speed_m_s: must be two speeds"),
     ("- just\n- a list\n", "a scenario file is a mapping"),
     ("task: [unclosed\n", "not valid YAML"),

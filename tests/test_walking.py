@@ -681,8 +681,8 @@ def _adjusted_offset(ctrl, ph, R, e_sole) -> np.ndarray:
 def test_step_adjustment_behind_the_plan_takes_its_own_gain_and_cap(flat_world):
     """com_plan=dcm, no turn, the reach not binding: a DCM error behind the stance sole's forward axis moves the
     landing by k_step_back x (the error past the deadband) / s, capped at max_step_adjust_back_m; one ahead or
-    across by k_step, capped at max_step_adjust_m (s the plan's landing sensitivity), in the sole's own frame, at
-    every speed (it faded to k_step over the gait's fast-walking speeds before the seventeenth session)."""
+    across by k_step, capped at max_step_adjust_m (s the plan's landing sensitivity), in the sole's own frame. Over
+    the gait's fast-walking speeds the gain behind fades to k_step_back_fast (0: k_step)."""
     ctrl, ph, R, s = _step_adjuster(flat_world, k_step_back=1.0, max_step_adjust_back_m=0.25)
     db = np.asarray(ctrl.cfg.step_adjust_deadband_xy_m)
     for e_sole, k, cap in (((-0.10, 0.0), 1.0, 0.25), ((0.10, 0.0), 0.3, 0.12), ((-0.30, 0.0), 1.0, 0.25),
@@ -694,11 +694,14 @@ def test_step_adjustment_behind_the_plan_takes_its_own_gain_and_cap(flat_world):
             want *= cap / np.linalg.norm(want)
         assert np.allclose(got, want, atol=1e-9), (e_sole, got, want)
         assert np.linalg.norm(got) > 0.0
-    # the same gain behind over the fast-walking speeds (0.5 -> 0.6 m/s forward) and beyond
+    # over the fast-walking speeds (0.5 -> 0.6 m/s forward) the gain behind fades linearly to k_step_back_fast
     lo, hi = ctrl.cfg.gait.fast_speed_m_s
-    for vx in (lo, 0.5 * (lo + hi), hi, 0.8):
-        ctrl.command = np.array([vx, 0.0, 0.0])
-        assert _adjusted_offset(ctrl, ph, R, (-0.10, 0.0)) == pytest.approx([-1.0 * 0.04 / s, 0.0], abs=1e-9), vx
+    for fast, k_fast in ((0.45, 0.45), (0.0, 0.3), (1.0, 1.0)):
+        ctrl.cfg.k_step_back_fast = fast
+        for vx, k in ((lo, 1.0), (0.5 * (lo + hi), 0.5 * (1.0 + k_fast)), (hi, k_fast), (0.8, k_fast)):
+            ctrl.command = np.array([vx, 0.0, 0.0])
+            assert _adjusted_offset(ctrl, ph, R, (-0.10, 0.0)) == pytest.approx([-k * 0.04 / s, 0.0], abs=1e-9), (
+                fast, vx, k)
 
 
 def test_step_adjustment_across_the_sole_takes_its_own_gain(flat_world):

@@ -127,11 +127,15 @@ class WalkingConfig:
     # the DCM error grew (push_sweep.py --dv 0.5: backward 3 of 9 survived, 24 of 36 in all). 0.6 and 0.25 m
     # (thirteenth session): 9 of 9, 30 of 36, and walk_random 0-99 98 with no fall against 97 with one, 100-199
     # 98 against 98 (the same two misses); 1.0 overshot (the ankle acts too) and passed 94 of 0-99
-    # (control/locomotion/README.md). The same at every speed since the seventeenth session: it faded to k_step over
-    # the gait's fast-walking speeds (0.5 -> 0.6 m/s) from the thirteenth, when the full gain shortened the steps
-    # at 0.65 m/s (0.54 achieved against 0.63); with the quicker steps 0.28 s the full gain falls 2 of 48 fast cases
-    # (``scripts/fast_eval.py``) against 6, achieving 0.62-0.69 m/s on the 0.6-0.65 holds
+    # (control/locomotion/README.md).
     k_step_back: float = 0.6
+    # ... the gain behind from the end of the gait's fast-walking speeds (``fast_speed_m_s``, 0.6 m/s) on, faded to
+    # linearly from k_step_back over them (0: k_step). A trade between falls and tracking at speed: over 48 fast
+    # cases (``scripts/fast_eval.py``, two phase samples) 0.3 falls 6 times, 0.45 4, 0.6 2, and on the 40 cases all
+    # three survive the velocity / yaw-rate RMS is 0.117 / 0.164, 0.124 / 0.179, 0.137 / 0.204. 0.6 since the
+    # seventeenth session (k_step, 0.3, from the thirteenth, when the full gain shortened the steps at 0.65 m/s:
+    # 0.54 achieved against 0.63; now 0.64-0.69)
+    k_step_back_fast: float = 0.6
     max_step_adjust_back_m: float = 0.25
     # com_plan=dcm: the gain on errors across the stance sole (0: k_step). The ankle holds +-1.5 cm across against
     # +-7 cm along, so the share the step leaves to it sideways stays in the DCM for several steps
@@ -223,7 +227,7 @@ class WalkingConfig:
             raise ConfigError(f"{path}.cop_corner_cut: must be in [0, 1] (0: the rectangle, 1: the diamond), "
                               f"got {self.cop_corner_cut}")
         for k in ("base_vel_slew_m_s2", "base_vel_crossover_hz", "step_adjust_max_reach_across_m", "k_step_back",
-                  "max_step_adjust_back_m", "k_step_across", "step_timing_max_speed_m_s"):
+                  "max_step_adjust_back_m", "k_step_across", "step_timing_max_speed_m_s", "k_step_back_fast"):
             if not getattr(self, k) >= 0:
                 raise ConfigError(f"{path}.{k}: must be >= 0 (0: off), got {getattr(self, k)}")
 
@@ -559,7 +563,8 @@ class WalkingController:
         delta (``DcmPlan.landing_sensitivity``), so the error against the plan with the nominal foothold is
         e_nom = e + s R(turn) delta, and delta = k_step R(turn)^T e_nom / s (past a deadband) takes the fraction
         k_step of it into the step; the ankle keeps the rest. Behind the stance sole's forward axis ``k_step_back``
-        and ``max_step_adjust_back_m`` replace k_step and the cap where set."""
+        and ``max_step_adjust_back_m`` replace k_step and the cap where set; over the gait's fast-walking speeds
+        (``GaitParams.fast_share``) the gain behind fades to ``k_step_back_fast``."""
         cfg = self.cfg
         s = self.preview.landing_sensitivity(max(ph.dur - self.t_in, 0.0), cfg.gait.double_support_s)
         Rt = G.rot(self.turn)
@@ -571,8 +576,10 @@ class WalkingController:
         db = np.asarray(cfg.step_adjust_deadband_xy_m, float)
         el = np.sign(el) * np.maximum(np.abs(el) - db, 0.0)
         back = el[0] < 0
-        if back and cfg.k_step_back > 0:  # its own gain behind the plan (called only with k_step > 0)
-            el = np.array([cfg.k_step_back / cfg.k_step * el[0], el[1]])
+        if back and cfg.k_step_back > 0:  # its own gain behind the plan (called only with k_step > 0) ...
+            a = cfg.gait.fast_share(self.command)  # ... fading to k_step_back_fast over the fast-walking speeds
+            kb = (1.0 - a) * cfg.k_step_back + a * (cfg.k_step_back_fast or cfg.k_step)
+            el = np.array([kb / cfg.k_step * el[0], el[1]])
         if cfg.k_step_across > 0:
             el = np.array([el[0], cfg.k_step_across / cfg.k_step * el[1]])
         off = cfg.k_step * (Rt.T @ (Rs @ el)) / max(s, 1e-3)
