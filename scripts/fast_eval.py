@@ -1,7 +1,8 @@
 """Experiment: the walker above the default command limit (0.5 m/s), 24 fixed cases: forward holds of 0.55, 0.6 and
 0.65 m/s for 10 s (from standing, after 2 s at 0.3 m/s, after 3 s at 0.4) and 0.7, 0.6 m/s with a turn or a lateral
-part either way, two speed changes, and 0.3 m/s pushes in four directions at two times while walking 0.6 m/s. Prints each case (fall time or tracking RMS) and the pass count (no fall, velocity
-RMS <= 0.10, yaw-rate RMS <= 0.15). Single runs at these speeds are chaotic (a parameter's neighbour moves them by
+part either way, two speed changes, and 0.3 m/s pushes in four directions at two times while walking 0.6 m/s.
+Prints each case (fall time or tracking RMS) and the pass count (no fall, velocity RMS <= 0.10, yaw-rate RMS <=
+0.15). Single runs at these speeds are chaotic (a parameter's neighbour moves them by
 more than the parameter does): compare counts, not one case.
 
 usage: python scripts/fast_eval.py [--set walking.base_vel_slew_m_s2=5 ...] [--jobs 2]
@@ -18,7 +19,7 @@ from g1_stack.tasks.walk import run_walk
 CASES = {  # (vx, vy, wz, duration) commands, (t, dvx, dvy) pushes
     **{f"fwd{v:g}{lead}": (lead_cmds + [(v, 0, 0, 10), (0, 0, 0, 2)], [])
        for v in (0.55, 0.6, 0.65)
-       for lead, lead_cmds in (("", []), ("/0.3", [(0.3, 0, 0, 2)]), ("/0.4", [(0.4, 0, 0, 3)]))},
+       for lead, lead_cmds in (("", []), ("_after0.3", [(0.3, 0, 0, 2)]), ("_after0.4", [(0.4, 0, 0, 3)]))},
     "fwd0.7": ([(0.7, 0, 0, 10), (0, 0, 0, 2)], []),
     "0.6turn+": ([(0.6, 0, 0.3, 8), (0, 0, 0, 2)], []),
     "0.6turn-": ([(0.6, 0, -0.3, 8), (0, 0, 0, 2)], []),
@@ -55,6 +56,6 @@ if __name__ == "__main__":
         ok = not m["fell"] and m["vel_tracking_rms"] <= 0.10 and m["yaw_rate_tracking_rms"] <= 0.15
         passed += ok
         state = f"fell at {m['fall_time_s']:.1f} s" if m["fell"] else "no fall"
-        print(f"{name:12s} {state:15s} vel {m['vel_tracking_rms']:.3f} yaw {m['yaw_rate_tracking_rms']:.3f} "
+        print(f"{name:15s} {state:15s} vel {m['vel_tracking_rms']:.3f} yaw {m['yaw_rate_tracking_rms']:.3f} "
               f"distance {m['distance_m']:.2f} m{'  pass' if ok else ''}")
     print(f"{a.set}: {passed} of {len(res)} pass, {sum(m['fell'] for _, m in res)} falls (runs in {OUT})")

@@ -68,7 +68,8 @@ L = np.array(log)
 T = L[:, 0]
 true_v = np.convolve(np.gradient(L[:, 4], T), np.ones(5) / 5, "same")  # finite differences, 10 ms smoothing
 err = L[:, 3] - true_v
-steady = (T > 1.0 + a.vx / a.acc) & (T < (m["fall_time_s"] or 1e9) - 0.5)
+t0 = scn.walk_sim.stand_before_s  # the walk starts; the ramp reaches --vx a.vx / a.acc later
+steady = (T > t0 + a.vx / a.acc) & (T < (m["fall_time_s"] or 1e9) - 0.5)
 bins = []
 for ss, tag in ((0, "d"), (1, "s")):
     for lo in np.arange(0.0, 0.30, 0.02):
@@ -77,7 +78,7 @@ for ss, tag in ((0, "d"), (1, "s")):
             bins.append(f"{tag}{lo:.2f} {err[k].mean():+.2f}/{np.sqrt(np.mean(err[k] ** 2)):.2f}")
 print("CoM velocity error mean/RMS by phase time [m/s]:", " ".join(bins))
 print(f"RMS over the walk at speed: {np.sqrt(np.mean(err[steady] ** 2)):.3f} m/s ({steady.sum()} ticks)")
-end = min(1.0 + a.hold, (m["fall_time_s"] or 1e9) - 0.5)
+end = min(t0 + a.hold, (m["fall_time_s"] or 1e9) - 0.5)
 last = (T > end - 4.0) & (T < end)
 print(f"achieved forward velocity over the 4 s before {end:.1f} s: {true_v[last].mean():.3f} m/s (truth, CoM)")
 print(json.dumps({k: m[k] for k in ("fell", "fall_time_s", "vel_tracking_rms", "yaw_rate_tracking_rms", "foot_slip_m")}))

@@ -226,10 +226,13 @@ class WalkingConfig:
         if not 0.0 <= self.cop_corner_cut <= 1.0:
             raise ConfigError(f"{path}.cop_corner_cut: must be in [0, 1] (0: the rectangle, 1: the diamond), "
                               f"got {self.cop_corner_cut}")
-        for k in ("base_vel_slew_m_s2", "base_vel_crossover_hz", "step_adjust_max_reach_across_m", "k_step_back",
-                  "max_step_adjust_back_m", "k_step_across", "step_timing_max_speed_m_s", "k_step_back_fast"):
+        zero_means = {"base_vel_slew_m_s2": "off", "base_vel_crossover_hz": "off",
+                      "step_adjust_max_reach_across_m": "step_adjust_max_reach_m", "k_step_back": "k_step",
+                      "max_step_adjust_back_m": "max_step_adjust_m", "k_step_across": "k_step",
+                      "step_timing_max_speed_m_s": "any speed", "k_step_back_fast": "k_step"}
+        for k, zero in zero_means.items():
             if not getattr(self, k) >= 0:
-                raise ConfigError(f"{path}.{k}: must be >= 0 (0: off), got {getattr(self, k)}")
+                raise ConfigError(f"{path}.{k}: must be >= 0 (0: {zero}), got {getattr(self, k)}")
 
 
 def _yaw(R: np.ndarray) -> float:
