@@ -70,6 +70,8 @@ BAD = [
     ("task: walk\nwalking: {step_timing_max_speed_m_s: -0.3}\n", "walking.step_timing_max_speed_m_s: must be >= 0"),
     ("task: walk\nwalking: {k_step_back_fast: -0.6}\n", "walking.k_step_back_fast: must be >= 0"),
     ("task: walk\nwalking: {gait: {fast_speed_m_s: [0.6, 0.5]}}\n", "walking.gait.fast_speed_m_s: must be two speeds"),
+    ("task: walk\ncommand_limits: {max_acc: [1.0, 0.8]}\n", "command_limits.max_acc: must be three numbers > 0"),
+    ("task: walk\ncommand_limits: {fast_vx_m_s: -0.45}\n", "command_limits: fast_vx_m_s must be >= 0 (0: off)"),
     ("- just\n- a list\n", "a scenario file is a mapping"),
     ("task: [unclosed\n", "not valid YAML"),
 ]

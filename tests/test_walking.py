@@ -224,6 +224,32 @@ def test_command_limiter_respects_velocity_acceleration_and_jerk_limits():
     assert np.allclose(out[-1], [-0.3, 0.2, -0.1], atol=1e-3)
 
 
+def test_command_limiter_speeds_up_slower_past_the_fast_speed_and_slows_down_at_the_full_limit():
+    """Past ``fast_vx_m_s`` the forward command rises at ``fast_max_acc_x_m_s2`` (the jerk limit anticipated: the
+    lower limit is reached by that speed), slowing down keeps ``max_acc``; the jerk limit holds through the switch.
+    Closed form: from 0.45 to 0.7 m/s at 0.3 m/s^2 takes at least 0.25 / 0.3 s."""
+    lim = CommandLimits(max_vx_m_s=1.0, fast_vx_m_s=0.45, fast_max_acc_x_m_s2=0.3)
+    cl = CommandLimiter(0.002, lim)
+    out = np.array([cl.update((0.7 if k < 2500 else 0.0, 0.0, 0.0)) for k in range(4000)])[:, 0]
+    acc = np.diff(out) / 0.002
+    jerk = np.diff(acc) / 0.002
+    assert np.all(np.abs(jerk) <= 4.0 * 1.01 + 1e-3)
+    assert np.all(acc[out[1:] > 0.45] <= 0.3 + 4.0 * 0.002 + 1e-6)  # the lower limit (within a tick of jerk) from there on
+    assert acc.max() == pytest.approx(1.0, abs=1e-3)  # ... and the full one below it
+    t_fast, t_top = np.argmax(out >= 0.45) * 0.002, np.argmax(out >= 0.7 - 1e-4) * 0.002
+    assert 0.25 / 0.3 <= t_top - t_fast <= 0.25 / 0.3 + 0.1
+    assert acc.min() == pytest.approx(-1.0, abs=1e-3)  # slowing down at the full limit
+    stop = out[2500:]
+    assert np.argmax(stop <= 1e-4) * 0.002 < 0.7 / 1.0 + 0.3  # 0.7 m/s at 1 m/s^2 + the jerk ramps (0.25 s)
+    # off (0) is the plain limiter; below the switch-in speed nothing changes
+    plain = CommandLimiter(0.002, CommandLimits(max_vx_m_s=1.0, fast_vx_m_s=0.0))
+    ref = np.array([plain.update((0.7, 0.0, 0.0)) for _ in range(2500)])[:, 0]
+    low = ref < cl.fast_on_vx - 1e-9
+    assert np.allclose(out[:2500][low], ref[low]) and cl.fast_on_vx < 0.45
+    a, b = CommandLimiter(0.002, lim), CommandLimiter(0.002, CommandLimits(max_vx_m_s=1.0, fast_vx_m_s=0.0))
+    assert np.allclose([a.update((0.3, 0.1, 0.2)) for _ in range(1000)], [b.update((0.3, 0.1, 0.2)) for _ in range(1000)])
+
+
 def _unicycle(follower, x=0.0, y=0.0, yaw=0.0, dt=0.02, t_max=60.0, lag_s=0.3):
     v = np.zeros(3)
     traj = []

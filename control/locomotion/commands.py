@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig
 
+from g1_stack.config import ConfigError
+
 from .gait import rot, wrap
 
 
@@ -38,6 +40,24 @@ class CommandLimits:
     # seed 83 fall in a mixed command (2026-12-15, control/locomotion/README.md)
     max_acc: tuple = (1.0, 0.8, 1.0)
     max_jerk: tuple = (4.0, 4.0, 4.0)
+    # speeding up forward past fast_vx_m_s, vx changes by at most fast_max_acc_x_m_s2 (the jerk limit anticipated, so
+    # the lower limit holds from that speed on); slowing down keeps max_acc. 0: off. 0.7 m/s from standing fell 2.7 s
+    # into the walk without it and holds 10 s with it (three phase samples); scripts/fast_eval.py 1 fall of 72
+    # against 3 (2026-12-21, control/locomotion/README.md). Walks below ~0.34 m/s are unchanged [m/s, m/s^2]
+    fast_vx_m_s: float = 0.45
+    fast_max_acc_x_m_s2: float = 0.3
+
+    def validate(self, path: str) -> None:
+        if not (self.max_vx_m_s > 0 and self.min_vx_m_s <= 0 and self.max_vy_m_s > 0 and self.max_wz_rad_s > 0):
+            raise ConfigError(f"{path}: max_vx_m_s, max_vy_m_s, max_wz_rad_s must be > 0 and min_vx_m_s <= 0, got "
+                              f"{self.max_vx_m_s}, {self.max_vy_m_s}, {self.max_wz_rad_s}, {self.min_vx_m_s}")
+        for k in ("max_acc", "max_jerk"):
+            v = list(getattr(self, k))
+            if len(v) != 3 or min(v) <= 0:
+                raise ConfigError(f"{path}.{k}: must be three numbers > 0 (vx, vy, wz), got {v}")
+        if self.fast_vx_m_s < 0 or self.fast_max_acc_x_m_s2 <= 0:
+            raise ConfigError(f"{path}: fast_vx_m_s must be >= 0 (0: off) and fast_max_acc_x_m_s2 > 0, got "
+                              f"{self.fast_vx_m_s}, {self.fast_max_acc_x_m_s2}")
 
 
 class CommandLimiter:
@@ -50,7 +70,12 @@ class CommandLimiter:
         self.inp.control_interface = ControlInterface.Velocity
         self.inp.max_velocity = [10.0, 10.0, 10.0]  # unused by the velocity interface
         self.inp.max_acceleration = list(map(float, lim.max_acc))
+        self.inp.min_acceleration = [-float(a) for a in lim.max_acc]
         self.inp.max_jerk = list(map(float, lim.max_jerk))
+        # the forward speed from which the lower forward acceleration is switched in: early by the speed gained while
+        # the jerk limit brings the acceleration down from max_acc to it
+        a0, a1, j = float(lim.max_acc[0]), min(lim.fast_max_acc_x_m_s2, float(lim.max_acc[0])), float(lim.max_jerk[0])
+        self.fast_on_vx = lim.fast_vx_m_s - (a0 * a0 - a1 * a1) / (2.0 * j) if lim.fast_vx_m_s > 0 else np.inf
         self.reset()
 
     def reset(self, v0=(0.0, 0.0, 0.0)) -> None:
@@ -67,8 +92,15 @@ class CommandLimiter:
 
     def update(self, cmd) -> np.ndarray:
         """One period toward the (clipped) command; returns the limited (vx, vy, wz)."""
-        self.inp.target_velocity = list(map(float, self.clip(cmd)))
+        target = self.clip(cmd)
+        self.inp.target_velocity = list(map(float, target))
         self.inp.target_acceleration = [0.0, 0.0, 0.0]
+        vx = self.inp.current_velocity[0]
+        fast = vx >= self.fast_on_vx and target[0] > vx
+        acc = [float(a) for a in self.lim.max_acc]
+        if fast:
+            acc[0] = min(acc[0], self.lim.fast_max_acc_x_m_s2)
+        self.inp.max_acceleration = acc  # (the binding copies lists: set them whole)
         res = self.otg.update(self.inp, self.out)
         if res not in (Result.Working, Result.Finished):
             raise RuntimeError(f"ruckig failed on the command limiter: {res}")
