@@ -250,6 +250,24 @@ def test_command_limiter_speeds_up_slower_past_the_fast_speed_and_slows_down_at_
     assert np.allclose([a.update((0.3, 0.1, 0.2)) for _ in range(1000)], [b.update((0.3, 0.1, 0.2)) for _ in range(1000)])
 
 
+def test_command_limiter_survives_the_lowered_limit_meeting_a_time_synchronised_ramp():
+    """walk_random seed 4's commands (as the walk task passed them): turning at -0.333 rad/s, then 0.362 m/s forward.
+    Ruckig synchronises the axes in time, so vx crosses the switch-in speed at 0.448 m/s^2, under max_acc, 0.025 m/s
+    short of its target, and braking that onto the target under the lowered 0.3 raised in ruckig and stopped the
+    run. The limiter holds the current acceleration for such a period: no error, every limit still holds, and the
+    target is reached."""
+    seg = [((0.0, 0.0, 0.0), 500), ((0.489, 0.0, 0.0), 1706), ((0.473, 0.0, 0.0), 2080), ((0.0, 0.0, 0.51), 2084),
+           ((0.0, 0.0, 0.0), 1835), ((0.0, 0.0, -0.339), 1701), ((0.0, 0.0, -0.557), 1955), ((0.0, 0.0, -0.333), 1595),
+           ((0.362, 0.0, 0.0), 1000)]
+    cl = CommandLimiter(0.002, CommandLimits())
+    out = np.array([cl.update(c) for c, n in seg for _ in range(n)])
+    assert cl.fast_fallbacks >= 1  # the case is the one that raised
+    acc = np.diff(out, axis=0) / 0.002
+    assert np.all(np.abs(acc) <= np.array(cl.lim.max_acc) * 1.001 + 1e-6)
+    assert np.all(np.abs(np.diff(acc, axis=0)) / 0.002 <= 4.0 * 1.01 + 1e-3)
+    assert np.allclose(out[-1], [0.362, 0.0, 0.0], atol=1e-4)
+
+
 def _unicycle(follower, x=0.0, y=0.0, yaw=0.0, dt=0.02, t_max=60.0, lag_s=0.3):
     v = np.zeros(3)
     traj = []

@@ -21,7 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig
+from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig, RuckigError
 
 from g1_stack.config import ConfigError
 
@@ -76,6 +76,7 @@ class CommandLimiter:
         # the jerk limit brings the acceleration down from max_acc to it
         a0, a1, j = float(lim.max_acc[0]), min(lim.fast_max_acc_x_m_s2, float(lim.max_acc[0])), float(lim.max_jerk[0])
         self.fast_on_vx = lim.fast_vx_m_s - (a0 * a0 - a1 * a1) / (2.0 * j) if lim.fast_vx_m_s > 0 else np.inf
+        self.fast_fallbacks = 0  # periods the lowered limit could not be planned and the current acceleration held
         self.reset()
 
     def reset(self, v0=(0.0, 0.0, 0.0)) -> None:
@@ -101,7 +102,18 @@ class CommandLimiter:
         if fast:
             acc[0] = min(acc[0], self.lim.fast_max_acc_x_m_s2)
         self.inp.max_acceleration = acc  # (the binding copies lists: set them whole)
-        res = self.otg.update(self.inp, self.out)
+        try:
+            res = self.otg.update(self.inp, self.out)
+        except RuckigError:
+            if not fast:
+                raise
+            # braking an acceleration above the lowered limit onto a target just ahead can fail in ruckig (walk_random
+            # seed 4: 0.448 m/s^2 against 0.3, 0.025 m/s short of the target): for this period the limit is the
+            # current acceleration, the trajectory it was on
+            self.fast_fallbacks += 1
+            acc[0] = max(acc[0], float(self.inp.current_acceleration[0]))
+            self.inp.max_acceleration = acc
+            res = self.otg.update(self.inp, self.out)
         if res not in (Result.Working, Result.Finished):
             raise RuntimeError(f"ruckig failed on the command limiter: {res}")
         self.out.pass_to_input(self.inp)
