@@ -43,7 +43,7 @@ def _cmd_validate(a) -> int:
     s = validate(a.scenario, parse_seeds(a.seeds), Path(a.out), a.set, a.jobs, a.video)
     print(format_summary(s))
     print(f"wrote {Path(a.out) / 'summary.json'}")
-    return 0
+    return 1 if s["errors"] else 0
 
 
 def _cmd_sweep(a) -> int:

@@ -41,7 +41,18 @@ def run_one(scenario_path: str, seed: int, out_dir: str | None, overrides: list[
 
 
 def _run_star(args):
-    return run_one(*args)
+    """One job; an exception in it becomes that seed's row (``success`` false, ``error`` the exception, its traceback
+    in the run folder's ``error.txt``), so one seed that raises does not lose the other seeds' summary."""
+    try:
+        return run_one(*args)
+    except Exception as e:  # noqa: BLE001 - reported per seed, counted in the summary
+        import traceback
+
+        if args[2]:
+            Path(args[2]).mkdir(parents=True, exist_ok=True)
+            (Path(args[2]) / "error.txt").write_text(traceback.format_exc())
+        first = (str(e).strip().splitlines() or [""])[0]
+        return {"seed": args[1], "success": False, "error": f"{type(e).__name__}: {first}"}
 
 
 def run_many(jobs: list[tuple], workers: int, desc: str) -> list[dict]:
@@ -51,7 +62,7 @@ def run_many(jobs: list[tuple], workers: int, desc: str) -> list[dict]:
     results: list[dict | None] = [None] * len(jobs)
     if workers <= 1:
         for i, job in enumerate(tqdm(jobs, desc=desc, unit="run")):
-            results[i] = run_one(*job)
+            results[i] = _run_star(job)
         return results  # type: ignore[return-value]
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
         futs = {pool.submit(_run_star, job): i for i, job in enumerate(jobs)}
@@ -63,16 +74,19 @@ def run_many(jobs: list[tuple], workers: int, desc: str) -> list[dict]:
 
 
 def summarize(rows: list[dict]) -> dict:
-    """success_rate plus mean/median/max of every numeric (and boolean) metric."""
+    """success_rate (a seed whose run raised counts as failed) plus mean/median/max of every numeric (and boolean)
+    metric over the seeds that ran; ``errors`` maps each seed that raised to its exception."""
     out: dict = {"n": len(rows), "success_rate": float(np.mean([bool(r["success"]) for r in rows])) if rows else 0.0}
-    keys = [k for k in rows[0] if k not in SUMMARY_SKIP] if rows else []
+    ran = [r for r in rows if "error" not in r]
+    keys = [k for k in ran[0] if k not in SUMMARY_SKIP] if ran else []
     for k in keys:
-        vals = [r[k] for r in rows if isinstance(r.get(k), (int, float, bool)) and r.get(k) is not None]
-        if len(vals) != len(rows):
+        vals = [r[k] for r in ran if isinstance(r.get(k), (int, float, bool)) and r.get(k) is not None]
+        if len(vals) != len(ran):
             continue
         a = np.asarray(vals, dtype=float)
         out[k] = {"mean": float(a.mean()), "median": float(np.median(a)), "max": float(a.max())}
     out["failed_seeds"] = [r["seed"] for r in rows if not r["success"]]
+    out["errors"] = {str(r["seed"]): r["error"] for r in rows if "error" in r}
     return out
 
 
@@ -80,10 +94,12 @@ def format_summary(summary: dict) -> str:
     lines = [f"runs: {summary['n']}   success_rate: {summary['success_rate']:.3f}",
              f"{'metric':<22}{'mean':>12}{'median':>12}{'max':>12}"]
     for k, v in summary.items():
-        if isinstance(v, dict):
+        if isinstance(v, dict) and "mean" in v:
             lines.append(f"{k:<22}{v['mean']:>12.4g}{v['median']:>12.4g}{v['max']:>12.4g}")
     if summary.get("failed_seeds"):
         lines.append(f"failed seeds: {summary['failed_seeds']}")
+    for seed, err in summary.get("errors", {}).items():
+        lines.append(f"seed {seed} raised (traceback in its error.txt): {err}")
     return "\n".join(lines)
 
 

@@ -175,3 +175,28 @@ def test_table_scene_places_target_on_table_within_reach_ranges():
         table, obj = sc.item("table0"), sc.item(sc.target)
         assert obj.pos[2] == pytest.approx(table.top_z_m + obj.half_height_m())
         assert p.object_lateral_m[0] <= abs(obj.pos[1]) <= p.object_lateral_m[1]
+
+
+def test_a_seed_that_raises_is_reported_and_the_other_seeds_are_summarised(tmp_path, monkeypatch, capsys):
+    """validate over three seeds whose middle one raises in its task runner (as walk_random seed 4 did in ruckig):
+    the summary keeps the two that ran (their metric means), counts the third as failed with its exception, writes its
+    traceback beside it, and the command exits 1."""
+    import json
+
+    from g1_stack import runner
+    from g1_stack.cli import main
+
+    def fake(scn, seed, out_dir, **kw):
+        if seed == 1:
+            raise RuntimeError("ruckig failed on the command limiter\nsecond line")
+        return {"seed": seed, "success": True, "vel_tracking_rms": 0.05 + 0.01 * seed}
+
+    monkeypatch.setitem(runner.TASK_RUNNERS, "walk", fake)
+    out = tmp_path / "val"
+    assert main(["validate", "scenarios/walk_velocity.yaml", "--seeds", "0:3", "--out", str(out), "--jobs", "1"]) == 1
+    s = json.loads((out / "summary.json").read_text())
+    assert s["n"] == 3 and s["success_rate"] == pytest.approx(2 / 3) and s["failed_seeds"] == [1]
+    assert s["vel_tracking_rms"]["mean"] == pytest.approx(0.06)  # seeds 0 and 2
+    assert s["errors"] == {"1": "RuntimeError: ruckig failed on the command limiter"}
+    assert "second line" in (out / "seed_1" / "error.txt").read_text()
+    assert "seed 1 raised" in capsys.readouterr().out
