@@ -7,6 +7,7 @@ import itertools
 import json
 import multiprocessing as mp
 import os
+import traceback
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -43,16 +44,15 @@ def run_one(scenario_path: str, seed: int, out_dir: str | None, overrides: list[
 def _run_star(args):
     """One job; an exception in it becomes that seed's row (``success`` false, ``error`` the exception, its traceback
     in the run folder's ``error.txt``), so one seed that raises does not lose the other seeds' summary."""
+    _, seed, out_dir = args[:3]
     try:
         return run_one(*args)
     except Exception as e:  # noqa: BLE001 - reported per seed, counted in the summary
-        import traceback
-
-        if args[2]:
-            Path(args[2]).mkdir(parents=True, exist_ok=True)
-            (Path(args[2]) / "error.txt").write_text(traceback.format_exc())
+        if out_dir:
+            Path(out_dir).mkdir(parents=True, exist_ok=True)
+            (Path(out_dir) / "error.txt").write_text(traceback.format_exc())
         first = (str(e).strip().splitlines() or [""])[0]
-        return {"seed": args[1], "success": False, "error": f"{type(e).__name__}: {first}"}
+        return {"seed": seed, "success": False, "error": f"{type(e).__name__}: {first}"}
 
 
 def run_many(jobs: list[tuple], workers: int, desc: str) -> list[dict]:

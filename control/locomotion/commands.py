@@ -77,6 +77,8 @@ class CommandLimiter:
         a0, a1, j = float(lim.max_acc[0]), min(lim.fast_max_acc_x_m_s2, float(lim.max_acc[0])), float(lim.max_jerk[0])
         self.fast_on_vx = lim.fast_vx_m_s - (a0 * a0 - a1 * a1) / (2.0 * j) if lim.fast_vx_m_s > 0 else np.inf
         self.fast_fallbacks = 0  # periods the lowered limit could not be planned and the current acceleration held
+        self._acc = [float(a) for a in lim.max_acc]  # the acceleration limits, and with the forward one lowered
+        self._acc_fast = [min(self._acc[0], float(lim.fast_max_acc_x_m_s2))] + self._acc[1:]
         self.reset()
 
     def reset(self, v0=(0.0, 0.0, 0.0)) -> None:
@@ -98,10 +100,7 @@ class CommandLimiter:
         self.inp.target_acceleration = [0.0, 0.0, 0.0]
         vx = self.inp.current_velocity[0]
         fast = vx >= self.fast_on_vx and target[0] > vx
-        acc = [float(a) for a in self.lim.max_acc]
-        if fast:
-            acc[0] = min(acc[0], self.lim.fast_max_acc_x_m_s2)
-        self.inp.max_acceleration = acc  # (the binding copies lists: set them whole)
+        self.inp.max_acceleration = self._acc_fast if fast else self._acc  # (the binding copies lists: set them whole)
         try:
             res = self.otg.update(self.inp, self.out)
         except RuckigError:
@@ -111,8 +110,7 @@ class CommandLimiter:
             # seed 4: 0.448 m/s^2 against 0.3, 0.025 m/s short of the target): for this period the limit is the
             # current acceleration, the trajectory it was on
             self.fast_fallbacks += 1
-            acc[0] = max(acc[0], float(self.inp.current_acceleration[0]))
-            self.inp.max_acceleration = acc
+            self.inp.max_acceleration = [max(self._acc_fast[0], float(self.inp.current_acceleration[0]))] + self._acc[1:]
             res = self.otg.update(self.inp, self.out)
         if res not in (Result.Working, Result.Finished):
             raise RuntimeError(f"ruckig failed on the command limiter: {res}")
