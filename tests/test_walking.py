@@ -268,6 +268,38 @@ def test_command_limiter_survives_the_lowered_limit_meeting_a_time_synchronised_
     assert np.allclose(out[-1], [0.362, 0.0, 0.0], atol=1e-4)
 
 
+def test_command_limiter_rejects_non_finite_commands_and_rate_limits_where_ruckig_cannot_plan():
+    """A NaN or inf component keeps that component's previous target (counted, the others follow the command); a
+    period ruckig fails on (forced here) moves each axis by at most max_acc x dt toward the target (counted), and
+    ruckig picks up from there: the limiter never raises into the physics loop."""
+    from ruckig import RuckigError
+
+    cl = CommandLimiter(0.002, CommandLimits())
+    for _ in range(500):
+        cl.update((0.3, 0.0, 0.2))
+    out = np.array([cl.update((np.nan, 0.1, np.inf)) for _ in range(1000)])
+    assert cl.rejected == 1000 and np.all(np.isfinite(out))
+    assert np.allclose(out[-1], [0.3, 0.1, 0.2], atol=1e-4)  # vx, wz held at their last targets; vy followed
+    real = cl.otg.update
+    calls = {"n": 0}
+
+    def failing(inp, outp):
+        calls["n"] += 1
+        if calls["n"] <= 50:
+            raise RuckigError("forced")
+        return real(inp, outp)
+
+    cl.otg = type("Otg", (), {"update": staticmethod(failing)})()
+    v0 = cl.value.copy()
+    out = np.array([cl.update((0.0, 0.0, 0.0)) for _ in range(1500)])
+    assert cl.fallbacks == 50
+    steps = np.abs(np.diff(np.vstack([v0, out[:50]]), axis=0))
+    assert np.allclose(steps, np.minimum(np.array(CommandLimits().max_acc) * 0.002, np.abs(v0)), atol=1e-9)
+    assert np.all(np.abs(np.diff(out, axis=0)) <= np.array(CommandLimits().max_acc) * 0.002 * 1.001 + 1e-9)
+    assert np.allclose(out[-1], 0.0, atol=1e-4)
+    assert cl.counters() == {"rejected": 1000, "fast_fallbacks": 0, "fallbacks": 50}
+
+
 def _unicycle(follower, x=0.0, y=0.0, yaw=0.0, dt=0.02, t_max=60.0, lag_s=0.3):
     v = np.zeros(3)
     traj = []

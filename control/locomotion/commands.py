@@ -77,6 +77,8 @@ class CommandLimiter:
         a0, a1, j = float(lim.max_acc[0]), min(lim.fast_max_acc_x_m_s2, float(lim.max_acc[0])), float(lim.max_jerk[0])
         self.fast_on_vx = lim.fast_vx_m_s - (a0 * a0 - a1 * a1) / (2.0 * j) if lim.fast_vx_m_s > 0 else np.inf
         self.fast_fallbacks = 0  # periods the lowered limit could not be planned and the current acceleration held
+        self.fallbacks = 0  # periods ruckig could not plan at all: a plain rate limit moved the command
+        self.rejected = 0  # commands with a non-finite component (that component kept its previous target)
         self._acc = [float(a) for a in lim.max_acc]  # the acceleration limits, and with the forward one lowered
         self._acc_fast = [min(self._acc[0], float(lim.fast_max_acc_x_m_s2))] + self._acc[1:]
         self.reset()
@@ -86,6 +88,7 @@ class CommandLimiter:
         self.inp.current_velocity = list(map(float, v0))
         self.inp.current_acceleration = [0.0, 0.0, 0.0]
         self.value = np.array(v0, float)
+        self.target = self.clip(self.value)
 
     def clip(self, cmd) -> np.ndarray:
         lim = self.lim
@@ -94,29 +97,59 @@ class CommandLimiter:
                          np.clip(cmd[2], -lim.max_wz_rad_s, lim.max_wz_rad_s)])
 
     def update(self, cmd) -> np.ndarray:
-        """One period toward the (clipped) command; returns the limited (vx, vy, wz)."""
+        """One period toward the (clipped) command; returns the limited (vx, vy, wz).
+
+        Never raises on a command: a non-finite component keeps the previous target (counted in ``rejected``), and a
+        period ruckig cannot plan moves each axis by at most its acceleration limit toward the target (counted in
+        ``fallbacks``), so a bad command or a solver edge case cannot stop the physics loop."""
+        cmd = np.asarray(cmd, float).reshape(3)
+        bad = ~np.isfinite(cmd)
+        if bad.any():
+            self.rejected += 1
+            cmd = np.where(bad, self.target, cmd)
         target = self.clip(cmd)
+        self.target = target
         self.inp.target_velocity = list(map(float, target))
         self.inp.target_acceleration = [0.0, 0.0, 0.0]
         vx = self.inp.current_velocity[0]
         fast = vx >= self.fast_on_vx and target[0] > vx
         self.inp.max_acceleration = self._acc_fast if fast else self._acc  # (the binding copies lists: set them whole)
-        try:
-            res = self.otg.update(self.inp, self.out)
-        except RuckigError:
-            if not fast:
-                raise
+        res = self._plan()
+        if res is None and fast:
             # braking an acceleration above the lowered limit onto a target just ahead can fail in ruckig (walk_random
             # seed 4: 0.448 m/s^2 against 0.3, 0.025 m/s short of the target): for this period the limit is the
             # current acceleration, the trajectory it was on
             self.fast_fallbacks += 1
             self.inp.max_acceleration = [max(self._acc_fast[0], float(self.inp.current_acceleration[0]))] + self._acc[1:]
-            res = self.otg.update(self.inp, self.out)
-        if res not in (Result.Working, Result.Finished):
-            raise RuntimeError(f"ruckig failed on the command limiter: {res}")
+            res = self._plan()
+        if res is None:
+            self.fallbacks += 1
+            return self._rate_limited(target)
         self.out.pass_to_input(self.inp)
         self.value = np.array(self.out.new_velocity, float)
         return self.value.copy()
+
+    def _plan(self):
+        """ruckig's result for this period, or None where it could not plan it."""
+        try:
+            res = self.otg.update(self.inp, self.out)
+        except RuckigError:
+            return None
+        return res if res in (Result.Working, Result.Finished) and np.all(np.isfinite(self.out.new_velocity)) else None
+
+    def _rate_limited(self, target: np.ndarray) -> np.ndarray:
+        """One period of a plain rate limit toward ``target`` (each axis by at most max_acc x dt); ruckig goes on
+        from the velocity and acceleration this leaves (the acceleration within its limits)."""
+        v = np.asarray(self.inp.current_velocity, float)
+        step = np.clip(target - v, -np.asarray(self._acc) * self.dt, np.asarray(self._acc) * self.dt)
+        self.inp.current_velocity = list(map(float, v + step))
+        self.inp.current_acceleration = list(map(float, step / self.dt))
+        self.value = v + step
+        return self.value.copy()
+
+    def counters(self) -> dict:
+        """For metrics.json: commands with non-finite parts, periods on the fallbacks."""
+        return {"rejected": self.rejected, "fast_fallbacks": self.fast_fallbacks, "fallbacks": self.fallbacks}
 
 
 @dataclass

@@ -334,7 +334,8 @@ class SimServer:
                 "counters": {**self.n.__dict__, "dropped": self.n.dropped,
                              "rejected_by_drivers": self.robot.rejected_cmds},
                 "lowstate_sent": self._state_w.sent, "rpc_handled": self.rpc.handled,
-                "loop": self.timer.summary(), "late_restarts": self._pacer.late}
+                "loop": self.timer.summary(), "late_restarts": self._pacer.late,
+                "command_limiter": None if self.loco.walker is None else self.loco.walker.limiter.counters()}
 
     def run(self, duration_s: float | None = None, stats_path: Path | None = None, quiet: bool = False) -> dict:
         self._pacer = Pacer(self.cfg.rate_hz)

@@ -462,6 +462,7 @@ def run_navigate(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
         if len(log_xy) > 1 else 0.0,
         **navigator.report(),
         "plan_hz_sim": nav.plan_hz,
+        "command_limiter": limiter.counters(),
         "real_time_factor": round(sim_t / max(loop_wall, 1e-9), 3),
         "wall_time_s": round(time.perf_counter() - wall0, 3), "sim_time_s": round(sim_t, 3),
         "collision_events": [e.as_dict() for e in contacts.events[:20]],

@@ -287,6 +287,7 @@ def _run(scn: Scenario, seed: int, out_dir: Path | None, video: bool, path_mode:
         "sim_time_s": round(sim_t, 3),
         "torque_clamp_steps": robot.clamp_steps,
         "rejected_cmds": robot.rejected_cmds,
+        "command_limiter": limiter.counters(),
         "safety": robot.report() if hasattr(robot, "report") else None,
         "final_base_xy_yaw": [float(robot.data.qpos[0]), float(robot.data.qpos[1]), _yaw_of(robot.data)],
     }

@@ -444,6 +444,7 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
         "ik_reachable": bool(ik_res.reachable) if ik_res else False,
         "ik_reason": ik_res.reason if ik_res else "not_planned",
         "phases": {kk: round(v, 3) for kk, v in phases.items()},
+        "command_limiter": limiter.counters(),
         "settle_time_s": None if settle_time is None else round(settle_time, 3),
         "start_distance_m": round(float(table.pos[0] - table.geoms[0].size[0] - start[0]), 3),
         "nav_goal_error_m": None if navigator.frozen_goal is None else
