@@ -138,8 +138,13 @@ class WalkingConfig:
     k_step_back_fast: float = 0.6
     max_step_adjust_back_m: float = 0.25
     # com_plan=dcm: the gain on errors across the stance sole (0: k_step). The ankle holds +-1.5 cm across against
-    # +-7 cm along, so the share the step leaves to it sideways stays in the DCM for several steps
-    k_step_across: float = 0.0
+    # +-7 cm along, so the share the step leaves to it sideways stays in the DCM for several steps. 0.5 since the
+    # nineteenth session (2026-12-22; k_step 0.3 before): walk_random 0-249 250 pass with no fall against 249 (seed 0,
+    # pushed sideways 1.4 s into a start, passes: 0.097 / 0.094 against 0.117 / 0.160), 0.5 m/s pushes walking 0.3
+    # m/s 36 of 36 against 34, scripts/fast_eval.py 0 falls of 72 against 1; the done sequence 0.073 / 0.095 against
+    # 0.067 / 0.086 (its 12 neighbours pass). 0.7 on the fifteenth session's walker lost two seeds of 0-99
+    # (control/locomotion/README.md)
+    k_step_across: float = 0.5
     step_adjust_deadband_m: float = 0.03  # com_plan=preview: predicted errors below this do not move the foot
     step_adjust_deadband_xy_m: tuple = (0.06, 0.04)  # com_plan=dcm: along and across the stance sole
     step_adjust_growth: bool = False  # com_plan=preview: scale the DCM error by exp(omega t_left), CoP held
