@@ -713,12 +713,17 @@ def test_a_cop_kept_off_the_soles_corners_stops_the_stance_sole_turning_after_a_
     CoP allowed into the sole's corners (cop_corner_cut 0) the recovery steps stand on one contact sphere and the
     stance soles turn, the base yaw rate and the feet's slip (ground truth) well past the done limits; with the
     default cut the robot stands the push out. (Measured: yaw-rate RMS 0.244 against 0.069 on the default 0.3 and
-    0.067 on 0.5, slip 0.132 against 0.021 and 0.016 m; walk_random 0-99 mean yaw-rate RMS 0.079 -> 0.069 on 0.5.)"""
+    0.067 on 0.5, slip 0.132 against 0.021 and 0.016 m; walk_random 0-99 mean yaw-rate RMS 0.079 -> 0.069 on 0.5.)
+    Both on the lateral step gain it was measured with (k_step_across 0: k_step): with the default 0.5 the recovery
+    steps take more of the sideways error and this push leaves the CoP off the corners without the cut too
+    (yaw-rate RMS 0.086)."""
     commands = [{"vx": 0.265, "vy": 0.133, "wz": -0.257, "duration_s": 3.06},
                 {"vx": 0.217, "vy": -0.112, "wz": 0.371, "duration_s": 3.51},
                 {"vx": 0.0, "vy": 0.0, "wz": 0.0, "duration_s": 4.43}]
-    corner = _pushed_walk_metrics(tmp_path / "corner", commands, 9.42, (0.065, -0.293), ["walking.cop_corner_cut=0"])
-    cut = _pushed_walk_metrics(tmp_path / "cut", commands, 9.42, (0.065, -0.293), [])
+    gain = ["walking.k_step_across=0"]
+    corner = _pushed_walk_metrics(tmp_path / "corner", commands, 9.42, (0.065, -0.293),
+                                  gain + ["walking.cop_corner_cut=0"])
+    cut = _pushed_walk_metrics(tmp_path / "cut", commands, 9.42, (0.065, -0.293), gain)
     assert not corner["fell"] and not cut["fell"]
     assert corner["yaw_rate_tracking_rms"] > 0.15 and corner["foot_slip_m"] > 0.08, corner
     assert cut["yaw_rate_tracking_rms"] < 0.10 and cut["foot_slip_m"] < 0.05, cut
@@ -758,8 +763,9 @@ def test_step_adjustment_behind_the_plan_takes_its_own_gain_and_cap(flat_world):
     """com_plan=dcm, no turn, the reach not binding: a DCM error behind the stance sole's forward axis moves the
     landing by k_step_back x (the error past the deadband) / s, capped at max_step_adjust_back_m; one ahead or
     across by k_step, capped at max_step_adjust_m (s the plan's landing sensitivity), in the sole's own frame. Over
-    the gait's fast-walking speeds the gain behind fades to k_step_back_fast (0: k_step)."""
-    ctrl, ph, R, s = _step_adjuster(flat_world, k_step_back=1.0, max_step_adjust_back_m=0.25)
+    the gait's fast-walking speeds the gain behind fades to k_step_back_fast (0: k_step). (k_step_across 0: across
+    by k_step too; its own gain has its own test.)"""
+    ctrl, ph, R, s = _step_adjuster(flat_world, k_step_back=1.0, max_step_adjust_back_m=0.25, k_step_across=0.0)
     db = np.asarray(ctrl.cfg.step_adjust_deadband_xy_m)
     for e_sole, k, cap in (((-0.10, 0.0), 1.0, 0.25), ((0.10, 0.0), 0.3, 0.12), ((-0.30, 0.0), 1.0, 0.25),
                            ((0.0, 0.09), 0.3, 0.12), ((-0.09, 0.06), np.array([1.0, 0.3]), 0.25)):
