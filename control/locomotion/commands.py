@@ -81,6 +81,7 @@ class CommandLimiter:
         self.rejected = 0  # commands with a non-finite component (that component kept its previous target)
         self._acc = [float(a) for a in lim.max_acc]  # the acceleration limits, and with the forward one lowered
         self._acc_fast = [min(self._acc[0], float(lim.fast_max_acc_x_m_s2))] + self._acc[1:]
+        self._dv_max = np.asarray(self._acc) * dt_s  # the fallback's largest change per period
         self.reset()
 
     def reset(self, v0=(0.0, 0.0, 0.0)) -> None:
@@ -135,13 +136,13 @@ class CommandLimiter:
             res = self.otg.update(self.inp, self.out)
         except RuckigError:
             return None
-        return res if res in (Result.Working, Result.Finished) and np.all(np.isfinite(self.out.new_velocity)) else None
+        return res if res in (Result.Working, Result.Finished) else None
 
     def _rate_limited(self, target: np.ndarray) -> np.ndarray:
         """One period of a plain rate limit toward ``target`` (each axis by at most max_acc x dt); ruckig goes on
         from the velocity and acceleration this leaves (the acceleration within its limits)."""
         v = np.asarray(self.inp.current_velocity, float)
-        step = np.clip(target - v, -np.asarray(self._acc) * self.dt, np.asarray(self._acc) * self.dt)
+        step = np.clip(target - v, -self._dv_max, self._dv_max)
         self.inp.current_velocity = list(map(float, v + step))
         self.inp.current_acceleration = list(map(float, step / self.dt))
         self.value = v + step
