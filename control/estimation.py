@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from g1_stack.config import ConfigError
+from models.config import ConfigError
 from models.g1 import constants as C
 from models.g1.joint_table import JointTable
 

@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from g1_stack.robot.messages import MOTOR_MODE_ENABLED, LowCmd, LowState
+from models.g1.messages import MOTOR_MODE_ENABLED, LowCmd, LowState
 from models.g1 import constants as C
 from models.g1.joint_table import JointTable
 

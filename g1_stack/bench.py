@@ -35,7 +35,8 @@ def run_bench(out_dir: Path, scenario: str = "scenarios/pregrasp_table.yaml", se
     from .sim.camera import HeadCamera
     from .sim.scene import generate_scene
     from .sim.world import build_world, place_robot
-    from .tasks.pregrasp import pregrasp_target, run_pregrasp
+    from .sim.truth import scene_pregrasp_target
+    from .tasks.pregrasp import run_pregrasp
 
     scn = load_scenario(scenario)
     res: dict = {"scenario": scenario}
@@ -63,7 +64,7 @@ def run_bench(out_dir: Path, scenario: str = "scenarios/pregrasp_table.yaml", se
     plan = build_world(scene, static_objects=True)
     d = mujoco.MjData(plan.model)
     place_robot(plan, d)
-    tgt = pregrasp_target(scene, scn.pregrasp)
+    tgt = scene_pregrasp_target(scene, scn.pregrasp.hand, scn.pregrasp.standoff_m, scn.pregrasp.palm_above_table_m)
     obst = [int(g) for k in ("table", "object") for g in plan.scene_geoms.get(k, [])]
     solves, per_iter = [], []
     for _ in range(3):

@@ -113,7 +113,8 @@ def _cmd_tune_step(a) -> int:
 
 
 def _cmd_planner_data(a) -> int:
-    from planner.dataset import DEFAULT_SUBSETS, SUBSETS, generate
+    from planner.data import DEFAULT_SUBSETS, SUBSETS
+    from planner.simdata.generate import generate
 
     tasks = a.tasks.split(",") if a.tasks else list(DEFAULT_SUBSETS)
     bad = [t for t in tasks if t not in SUBSETS]
@@ -145,7 +146,7 @@ def _cmd_planner_train(a) -> int:
 
 def _cmd_planner_eval(a) -> int:
     from planner.bench import bench_subprocess
-    from planner.evaluate import evaluate
+    from planner.simdata.evaluate import evaluate
     from planner.policy import DEFAULT_CHECKPOINT
 
     from .runner import parse_seeds
@@ -181,6 +182,14 @@ def _cmd_report(a) -> int:
     print(path.read_text().split("\n\n![errors]")[0])
     print(f"wrote {path}")
     return 0
+
+
+def _cmd_compare(a) -> int:
+    from .compare import compare, format_comparison
+
+    res = compare(Path(a.a), Path(a.b), a.rel_tol)
+    print(format_comparison(res))
+    return 0 if all(not d for d in res.values()) else 1
 
 
 def _cmd_sim_server(a) -> int:
@@ -233,6 +242,12 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("dirs", nargs="+", help="validate output directories (e.g. the planner and its baselines)")
     rp.add_argument("--out", default="", help="where report.md goes (default: the first directory)")
     rp.set_defaults(fn=_cmd_report)
+
+    c = sub.add_parser("compare", help="are two sets of runs the same? every metric and trace, timings left out")
+    c.add_argument("a", help="a run folder or a tree of them (validate outputs)")
+    c.add_argument("b", help="the same layout, from the other version or setting")
+    c.add_argument("--rel-tol", type=float, default=0.0, help="numbers within this relative tolerance count as equal")
+    c.set_defaults(fn=_cmd_compare)
 
     s = sub.add_parser("sweep", help="grid over settings; writes OUT/sweep.csv and OUT/sweep.png")
     s.add_argument("scenario")
@@ -338,7 +353,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from .config import ConfigError
+    from models.config import ConfigError
 
     try:
         return args.fn(args)

@@ -16,7 +16,7 @@ from control.locomotion.walking import WalkingConfig
 from control.smoothing import SmoothingConfig
 
 from .robot.safety import SafetyConfig
-from .config import ConfigError, apply_overrides, from_dict
+from models.config import ConfigError, apply_overrides, from_dict
 from .sim.scene import GENERATORS
 
 TASKS = ("pregrasp", "walk", "follow_path", "goal_nav", "explore", "ref_goal", "walk_then_reach")
@@ -41,7 +41,7 @@ class SceneConfig:
 @dataclass
 class DepthCameraConfig:
     """The head camera's depth stream (a D435 on the G1) as the simulator renders it, with an
-    assumed D435-like error model (tasks/tabletop.py)."""
+    assumed D435-like error model (``g1_stack.perception.tabletop``)."""
 
     size_px: int = 128  # square depth image (the D435 streams up to 848x480)
     sigma_at_1m_m: float = 0.003  # depth noise sigma = this * z^2
@@ -65,7 +65,7 @@ class PregraspConfig:
     target: str = "truth"  # truth: from the object's true pose; vision: the diffusion planner on the head camera
     looks: int = 1  # vision: plans of the image whose median approach point is the target
     # vision: "depth": the head camera's depth stream measures the table top and the object around
-    # the planner's approach point, and the target is built from that geometry (tasks/tabletop.py);
+    # the planner's approach point, and the target is built from that geometry (``g1_stack.perception.tabletop``);
     # "none": the planner's approach point alone
     refine: str = "none"
     depth: DepthCameraConfig = field(default_factory=lambda: DepthCameraConfig())
@@ -202,7 +202,7 @@ class NavConfig:
     resume_accepts: int = 2  # after a stop, plans in a row that must pass before walking on
     search_turn_rad_s: float = 0.0  # explore: turn in place at this rate while no plan passes (0: stand)
     # goal_nav: "depth": the goal point measured by the head camera's depth stream
-    # (tasks/tabletop.table_approach_point: 0.45 m in front of the table top the planner's goal
+    # (``perception.tabletop.table_approach_point``: 0.45 m in front of the table top the planner's goal
     # points at, toward where the robot started), from depth_within_m on, until within
     # refine_until_m of it; once frozen the robot walks only to the measurement (median of the
     # last goal_filter_n), never blind. "none": the planner's goal estimate alone. (ref_goal's

@@ -21,7 +21,7 @@ from control.gains import analyse_step
 from control.kinematics import build_pin_model
 from models.g1 import constants as C
 
-from .robot.messages import MOTOR_MODE_ENABLED, LowCmd
+from models.g1.messages import MOTOR_MODE_ENABLED, LowCmd
 from .robot.mujoco_backend import MujocoRobot
 from .sim.scene import FlatParams, generate_scene
 from .sim.world import build_world

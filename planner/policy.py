@@ -14,10 +14,10 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from . import K_WAYPOINTS, SCALE_UNITS_M, TASK_SCALE, TASKS
+from . import K_WAYPOINTS, TASK_SCALE, TASKS
+from .checkpoint import load_checkpoint
 from .diffusion import Schedule
 from .geometry import Path3D, lift
-from .train import DEPTH_NORM, PX_CENTER, PX_SCALE, load_checkpoint
 
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "planner.pt"
 
@@ -44,10 +44,7 @@ class Plan:
 class DiffusionPlanner:
     def __init__(self, checkpoint: Path | str = DEFAULT_CHECKPOINT, threads: int = 2):
         torch.set_num_threads(threads)
-        path = Path(checkpoint)
-        if not path.is_file():
-            raise FileNotFoundError(f"planner checkpoint {path} not found; train one with `g1-stack planner train`")
-        self.net, self.ck = load_checkpoint(path)
+        self.net, self.norm, self.ck = load_checkpoint(Path(checkpoint))
         self.sched = Schedule(self.net.cfg.diffusion_steps)
 
     @torch.no_grad()
@@ -72,13 +69,13 @@ class DiffusionPlanner:
         g = torch.Generator().manual_seed(seed)
         shape = (S, K_WAYPOINTS + 2, 2)
         xs = self.sched.ddim(eps_fn, shape, steps, g) if sampler == "ddim" else self.sched.ddpm(eps_fn, shape, g)
-        px = xs * PX_SCALE + PX_CENTER  # (S, K + 2, 2)
+        px = self.norm.pixels(xs)  # (S, K + 2, 2)
         trav = torch.sigmoid(enc["trav_logits"])[0, 0].numpy()
         scores = self._score(px.numpy(), trav, task)
         best = int(np.argmax(scores))
         depth_n = self.net.depth({k: v[:1] if torch.is_tensor(v) else v for k, v in encS.items()},
                                  xs[best:best + 1, :K_WAYPOINTS])[0].numpy()
-        depth_m = depth_n * DEPTH_NORM[TASK_SCALE[task]] * SCALE_UNITS_M[TASK_SCALE[task]]
+        depth_m = self.norm.depth_m(depth_n, TASK_SCALE[task])
         p = px[best].numpy()
         A_used = enc["A"][0, 0].numpy() if enc["A"] is not None else np.zeros((64, 64), np.float32)
         return Plan(task, p[:K_WAYPOINTS], p[K_WAYPOINTS], p[K_WAYPOINTS + 1], depth_m, float(scores[best]),

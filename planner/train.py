@@ -14,12 +14,12 @@ import torch
 import torch.nn.functional as F
 
 from . import TASKS
-from .dataset import GIVEN_ATTENTION_SUBSETS, load_dir
+from .checkpoint import Normaliser, load_checkpoint, save_checkpoint
+from .data import GIVEN_ATTENTION_SUBSETS, load_dir
 from .diffusion import Schedule
 from .model import PlannerConfig, PlannerNet
 
-PX_CENTER, PX_SCALE = 31.5, 32.0  # pixels -> [-1, 1]
-DEPTH_NORM = (4.0, 100.0)  # per depth scale: metres for navigation, centimetres for pre-grasp
+NORM = Normaliser()  # what new checkpoints are trained in (a fine-tuned one keeps its own)
 LAMBDA = {"depth": 0.1, "trav": 0.5, "attn": 0.3}
 
 
@@ -35,10 +35,10 @@ class TrainConfig:
     model: PlannerConfig = field(default_factory=PlannerConfig)
 
 
-def to_tensors(d: dict[str, np.ndarray], idx: np.ndarray) -> dict[str, torch.Tensor]:
+def to_tensors(d: dict[str, np.ndarray], idx: np.ndarray, norm: Normaliser = NORM) -> dict[str, torch.Tensor]:
     rgb = torch.from_numpy(d["rgb"][idx]).float().permute(0, 3, 1, 2) / 255.0
     scale = torch.from_numpy(d["scale"][idx]).long()
-    norm = torch.tensor(DEPTH_NORM)[scale]
+    depth_norm = torch.tensor(norm.depth_norm)[scale]
     given = np.isin(d["subset"][idx], GIVEN_ATTENTION_SUBSETS) if "subset" in d else np.zeros(len(idx), bool)
     return {
         "attn_given": torch.from_numpy(given),
@@ -47,8 +47,8 @@ def to_tensors(d: dict[str, np.ndarray], idx: np.ndarray) -> dict[str, torch.Ten
         "scale": scale,
         "trav": torch.from_numpy(d["trav"][idx]).float()[:, None],
         "attn": torch.from_numpy(d["attn"][idx]).float()[:, None],
-        "traj": (torch.from_numpy(d["traj_px"][idx]).float() - PX_CENTER) / PX_SCALE,
-        "depth": torch.from_numpy(d["wp_depth"][idx]).float() / norm[:, None],
+        "traj": (torch.from_numpy(d["traj_px"][idx]).float() - norm.px_center) / norm.px_scale,
+        "depth": torch.from_numpy(d["wp_depth"][idx]).float() / depth_norm[:, None],
     }
 
 
@@ -89,9 +89,9 @@ def train(data_dir: Path, out_path: Path, cfg: TrainConfig, init_checkpoint: Pat
         keep = np.isin(d["task"], [TASKS.index(t) for t in tasks])
         d = {k: v[keep] for k, v in d.items()}
     n = len(d["task"])
-    init_meta = None
+    init_meta, norm = None, NORM
     if init_checkpoint is not None:
-        net, ck0 = load_checkpoint(init_checkpoint, ema=False)
+        net, norm, ck0 = load_checkpoint(init_checkpoint)
         init_meta = ck0.get("meta")
     else:
         net = PlannerNet(cfg.model)
@@ -106,7 +106,7 @@ def train(data_dir: Path, out_path: Path, cfg: TrainConfig, init_checkpoint: Pat
     bar = tqdm(range(cfg.steps), desc="train planner", unit="step")
     for step in bar:
         idx = rng.integers(0, n, cfg.batch)
-        b = to_tensors(d, idx)
+        b = to_tensors(d, idx, norm)
         ls = losses(net, sched, b, use_gt_attn=rng.uniform() < cfg.teacher_forcing)
         opt.zero_grad()
         ls["total"].backward()
@@ -127,27 +127,9 @@ def train(data_dir: Path, out_path: Path, cfg: TrainConfig, init_checkpoint: Pat
         meta["continued_from"] = init_meta
         meta["total_train_steps"] = int(init_meta.get("total_train_steps", init_meta["train_steps"])) + cfg.steps
         meta["total_train_time_s"] = round(float(init_meta.get("total_train_time_s", init_meta["train_time_s"])) + train_s, 1)
-    save_checkpoint(out_path, ema, meta, history)
+    save_checkpoint(out_path, ema, meta, history, norm)
     _plot_losses(history, out_path.with_suffix(".losses.png"))
     return meta
-
-
-def save_checkpoint(path: Path, net: PlannerNet, meta: dict, history: list[dict]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    state = {k: v.half() if v.is_floating_point() else v for k, v in net.state_dict().items()}
-    torch.save({"config": net.cfg.to_dict(), "state_dict": state, "meta": meta,
-                "normalisation": {"px_center": PX_CENTER, "px_scale": PX_SCALE, "depth_norm": list(DEPTH_NORM),
-                                  "depth_units_m": [1.0, 0.01], "rgb": "uint8 / 255"},
-                "history": history[-2000:]}, path)
-    (path.with_suffix(".json")).write_text(json.dumps(meta, indent=2))
-
-
-def load_checkpoint(path: Path, ema: bool = True) -> tuple[PlannerNet, dict]:
-    ck = torch.load(path, map_location="cpu", weights_only=False)
-    net = PlannerNet(PlannerConfig(**ck["config"]))
-    net.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in ck["state_dict"].items()})
-    net.eval()
-    return net, ck
 
 
 def _plot_losses(history: list[dict], path: Path) -> None:

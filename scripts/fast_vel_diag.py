@@ -16,7 +16,7 @@ import g1_stack.sim.scene as SC
 import g1_stack.sim.world as WO
 import g1_stack.tasks.walk as TW
 from control.locomotion import walking as W
-from g1_stack.config import apply_overrides, from_dict
+from models.config import apply_overrides, from_dict
 from g1_stack.scenario import Scenario
 
 ap = argparse.ArgumentParser()

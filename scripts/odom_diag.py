@@ -13,7 +13,7 @@ import numpy as np
 
 from control.kinematics import build_pin_model
 from control.locomotion.walking import WalkingConfig, WalkingController
-from g1_stack.config import apply_overrides, from_dict
+from models.config import apply_overrides, from_dict
 from g1_stack.robot.mujoco_backend import MujocoRobot
 from g1_stack.sim.monitors import ContactMonitor
 from g1_stack.sim.scene import FlatParams, generate_scene

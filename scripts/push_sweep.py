@@ -10,7 +10,7 @@ from multiprocessing import Pool
 from pathlib import Path
 from tempfile import mkdtemp
 
-from g1_stack.config import apply_overrides, from_dict
+from models.config import apply_overrides, from_dict
 from g1_stack.scenario import Scenario
 from g1_stack.tasks.walk import run_walk
 

@@ -12,7 +12,7 @@ import pinocchio as pin
 
 import g1_stack.tasks.walk as TW
 from control.locomotion import walking as W
-from g1_stack.config import apply_overrides, from_dict
+from models.config import apply_overrides, from_dict
 from g1_stack.scenario import Scenario
 
 ap = argparse.ArgumentParser()

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from control.locomotion import walking as W
-from g1_stack.config import from_dict, apply_overrides
+from models.config import from_dict, apply_overrides
 from g1_stack.scenario import Scenario, load_scenario
 from g1_stack.tasks.walk import run_walk
 

@@ -13,7 +13,7 @@ from tempfile import mkdtemp
 import numpy as np
 
 from control.locomotion import walking as W
-from g1_stack.config import apply_overrides, from_dict
+from models.config import apply_overrides, from_dict
 from g1_stack.robot import mujoco_backend as MB
 from g1_stack.scenario import Scenario
 from g1_stack.tasks.walk import run_walk

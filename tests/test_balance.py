@@ -8,7 +8,7 @@ import pytest
 
 from control.balance import BalanceConfig, StandingBalance
 from control.estimation import LegOdometry
-from g1_stack.robot.messages import LowCmd
+from models.g1.messages import LowCmd
 from g1_stack.robot.mujoco_backend import MujocoRobot
 
 

@@ -157,7 +157,7 @@ def test_arm_sdk_as_unitree_examples_send_it_arms_only_no_mode_machine(srv):
 
 
 def _as_stack(cmd: idl.LowCmd_):
-    from g1_stack.robot.messages import LowCmd
+    from models.g1.messages import LowCmd
 
     out = LowCmd(mode_pr=cmd.mode_pr, mode_machine=cmd.mode_machine)
     for i, m in enumerate(cmd.motor_cmd):

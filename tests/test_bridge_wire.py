@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from g1_stack.bridge import codec, idl
-from g1_stack.robot.messages import LowCmd, LowState
+from models.g1.messages import LowCmd, LowState
 
 from .bridge_helpers import crc_bitwise, unitree_pack_cmd, unitree_pack_state
 

@@ -70,12 +70,11 @@ def test_unreachable_target_is_reported_with_closest_feasible_pose(flat_world):
 
 
 def test_pregrasp_path_keeps_clear_of_table_and_objects(plan_world, table_scene):
-    from g1_stack.scenario import PregraspConfig
-    from g1_stack.tasks.pregrasp import pregrasp_target
+    from g1_stack.sim.truth import scene_pregrasp_target
 
     m = plan_world.model
     d = _stand(plan_world)
-    tgt = pregrasp_target(table_scene, PregraspConfig())
+    tgt = scene_pregrasp_target(table_scene)
     obst = [int(g) for k in ("table", "object") for g in plan_world.scene_geoms[k]]
     cfg = IkConfig()
     res = PreGraspIK(m, tgt.hand, cfg, obst).solve(d.qpos.copy(), tgt.p_world, tgt.R_world)

@@ -89,7 +89,7 @@ class _ProjectingPlanner:
 
     def plan(self, rgb, mode, attention=None, seed=0):
         from planner.geometry import project
-        from g1_stack.tasks.vision_target import camera_pose
+        from g1_stack.perception.targets import camera_pose
 
         nav = self.ref[0]
         T = camera_pose(nav.kin_model, nav.joints, self.ref[1].q, nav.kin_data)

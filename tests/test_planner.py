@@ -6,7 +6,8 @@ import pytest
 import torch
 
 from planner import K_WAYPOINTS, TASKS
-from planner.dataset import ROBOT_RADIUS_M, samples_from_scene, scene_for, write_shard
+from planner.data import write_shard
+from planner.simdata.labels import ROBOT_RADIUS_M, samples_from_scene, scene_for
 from planner.geometry import Occupancy, lift, project
 from planner.model import PlannerConfig, PlannerNet, SpatialFiLM
 from planner.policy import DEFAULT_CHECKPOINT, DiffusionPlanner
@@ -108,7 +109,7 @@ def test_scale_weights_initialised_as_in_the_paper():
 def test_goal_table_views_target_the_nearest_visible_table():
     """Autonomous goal-navigation labels: the attention is the nearest visible table's pixels
     (lifted with their depth, inside that table's footprint), the goal 0.45 m in front of it."""
-    from planner.dataset import GOAL_STANDOFF_M
+    from planner import GOAL_STANDOFF_M
 
     scene = scene_for("goal_nav", 5)
     tables = [it for it in scene.items if it.kind == "table"]
@@ -131,7 +132,8 @@ def test_given_attention_samples_train_the_planner_on_their_true_attention_only(
     it): conditioned on the true attention even in a batch that uses the predicted one, and no
     loss for the attention predictor; other samples train it."""
     from planner.diffusion import Schedule
-    from planner.train import load_checkpoint, losses, to_tensors
+    from planner.checkpoint import load_checkpoint
+    from planner.train import losses, to_tensors
 
     smp = samples_from_scene("goal_nav", 5, 2)
     d = {f: np.stack([np.asarray(getattr(x, f)) for x in smp]) for f in
@@ -190,8 +192,8 @@ def test_reference_image_attention_finds_the_target_in_most_scenes():
     """Over 8 scenes, the map matched from a reference image (the target seen once from another
     viewpoint) overlaps the target's true mask (mean IoU > 0.4). Tables match worse than the
     single-coloured obstacles (see the README)."""
-    from planner.dataset import SceneRenderer, _nav_sample
-    from planner.evaluate import reference_crop
+    from g1_stack.sim.views import SceneRenderer, reference_crop
+    from planner.simdata.labels import nav_sample
 
     planner = DiffusionPlanner()
     ious = []
@@ -201,7 +203,7 @@ def test_reference_image_attention_finds_the_target_in_most_scenes():
         occ = Occupancy(scene)
         rng = np.random.default_rng(0)
         for v in range(10):
-            s = _nav_sample(r, occ, "goal_nav", rng, seed, v)
+            s = nav_sample(r, occ, "goal_nav", rng, seed, v)
             if s is None:
                 continue
             ref = reference_crop(r, scene.item(s.target_item), rng)

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from g1_stack.robot.messages import LowCmd
+from models.g1.messages import LowCmd
 from g1_stack.robot.mujoco_backend import MujocoRobot, motor_law
 from models.g1 import constants as C
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from g1_stack.robot.messages import MOTOR_MODE_ENABLED, LowCmd
+from models.g1.messages import MOTOR_MODE_ENABLED, LowCmd
 from g1_stack.robot.mujoco_backend import MujocoRobot
 from g1_stack.robot.safety import SafetyConfig, SafetyLayer
 from g1_stack.sim.scene import FlatParams, generate_scene

@@ -109,7 +109,7 @@ def test_a_nested_config_given_in_part_keeps_its_factory_defaults():
     speed and turn; a file or ``--set`` that gives one other field of them must keep those, at any depth."""
     from dataclasses import dataclass, field
 
-    from g1_stack.config import from_dict
+    from models.config import from_dict
     from g1_stack.robot.safety import SafetyConfig
     from g1_stack.scenario import Scenario
 

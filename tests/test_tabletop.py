@@ -12,8 +12,8 @@ from g1_stack.scenario import DepthCameraConfig, PregraspConfig
 from g1_stack.sim.camera import HeadCamera
 from g1_stack.sim.scene import TableParams, generate_scene
 from g1_stack.sim.world import build_world
-from g1_stack.tasks.pregrasp import pregrasp_target
-from g1_stack.tasks.tabletop import TableTop, depth_points, measure_tabletop, noisy_depth, refine_with_depth
+from g1_stack.sim.truth import scene_pregrasp_target
+from g1_stack.perception.tabletop import TableTop, depth_points, measure_tabletop, noisy_depth, refine_with_depth
 from models.g1 import constants as C
 
 
@@ -54,14 +54,14 @@ def test_measured_table_and_object_match_the_scene(seed):
 def test_refined_target_is_the_tasks_pregrasp_pose_from_the_measured_geometry(seed):
     """The planner's point 4 cm too low and 2 cm aside: the refined palm target lands within
     1.5 cm of the pose the task defines from the object's true pose."""
-    from g1_stack.tasks.vision_target import target_from_surface_point
+    from models.g1.pregrasp import pose_from_surface_point
 
     scene, depth, T, K = _view(seed)
-    truth = pregrasp_target(scene, PregraspConfig())
+    truth = scene_pregrasp_target(scene)
     planner_point = truth.p_world + 0.08 * truth.approach_world + np.array([0.0, 0.02, -0.04])
     p, top = refine_with_depth(planner_point, depth, T, K, 0.0, DepthCameraConfig(), 0.075, np.random.default_rng(0))
     assert top is not None
-    tgt = target_from_surface_point(p, T[:3, 3], 0.0, 0.08)
+    tgt = pose_from_surface_point(p, T[:3, 3], 0.0, 0.08)
     assert tgt.hand == truth.hand
     assert np.linalg.norm(tgt.p_world - truth.p_world) < 0.015
     assert tgt.p_world[2] == pytest.approx(scene.item("table0").top_z_m + 0.075, abs=0.004)
@@ -161,9 +161,9 @@ def test_navigation_goal_measured_by_depth_matches_the_tasks_goal_point(seed):
     """0.7 m out, the planner's goal 0.3 m aside and 0.1 m short: the depth-measured approach
     point lands within 8 cm of the goal point the task defines from the scene's footprints
     (``_goal_point``: 0.45 m clear of them, toward the start)."""
-    from planner.dataset import GOAL_STANDOFF_M
+    from planner import GOAL_STANDOFF_M
 
-    from g1_stack.tasks.tabletop import table_approach_point
+    from g1_stack.perception.tabletop import table_approach_point
 
     start, goal, u, depth, T, K = _room_view(seed, 0.7)
     pts = depth_points(noisy_depth(depth, 0.003, 0.02, np.random.default_rng(seed)), T, K)

@@ -11,7 +11,7 @@ from g1_stack.robot.mujoco_backend import MujocoRobot
 from g1_stack.runner import run_one
 from g1_stack.sim.scene import TableParams, generate_scene
 from g1_stack.sim.world import build_world
-from g1_stack.tasks.vision_target import camera_pose
+from g1_stack.perception.targets import camera_pose
 from models.g1 import constants as C
 
 

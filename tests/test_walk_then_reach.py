@@ -70,7 +70,7 @@ def test_perceived_table_and_object_sit_where_the_approach_point_says(side):
 
 
 def test_perceived_scene_from_a_depth_measurement_uses_the_measured_geometry():
-    from g1_stack.tasks.tabletop import TableTop
+    from g1_stack.perception.tabletop import TableTop
 
     heading = -0.3
     fwd, left = np.array([np.cos(heading), np.sin(heading)]), np.array([-np.sin(heading), np.cos(heading)])
@@ -107,7 +107,7 @@ def _looks(ap, n, p, xy, top):
 
 def test_stance_approach_searches_when_the_looks_see_the_table_but_no_object():
     from g1_stack.scenario import ApproachConfig
-    from g1_stack.tasks.tabletop import TableTop
+    from g1_stack.perception.tabletop import TableTop
     from g1_stack.tasks.walk_then_reach import StanceApproach
 
     cfg = ApproachConfig(search_turn_rad=0.6, max_searches=3)
@@ -136,7 +136,7 @@ def test_stance_approach_searches_when_the_looks_see_the_table_but_no_object():
 
 def test_stance_approach_faces_the_measured_table_edge_and_uses_the_measured_object():
     from g1_stack.scenario import ApproachConfig
-    from g1_stack.tasks.tabletop import TableTop
+    from g1_stack.perception.tabletop import TableTop
     from g1_stack.tasks.walk_then_reach import StanceApproach
 
     cfg = ApproachConfig()
@@ -156,7 +156,7 @@ def test_stance_approach_faces_the_measured_table_edge_and_uses_the_measured_obj
 
 def test_stance_approach_steps_back_when_nearer_the_edge_than_the_stance_allows():
     from g1_stack.scenario import ApproachConfig
-    from g1_stack.tasks.tabletop import TableTop
+    from g1_stack.perception.tabletop import TableTop
     from g1_stack.tasks.walk_then_reach import StanceApproach
 
     cfg = ApproachConfig(max_corrections=0, min_edge_m=0.22, square_to_table=False)

@@ -14,7 +14,7 @@ from control.locomotion import gait as G
 from control.locomotion.commands import CommandLimiter, CommandLimits, PathFollower, PathFollowerConfig
 from control.locomotion.preview import LipmPreview, preview_gains
 from control.locomotion.swing import swing_point
-from g1_stack.config import ConfigError
+from models.config import ConfigError
 from models.g1 import constants as C
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
@@ -119,7 +119,7 @@ def test_single_support_shortens_only_above_the_default_speed_limit():
 @pytest.mark.parametrize("field, value", [("fast_speed_m_s", [0.6, 0.5]), ("fast_speed_m_s", [0.5]),
                                           ("fast_single_support_s", 0.0), ("single_support_s", -0.1)])
 def test_gait_timing_options_are_checked(field, value):
-    from g1_stack.config import ConfigError, from_dict
+    from models.config import ConfigError, from_dict
 
     with pytest.raises(ConfigError, match=field):
         from_dict(G.GaitParams, {field: value}, "walking.gait")
@@ -543,7 +543,7 @@ def test_step_adjustment_on_the_dcm_plan_catches_a_sideways_push_the_ankle_canno
 
 def _pushed_walk_metrics(out: Path, commands: list, t_s: float, dv: tuple, overrides: list) -> dict:
     """Run the walk task with ``commands`` and one instant push ``dv`` (x, y) at ``t_s``; its metrics."""
-    from g1_stack.config import apply_overrides, from_dict
+    from models.config import apply_overrides, from_dict
     from g1_stack.scenario import Scenario
     from g1_stack.tasks.walk import run_walk
 
@@ -922,7 +922,7 @@ def test_momentum_task_swings_the_arms_against_the_swing_leg(arms_only):
 def test_random_command_sequences_respect_their_limits_and_seed():
     """Drawn sequences: the same seed gives the same sequence, commands stay within their kind's limits, pushes have
     the set magnitude, fall inside the sequence and are push_gap_s apart; bad specs name the field."""
-    from g1_stack.config import ConfigError
+    from models.config import ConfigError
     from g1_stack.scenario import RandomCommands, load_scenario
     from g1_stack.tasks.walk import draw_sequence
 

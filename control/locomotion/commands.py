@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig, RuckigError
 
-from g1_stack.config import ConfigError
+from models.config import ConfigError
 
 from .gait import rot, wrap
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ..bench import _timeit
-from ..robot.messages import LowCmd, LowState
+from models.g1.messages import LowCmd, LowState
 from . import codec, idl
 from .dds import BytesReader, BytesWriter, participant
 

@@ -22,7 +22,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from ..robot.messages import LowCmd, LowState
+from models.g1.messages import LowCmd, LowState
 
 # (name, dtype, element shape) or (name, [sub-fields], count)
 MOTOR_CMD = [("mode", "u1", ()), ("q", "f4", ()), ("dq", "f4", ()), ("tau", "f4", ()), ("kp", "f4", ()),

@@ -24,7 +24,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from ..robot.messages import LowCmd, LowState
+from models.g1.messages import LowCmd, LowState
 from . import codec, idl
 from .timing import LoopTimer
 from .dds import (ANY_SAMPLE, ARM_SDK_WEIGHT_SLOT, TOPIC_ARM_SDK, TOPIC_LOWCMD, TOPIC_LOWSTATE, TOPIC_ODOM, TOPIC_SIM_TRUTH,

@@ -33,7 +33,7 @@ from control.kinematics import base_velocity_world, base_yaw, build_pin_model
 from control.reach import ReachController
 from models.g1 import constants as C
 
-from ..robot.messages import LowCmd, LowState
+from models.g1.messages import LowCmd, LowState
 from ..robot.mujoco_backend import MujocoRobot
 from ..sim.world import World
 from . import codec, idl

@@ -1,6 +1,6 @@
-"""The one robot contract (LowCmd -> Robot -> LowState) and its backends."""
+"""The robot interface (``Robot``: LowCmd in, LowState out) and its backends; the messages are
+``models.g1.messages``."""
 
 from .interface import Robot
-from .messages import IMUState, LowCmd, LowState, MotorCmds, MotorStates
 
-__all__ = ["Robot", "IMUState", "LowCmd", "LowState", "MotorCmds", "MotorStates"]
+__all__ = ["Robot"]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Protocol, runtime_checkable
 
-from .messages import LowCmd, LowState
+from models.g1.messages import LowCmd, LowState
 
 
 @runtime_checkable

@@ -22,7 +22,7 @@ from models.g1 import constants as C
 from models.g1.model import IMU_ACC_SENSOR, IMU_GYRO_SENSOR, IMU_QUAT_SENSOR
 
 from ..sim.world import World, place_robot
-from .messages import MOTOR_MODE_ENABLED, LowCmd, LowState
+from models.g1.messages import MOTOR_MODE_ENABLED, LowCmd, LowState
 
 NM = C.NUM_MOTORS
 

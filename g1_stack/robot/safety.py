@@ -26,7 +26,7 @@ import numpy as np
 
 from models.g1 import constants as C
 
-from .messages import MOTOR_MODE_ENABLED, LowCmd, LowState
+from models.g1.messages import MOTOR_MODE_ENABLED, LowCmd, LowState
 
 NM = C.NUM_MOTORS
 KINDS = ("rejected_nonfinite", "rejected_negative_gain", "q_clipped", "dq_clipped", "tau_clipped", "gain_clipped",

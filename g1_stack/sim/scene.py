@@ -14,7 +14,7 @@ from typing import Callable
 import mujoco
 import numpy as np
 
-from ..config import ConfigError
+from models.config import ConfigError
 
 SHAPES = ("box", "cylinder", "sphere", "capsule")
 _MJ_SHAPE = {

@@ -60,7 +60,7 @@ from ..scenario import Scenario
 from ..sim.monitors import ContactMonitor
 from ..sim.scene import generate_scene
 from ..sim.world import build_world
-from .vision_target import camera_pose
+from ..perception.targets import camera_pose
 from .walk import _clearance_to_obstacles, _yaw_of
 
 
@@ -81,8 +81,7 @@ def _pick_reference_goal(scene, seed: int):
     """ref_goal: an obstacle or table at least ``REF_MIN_DISTANCE_M`` away and in view from the
     start (faced, jittered), and its reference image: the object seen once from another
     viewpoint, cropped around it, as a user would show it. Returns (item, reference rgb)."""
-    from planner.dataset import SceneRenderer
-    from planner.evaluate import reference_crop
+    from ..sim.views import SceneRenderer, reference_crop
 
     x, y, _ = scene.robot_start_xy_yaw
     rng = np.random.default_rng([seed, 78])
@@ -114,7 +113,7 @@ REF_MIN_PIXELS = 15
 
 
 def _goal_point(scene, table, start_xy):
-    from planner.dataset import GOAL_STANDOFF_M
+    from planner import GOAL_STANDOFF_M
     from planner.geometry import Occupancy
 
     occ = Occupancy(scene)
@@ -301,9 +300,9 @@ class VisionNavigator:
         """``nav.goal_refine: depth``: one depth image measures the goal point in front of the table
         the planner's goal estimate points at; from the first goal estimate on, until within
         ``nav.refine_until_m`` of the frozen goal. Once frozen, the robot walks to the measurement."""
-        from planner.dataset import GOAL_STANDOFF_M
+        from planner import GOAL_STANDOFF_M
 
-        from .tabletop import depth_points, noisy_depth, table_approach_point
+        from ..perception.tabletop import depth_points, noisy_depth, table_approach_point
 
         xy = est.q[0:2]
         if self.frozen_goal is not None and np.linalg.norm(self.frozen_goal - xy) < self.nav.refine_until_m:

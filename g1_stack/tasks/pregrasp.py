@@ -22,45 +22,14 @@ from control.ik.whole_body import rotation_error_rad
 from control.kinematics import build_pin_model
 from control.reach import ReachController
 from models.g1 import constants as C
+from models.g1.pregrasp import PreGraspTarget, pose_from_surface_point
 
 from ..robot.factory import RobotOptions, make_robot
 from ..scenario import PregraspConfig, Scenario
 from ..sim.monitors import ClearanceMonitor, ContactMonitor
-from ..sim.scene import Scene, generate_scene
+from ..sim.scene import generate_scene
+from ..sim.truth import scene_pregrasp_target
 from ..sim.world import build_world
-
-
-@dataclass
-class PreGraspTarget:
-    hand: str
-    p_world: np.ndarray  # (3,) palm centre [m]
-    R_world: np.ndarray  # (3, 3) palm frame: x along the fingers, y = approach (palm normal)
-    approach_world: np.ndarray  # (3,)
-
-
-def pregrasp_target(scene: Scene, cfg: PregraspConfig, robot_xy_yaw=None) -> PreGraspTarget:
-    """Palm beside the target, facing it, ``standoff_m`` from its surface, fingers forward.
-
-    The approach is horizontal and lateral in the robot's frame (its start pose, or
-    ``robot_xy_yaw`` where it stands to reach): the right hand approaches from the object's
-    right (+y), the left hand from its left (-y).
-    """
-    obj = scene.item(scene.target)
-    c = np.array(obj.pos, dtype=float)
-    robot_xy_yaw = scene.robot_start_xy_yaw if robot_xy_yaw is None else robot_xy_yaw
-    _, _, yaw = robot_xy_yaw
-    fwd = np.array([np.cos(yaw), np.sin(yaw), 0.0])
-    left = np.array([-np.sin(yaw), np.cos(yaw), 0.0])
-    y_in_robot = float((c[:2] - np.array(robot_xy_yaw[:2])) @ left[:2])
-    hand = cfg.hand if cfg.hand != "auto" else ("right" if y_in_robot < 0 else "left")
-    approach = left if hand == "right" else -left
-    p = c - approach * (obj.half_extent_xy_m() + cfg.standoff_m)
-    tables = scene.of_kind("table")
-    if tables:
-        top = max(t.top_z_m for t in tables)
-        p[2] = max(p[2], top + cfg.palm_above_table_m)
-    R = np.column_stack([fwd, approach, np.cross(fwd, approach)])
-    return PreGraspTarget(hand, p, R, approach)
 
 
 def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: bool = False,
@@ -72,7 +41,8 @@ def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: b
     plan_world = build_world(scene, static_objects=True)
     obstacles = [int(g) for k in ("table", "object") for g in plan_world.scene_geoms.get(k, [])]
     robot = make_robot(world, robot_opts, scn.safety)
-    target = truth_target = pregrasp_target(scene, scn.pregrasp)  # the truth: what success is measured against
+    target = truth_target = scene_pregrasp_target(scene, scn.pregrasp.hand, scn.pregrasp.standoff_m,
+                                                          scn.pregrasp.palm_above_table_m)  # the truth: what success is measured against
     vision = scn.pregrasp.target == "vision"
     vision_info = None
     if vision:
@@ -221,7 +191,7 @@ def _look(planner, camera, data, ctrl, plan_world, world, scn, seed):
     """Render the head camera, plan, lift with the estimated camera pose: the commanded target."""
     from control.kinematics import base_yaw
 
-    from .vision_target import camera_pose, vision_pregrasp_target
+    from ..perception.targets import camera_pose, vision_pregrasp_target
 
     rgb = camera.rgb(data)  # the robot's camera image (the simulator renders what the sensor sees)
     q = ctrl.estimate.q
@@ -230,8 +200,7 @@ def _look(planner, camera, data, ctrl, plan_world, world, scn, seed):
                                           seed, scn.pregrasp.looks)
     if scn.pregrasp.refine == "depth":  # the head camera's depth stream measures the table and the object
         from ..sim.camera import HeadCamera
-        from .tabletop import refine_with_depth
-        from .vision_target import target_from_surface_point
+        from ..perception.tabletop import refine_with_depth
 
         cfg = scn.pregrasp.depth
         depth_cam = HeadCamera(world.model, cfg.size_px, cfg.size_px)
@@ -244,7 +213,7 @@ def _look(planner, camera, data, ctrl, plan_world, world, scn, seed):
         info.depth_refined = top is not None and top.has_object
         info.planner_surface_point_world = info.surface_point_world
         info.surface_point_world = [float(x) for x in p]
-        target = target_from_surface_point(p, T[:3, 3], base_yaw(q), scn.pregrasp.standoff_m)
+        target = pose_from_surface_point(p, T[:3, 3], base_yaw(q), scn.pregrasp.standoff_m)
     return target, info
 
 

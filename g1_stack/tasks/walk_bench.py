@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import from_dict
+from models.config import from_dict
 from ..scenario import Scenario
 from .walk import run_walk
 

@@ -54,9 +54,12 @@ from ..sim.monitors import ClearanceMonitor, ContactMonitor
 from ..sim.scene import Scene, SceneGeom, SceneItem, generate_scene, make_table
 from ..sim.world import build_world
 from .navigate import VisionNavigator, _goal_point, _plot
-from .pregrasp import _palm_truth, _plot_trace, pregrasp_target
-from .tabletop import TableTop, median_tabletop, refine_with_depth, side_of
-from .vision_target import camera_pose, target_from_surface_point
+from models.g1.pregrasp import pose_from_surface_point, side_of
+
+from ..perception.tabletop import TableTop, median_tabletop, refine_with_depth
+from ..perception.targets import camera_pose
+from ..sim.truth import scene_pregrasp_target
+from .pregrasp import _palm_truth, _plot_trace
 from .walk import _clearance_to_obstacles, _yaw_of
 
 
@@ -357,10 +360,12 @@ def run_walk_then_reach(scn: Scenario, seed: int, out_dir: Path | None = None, v
                                             scn.sim.control_dt_s, scn.ik, scn.balance, scn.smoothing)
                     reach.reset(state, (float(est.q[0]), float(est.q[1]), base_yaw(est.q)))
                     reach_clear = ClearanceMonitor(world)
-                    truth_target = pregrasp_target(scene, scn.pregrasp, (*robot.data.qpos[0:2], _yaw_of(robot.data)))
+                    truth_target = scene_pregrasp_target(scene, scn.pregrasp.hand, scn.pregrasp.standoff_m,
+                                                         scn.pregrasp.palm_above_table_m,
+                                                         (*robot.data.qpos[0:2], _yaw_of(robot.data)))
                     base_at_switch = (est.q[0:3].copy(), base_yaw(est.q), robot.data.qpos[0:3].copy(), _yaw_of(robot.data))
                     # the palm target: the last looks' median approach point, seen from the stance
-                    target = target_from_surface_point(approach.p_obj, approach.viewer, base_yaw(est.q),
+                    target = pose_from_surface_point(approach.p_obj, approach.viewer, base_yaw(est.q),
                                                        scn.pregrasp.standoff_m)
                 elif approach.failed:
                     status = "object_not_found"  # defined outcome: the robot stands where it is

@@ -3,7 +3,7 @@ with the camera pose from the controller's own forward kinematics (the estimated
 through the robot model, not simulator truth), backed off by the stand-off.
 
 The planner's pre-grasp trajectory ends on the object's surface where the palm's approach
-axis meets it (planner/dataset.py); the palm target is that point minus ``standoff_m`` along
+axis meets it (``planner.simdata.labels``); the palm target is that point minus ``standoff_m`` along
 the approach, which is lateral in the robot's frame (right hand for objects on the right).
 """
 
@@ -17,8 +17,7 @@ import numpy as np
 from control.kinematics import pin_to_mj_qpos
 from models.g1 import constants as C
 
-from .pregrasp import PreGraspTarget
-from .tabletop import side_of
+from models.g1.pregrasp import PreGraspTarget, pose_from_surface_point
 
 
 @dataclass
@@ -60,19 +59,5 @@ def vision_pregrasp_target(planner, rgb: np.ndarray, T_world_cam: np.ndarray, K:
         scores.append(float(plan.score))
     ms = (time.perf_counter() - t0) * 1e3 / max(1, looks)
     p_surface = np.median(np.array(points), axis=0)
-    target = target_from_surface_point(p_surface, T_world_cam[:3, 3], heading_yaw, standoff_m)
+    target = pose_from_surface_point(p_surface, T_world_cam[:3, 3], heading_yaw, standoff_m)
     return target, VisionInfo(float(np.median(scores)), [float(x) for x in p_surface], ms)
-
-
-def target_from_surface_point(p_surface: np.ndarray, viewer_pos: np.ndarray, heading_yaw: float,
-                              standoff_m: float) -> PreGraspTarget:
-    """The palm pose for an approach point on the object's surface: the hand on the object's side
-    (seen from ``viewer_pos`` along the heading), the palm ``standoff_m`` back along the lateral
-    approach, fingers along the heading."""
-    fwd = np.array([np.cos(heading_yaw), np.sin(heading_yaw), 0.0])
-    left = np.array([-np.sin(heading_yaw), np.cos(heading_yaw), 0.0])
-    hand = "left" if side_of(p_surface, viewer_pos, heading_yaw) > 0 else "right"
-    approach = left if hand == "right" else -left
-    p = np.asarray(p_surface, float) - standoff_m * approach
-    R = np.column_stack([fwd, approach, np.cross(fwd, approach)])
-    return PreGraspTarget(hand, p, R, approach)

@@ -5,7 +5,7 @@ metric depth image. The planner says *which* object and roughly where (its pre-g
 trajectory ends on the object's surface, 2-7 cm off in height at a walked-to stance, measured);
 the depth points around that approach point say where the table top and the object's sides
 are, to millimetres. The pre-grasp pose is then built from the measured geometry by the task's
-own rule (``pregrasp.pregrasp_target``: palm beside the object, ``standoff_m`` from its side,
+own rule (``models.g1.pregrasp``: palm beside the object, ``standoff_m`` from its side,
 at the object's centre height but at least ``palm_above_table_m`` over the top), and the
 reach's collision model uses the measured top and front edge.
 
@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from control.locomotion.gait import rot
+from models.g1.pregrasp import side_of
 from planner.geometry import lift
 
 MIN_TOP_POINTS = 30
@@ -60,13 +61,6 @@ class TableTop:
         p[:2] += lateral_sign * self.object_half_width_m * left
         p[2] = max(self.object_center[2], self.top_z_m + palm_above_table_m)
         return p
-
-
-def side_of(p, origin, heading_yaw: float) -> float:
-    """+1 if ``p`` lies left of ``origin`` across the heading (or straight ahead), -1 if right:
-    the object's side, and so the hand that approaches it (left for +1)."""
-    _, left = rot(heading_yaw).T
-    return 1.0 if float((np.asarray(p, float)[:2] - np.asarray(origin, float)[:2]) @ left) >= 0 else -1.0
 
 
 def noisy_depth(depth: np.ndarray, sigma_at_1m_m: float, dropout: float, rng: np.random.Generator) -> np.ndarray:

@@ -1,96 +1,31 @@
-"""Self-supervised dataset from procedural scenes through the G1 head camera.
+"""Self-supervised labels from procedural scenes through the G1 head camera.
 
-The simulator plays the part that AnyTraverse (traversability, attention) and ML-Depth-Pro
-(metric depth) play in the paper: segmentation gives free floor and the task's attention,
-depth gives metric depth, and a planner over the scene's free space (with the attention's
-object as the goal) gives the ground-truth image-space trajectory with per-waypoint depth.
+The simulator plays the part that AnyTraverse (traversability, attention) and ML-Depth-Pro (metric depth) play in
+the paper: segmentation gives free floor and the task's attention, depth gives metric depth, and a planner over the
+scene's free space (with the attention's object as the goal) gives the ground-truth image-space trajectory with
+per-waypoint depth.
 
-Tasks: ``explore`` (rooms; goal: farthest free point ahead), ``goal_nav`` (rooms; goal: in
-front of a visible table, or of a visible obstacle with its own attention, which teaches
-attention-directed goals for reference images), ``pregrasp`` (robot at a table; goal: the
-pre-grasp palm pose beside the target; depths in centimetres).
-
-Shards: ``DIR/<task>_<shard>.npz`` (compressed), ``DIR/manifest.json``; a shard that exists
-is skipped, so an interrupted run resumes. Deterministic by seed.
+Tasks: ``explore`` (rooms; goal: farthest free point ahead), ``goal_nav`` (rooms; goal: in front of a visible table,
+or of a visible obstacle with its own attention, which teaches attention-directed goals for reference images),
+``pregrasp`` (robot at a table; goal: the pre-grasp palm pose beside the target; depths in centimetres).
+Deterministic by seed.
 """
 
 from __future__ import annotations
 
-import json
-import os
-from dataclasses import dataclass
-from pathlib import Path
+import numpy as np
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+from g1_stack.sim.scene import RoomParams, TableParams, generate_scene
+from g1_stack.sim.truth import scene_pregrasp_target
+from g1_stack.sim.views import SceneRenderer
+from models.g1.pregrasp import STANDOFF_M
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-
-from models.g1 import constants as C  # noqa: E402
-
-from . import K_WAYPOINTS, TASK_SCALE, TASKS  # noqa: E402
-from .geometry import Occupancy, project  # noqa: E402
+from .. import GOAL_STANDOFF_M, K_WAYPOINTS, TASK_SCALE, TASKS
+from ..data import SUBSETS, Sample
+from ..geometry import Occupancy, project
 
 ROBOT_RADIUS_M = 0.3
-GOAL_STANDOFF_M = 0.45  # goal point this far from the goal object's footprint
 PREGRASP_APPROACH_BACK_M = 0.10
-
-
-@dataclass
-class Sample:
-    rgb: np.ndarray  # (64, 64, 3) uint8
-    trav: np.ndarray  # (64, 64) uint8 {0, 1}
-    attn: np.ndarray  # (64, 64) uint8 {0, 1}
-    depth: np.ndarray  # (64, 64) float16 [m]
-    traj_px: np.ndarray  # (K + 2, 2) float32: K waypoints, then start, then goal [pixels]
-    wp_depth: np.ndarray  # (K,) float32, in the task's depth unit (m or cm)
-    task: int
-    scale: int
-    T_world_cam: np.ndarray  # (4, 4)
-    goal_world: np.ndarray  # (3,)
-    scene_seed: int
-    view: int
-    target_geom_ids: tuple = ()
-    target_item: str = ""  # scene item the attention marks (goal_nav, pregrasp)
-
-
-class SceneRenderer:
-    """One compiled scene with the head camera; views are set by moving the robot."""
-
-    def __init__(self, scene):
-        from g1_stack.sim.camera import HeadCamera
-        from g1_stack.sim.world import build_world
-
-        self.scene = scene
-        self.world = build_world(scene, static_objects=True)
-        self.model = self.world.model
-        self.data = mujoco.MjData(self.model)
-        self.cam = HeadCamera(self.model)
-        self.key = self.model.key_qpos[self.model.key("stand").id].copy()
-        self.cam_id = self.model.camera(C.HEAD_CAMERA).id
-
-    def set_view(self, x: float, y: float, yaw: float, rng: np.random.Generator | None = None) -> np.ndarray:
-        q = self.key.copy()
-        q[0:2] = [x, y]
-        q[3:7] = [np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]
-        if rng is not None:  # camera-pose randomisation through the waist (as the robot would move)
-            q[self.model.joint("waist_pitch_joint").qposadr[0]] = rng.uniform(-0.08, 0.08)
-            q[self.model.joint("waist_yaw_joint").qposadr[0]] = rng.uniform(-0.08, 0.08)
-            self.model.vis.headlight.diffuse[:] = rng.uniform(0.3, 0.8)
-            self.model.vis.headlight.ambient[:] = rng.uniform(0.05, 0.3)
-            self.model.light_diffuse[0] = rng.uniform(0.3, 0.9, 3)
-        self.data.qpos[:] = q
-        mujoco.mj_forward(self.model, self.data)
-        T = np.eye(4)
-        T[:3, :3] = self.data.cam_xmat[self.cam_id].reshape(3, 3)
-        T[:3, 3] = self.data.cam_xpos[self.cam_id]
-        return T
-
-    def render(self):
-        return self.cam.rgb(self.data), self.cam.depth(self.data), self.cam.segmentation(self.data)
-
-    def close(self):
-        self.cam.close()
 
 
 def _in_image(px: np.ndarray, margin: float = 0.5) -> bool:
@@ -134,7 +69,7 @@ def resample(poly: np.ndarray, k: int) -> np.ndarray:
     return np.stack([np.interp(t, s, poly[:, j]) for j in range(poly.shape[1])], axis=1)
 
 
-def _nav_sample(r: SceneRenderer, occ: Occupancy, task: str, rng, seed: int, view: int,
+def nav_sample(r: SceneRenderer, occ: Occupancy, task: str, rng, seed: int, view: int,
                 target: str | None = None) -> Sample | None:
     """One labelled navigation view. goal_nav ``target`` (the subset's views): None faces a table or obstacle and
     targets a visible table half the time, else any visible object (the attention then names
@@ -228,20 +163,9 @@ def _nav_sample(r: SceneRenderer, occ: Occupancy, task: str, rng, seed: int, vie
 # so the pre-grasp mode's depth is learned over the hand-over distances too.
 PREGRASP_VIEWS = {"near": ((-0.03, 0.03), (-0.05, 0.05), (-0.15, 0.15)),
                   "far": ((-0.65, -0.03), (-0.35, 0.35), (-0.25, 0.25))}
-# dataset subsets: shard prefix -> (task, pre-grasp view range)
-# subset -> (task, views): goal_nav targets any visible object (its attention is given from
-# outside, as for a reference image: no attention-predictor loss), goal_table the nearest visible
-# table (autonomous goal navigation: the attention predictor learns to pick it)
-SUBSETS = {"explore": ("explore", None), "goal_nav": ("goal_nav", None), "goal_table": ("goal_nav", "table"),
-           "pregrasp": ("pregrasp", "near"), "pregrasp_far": ("pregrasp", "far")}
-GIVEN_ATTENTION_SUBSETS = ("goal_nav",)
-DEFAULT_SUBSETS = tuple(k for k in SUBSETS if k != "pregrasp_far")  # what `g1-stack planner data` makes by default
 
 
-def _pregrasp_sample(r: SceneRenderer, rng, seed: int, view: int, views: str = "near") -> Sample | None:
-    from g1_stack.scenario import PregraspConfig
-    from g1_stack.tasks.pregrasp import pregrasp_target
-
+def pregrasp_sample(r: SceneRenderer, rng, seed: int, view: int, views: str = "near") -> Sample | None:
     (x0, x1), (y0, y1), (a0, a1) = PREGRASP_VIEWS[views]
     x, y, yaw = rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(a0, a1)
     r.scene.robot_start_xy_yaw = (x, y, yaw)
@@ -251,12 +175,11 @@ def _pregrasp_sample(r: SceneRenderer, rng, seed: int, view: int, views: str = "
     attn = np.isin(seg, ids)
     if attn.sum() < 4:
         return None
-    cfg = PregraspConfig()
-    tgt = pregrasp_target(r.scene, cfg)
+    tgt = scene_pregrasp_target(r.scene)
     # The image-space trajectory ends on the object's surface where the palm's approach axis meets
     # it (in view, unlike the palm pose itself, which is beside the object and often past the
     # frame's edge); the pre-grasp palm pose is that point backed off by the stand-off.
-    p_surface = tgt.p_world + cfg.standoff_m * tgt.approach_world
+    p_surface = tgt.p_world + STANDOFF_M * tgt.approach_world
     p_start = p_surface - PREGRASP_APPROACH_BACK_M * tgt.approach_world + np.array([0, 0, 0.05])
     wp3 = resample(np.stack([p_start, p_surface]), K_WAYPOINTS)
     px, d = project(wp3, T, r.cam.intrinsics.K)
@@ -270,8 +193,6 @@ def _pregrasp_sample(r: SceneRenderer, rng, seed: int, view: int, views: str = "
 
 
 def scene_for(task: str, seed: int):
-    from g1_stack.sim.scene import RoomParams, TableParams, generate_scene
-
     if task == "pregrasp":  # one object on the table: the target is the object the camera sees
         return generate_scene("table", TableParams(n_distractors=(0, 0)), seed)
     return generate_scene("room", RoomParams(), seed)
@@ -290,8 +211,8 @@ def samples_from_scene(subset: str, seed: int, n_views: int) -> list[Sample]:
     out = []
     try:
         for v in range(n_views * 3):
-            s = (_pregrasp_sample(r, rng, seed, v, views) if task == "pregrasp"
-                 else _nav_sample(r, occ, task, rng, seed, v, views))
+            s = (pregrasp_sample(r, rng, seed, v, views) if task == "pregrasp"
+                 else nav_sample(r, occ, task, rng, seed, v, views))
             if s is not None:
                 out.append(s)
             if len(out) >= n_views:
@@ -301,70 +222,3 @@ def samples_from_scene(subset: str, seed: int, n_views: int) -> list[Sample]:
     return out
 
 
-FIELDS = ("rgb", "trav", "attn", "depth", "traj_px", "wp_depth", "task", "scale", "T_world_cam", "goal_world",
-          "scene_seed", "view")
-
-
-def write_shard(path: Path, samples: list[Sample]) -> None:
-    arrays = {f: np.stack([np.asarray(getattr(s, f)) for s in samples]) for f in FIELDS}
-    tmp = path.with_suffix(".tmp.npz")
-    np.savez_compressed(tmp, **arrays)
-    tmp.replace(path)
-
-
-def generate(out_dir: Path, seeds_per_task: dict[str, range], views_per_scene: dict[str, int],
-             scenes_per_shard: int = 10, workers: int = 2) -> dict:
-    """Write shards for every task; existing shards are kept (resume)."""
-    from concurrent.futures import ProcessPoolExecutor
-    import multiprocessing as mp
-
-    from tqdm import tqdm
-
-    out_dir.mkdir(parents=True, exist_ok=True)
-    jobs = []
-    for task, seeds in seeds_per_task.items():
-        seeds = list(seeds)
-        for i in range(0, len(seeds), scenes_per_shard):
-            path = out_dir / f"{task}_{i // scenes_per_shard:04d}.npz"
-            if not path.exists():
-                jobs.append((task, seeds[i:i + scenes_per_shard], views_per_scene[task], str(path)))
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        for _ in tqdm(pool.map(_shard_job, jobs), total=len(jobs), desc="dataset shards", unit="shard"):
-            pass
-    counts = {}
-    for p in sorted(out_dir.glob("*.npz")):
-        if p.name.endswith(".tmp.npz"):
-            continue
-        with np.load(p) as z:
-            counts[p.stem.rsplit("_", 1)[0]] = counts.get(p.stem.rsplit("_", 1)[0], 0) + int(z["task"].shape[0])
-    old = json.loads((out_dir / "manifest.json").read_text()) if (out_dir / "manifest.json").is_file() else {}
-    manifest = {"counts": counts,
-                "seeds": {**old.get("seeds", {}), **{t: [min(s), max(s) + 1] for t, s in seeds_per_task.items()}},
-                "views_per_scene": {**old.get("views_per_scene", {}), **views_per_scene}, "k_waypoints": K_WAYPOINTS}
-    (out_dir / "manifest.json").write_text(json.dumps(manifest, indent=2))
-    return manifest
-
-
-def _shard_job(args) -> int:
-    task, seeds, n_views, path = args
-    samples = []
-    for s in seeds:
-        samples += samples_from_scene(task, s, n_views)
-    if samples:
-        write_shard(Path(path), samples)
-    return len(samples)
-
-
-def load_dir(data_dir: Path) -> dict[str, np.ndarray]:
-    """All shards of a folder concatenated."""
-    parts: dict[str, list] = {f: [] for f in FIELDS}
-    paths = sorted(p for p in Path(data_dir).glob("*.npz") if not p.name.endswith(".tmp.npz"))
-    if not paths:
-        raise FileNotFoundError(f"no dataset shards in {data_dir}; make them with `g1-stack planner data --out {data_dir}`")
-    parts["subset"] = []  # the shard's subset (explore, goal_nav, pregrasp, pregrasp_far) per sample
-    for p in paths:
-        with np.load(p) as z:
-            for f in FIELDS:
-                parts[f].append(z[f])
-            parts["subset"].append(np.full(len(z["task"]), p.stem.rsplit("_", 1)[0]))
-    return {f: np.concatenate(v) for f, v in parts.items()}

@@ -21,10 +21,14 @@ from pathlib import Path
 
 import numpy as np
 
-from . import K_WAYPOINTS
-from .dataset import SUBSETS, SceneRenderer, _nav_sample, _pregrasp_sample, scene_for
-from .geometry import Occupancy, lift
-from .policy import DiffusionPlanner
+from g1_stack.sim.views import SceneRenderer, reference_crop
+from models.g1.pregrasp import STANDOFF_M, camera_heading_yaw, pose_from_surface_point
+
+from .. import K_WAYPOINTS
+from ..data import SUBSETS
+from ..geometry import Occupancy, lift
+from ..policy import DiffusionPlanner
+from .labels import nav_sample, pregrasp_sample, scene_for
 
 EVAL_SEED_OFFSET = 100_000
 NAV_SUCCESS_M = 0.5
@@ -32,43 +36,10 @@ PREGRASP_SUCCESS_M = 0.03
 OFF_FLOOR_M = 0.25
 
 
-def pregrasp_palm(p_surface: np.ndarray, T_world_cam: np.ndarray, standoff_m: float | None = None) -> np.ndarray:
-    """Pre-grasp palm position from the planned approach point on the object's surface: backed
-    off by the stand-off along the approach axis, which is lateral in the robot's frame (the
-    right hand approaches objects on the robot's right from their right, and vice versa)."""
-    from g1_stack.scenario import PregraspConfig
-
-    standoff = PregraspConfig().standoff_m if standoff_m is None else standoff_m
-    right_in_image = T_world_cam[:3, 0].copy()  # the camera's x axis points to the robot's right
-    right_in_image[2] = 0.0
-    left = -right_in_image / np.linalg.norm(right_in_image)
-    lateral = (p_surface - T_world_cam[:3, 3]) @ left
-    approach = left if lateral < 0 else -left  # right hand (object on the right) moves toward +left
-    return p_surface - standoff * approach
-
-
-def reference_crop(r: SceneRenderer, item, rng, size: int = 32) -> np.ndarray | None:
-    """The target seen once from another viewpoint, cropped around it (what a user would show)."""
-    import cv2
-
-    ids = r.world.item_geoms[item.name]
-    for _ in range(10):
-        a = rng.uniform(-np.pi, np.pi)
-        dist = rng.uniform(1.2, 2.0)
-        x, y = item.pos[0] + dist * np.cos(a), item.pos[1] + dist * np.sin(a)
-        r.set_view(x, y, a + np.pi, rng)
-        rgb, _, seg = r.render()
-        mask = np.isin(seg, ids)
-        if mask.sum() < 20:
-            continue
-        vs, us = np.nonzero(mask)
-        c_u, c_v = (us.min() + us.max()) / 2, (vs.min() + vs.max()) / 2
-        half = max(us.max() - us.min(), vs.max() - vs.min()) / 2 + 2
-        u0, u1 = int(max(0, c_u - half)), int(min(64, c_u + half + 1))
-        v0, v1 = int(max(0, c_v - half)), int(min(64, c_v + half + 1))
-        crop = rgb[v0:v1, u0:u1]
-        return cv2.resize(crop, (size, size), interpolation=cv2.INTER_LINEAR)
-    return None
+def pregrasp_palm(p_surface: np.ndarray, T_world_cam: np.ndarray, standoff_m: float = STANDOFF_M) -> np.ndarray:
+    """Pre-grasp palm position from the planned approach point on the object's surface (``models.g1.pregrasp``),
+    the heading taken from the camera's horizontal axes."""
+    return pose_from_surface_point(p_surface, T_world_cam[:3, 3], camera_heading_yaw(T_world_cam), standoff_m).p_world
 
 
 def _nav_metrics(occ: Occupancy, pts: np.ndarray, goal_gt: np.ndarray) -> dict:
@@ -118,8 +89,8 @@ def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, 
             for v in range(views * 4):
                 if got >= views:
                     break
-                s = (_pregrasp_sample(r, rng, eseed, v, pviews) if task == "pregrasp"
-                     else _nav_sample(r, occ, task, rng, eseed, v, pviews))
+                s = (pregrasp_sample(r, rng, eseed, v, pviews) if task == "pregrasp"
+                     else nav_sample(r, occ, task, rng, eseed, v, pviews))
                 if s is None:
                     continue
                 got += 1
