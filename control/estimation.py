@@ -245,6 +245,11 @@ class LegOdometry:
         ms = state.motor_state
         return ms.q[self._slots].astype(float), ms.dq[self._slots].astype(float)
 
+    @property
+    def last(self) -> BaseEstimate | None:
+        """The estimate of the last ``update`` (None before the first)."""
+        return self._last
+
     def reset(self, state, start_xy_yaw: tuple[float, float, float], floor_z: float = 0.0) -> None:
         """Anchor both soles: the robot stands at ``start_xy_yaw`` on a floor at ``floor_z``."""
         q_m, _ = self.joint_state(state)

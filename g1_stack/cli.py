@@ -189,7 +189,7 @@ def _cmd_compare(a) -> int:
 
     res = compare(Path(a.a), Path(a.b), a.rel_tol)
     print(format_comparison(res))
-    return 0 if all(not d for d in res.values()) else 1
+    return 0 if all(not r["differences"] for r in res.values()) else 1
 
 
 def _cmd_sim_server(a) -> int:

@@ -1,11 +1,15 @@
-"""Scenario files (YAML): the task, the scene generator and its parameters, and the settings
-of every part. ``load_scenario`` validates everything and raises ``ScenarioError`` naming the
-file, the field and what is allowed."""
+"""Scenario files (YAML): a union keyed by ``task``. Each task's scenario carries only its own sections: the scene, the
+settings of the phases it runs and of the controllers behind them, the simulator (``sim``) and the safety layer.
+``load_scenario`` validates everything and raises ``ScenarioError`` naming the file, the field path and what is
+allowed; ``scenario_schema`` is the JSON Schema of every task's file (``g1-stack schema``).
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import difflib
+from dataclasses import dataclass, field, fields
 from pathlib import Path
+from typing import Annotated, Literal
 
 import yaml
 
@@ -14,94 +18,115 @@ from control.ik import IkConfig
 from control.locomotion.commands import CommandLimits, PathFollowerConfig, PoseApproachConfig
 from control.locomotion.walking import WalkingConfig
 from control.smoothing import SmoothingConfig
+from models.config import ConfigError, NonNegative, Positive, Range, Span, apply_overrides, from_dict, json_schema
+from models.g1.pregrasp import PALM_ABOVE_TABLE_M, STANDOFF_M
 
 from .robot.safety import SafetyConfig
-from models.config import ConfigError, apply_overrides, from_dict
 from .sim.scene import GENERATORS
-
-TASKS = ("pregrasp", "walk", "follow_path", "goal_nav", "explore", "ref_goal", "walk_then_reach")
-HANDS = ("auto", "left", "right")
 
 
 class ScenarioError(ConfigError):
     """A scenario file is malformed."""
 
 
+# -- sections every task has ----------------------------------------------------------------------------------
+
+
 @dataclass
 class SceneConfig:
+    """The procedural scene: a generator (``kind``) and its parameters (ranges are [min, max], drawn per seed)."""
+
     kind: str = "table"
     params: dict = field(default_factory=dict)
 
     def validate(self, path: str) -> None:
         if self.kind not in GENERATORS:
-            raise ConfigError(f"{path}.kind: unknown scene generator {self.kind!r}; allowed: {', '.join(GENERATORS)}")
-        self.params_obj = from_dict(GENERATORS[self.kind][0], self.params, f"{path}.params")
+            close = difflib.get_close_matches(self.kind, GENERATORS, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ConfigError(f"{path}.kind: unknown scene generator {self.kind!r}{hint}; allowed: "
+                              f"{', '.join(GENERATORS)}")
+        from_dict(GENERATORS[self.kind][0], self.params, f"{path}.params")
+
+    @property
+    def params_obj(self):
+        """The generator's parameters (its dataclass), checked."""
+        return from_dict(GENERATORS[self.kind][0], self.params, "scene.params")
 
 
 @dataclass
-class DepthCameraConfig:
-    """The head camera's depth stream (a D435 on the G1) as the simulator renders it, with an
-    assumed D435-like error model (``g1_stack.perception.tabletop``)."""
+class SimSensors:
+    """Errors of the simulated accelerometer (MuJoCo's is ideal), in the IMU frame."""
 
-    size_px: int = 128  # square depth image (the D435 streams up to 848x480)
-    sigma_at_1m_m: float = 0.003  # depth noise sigma = this * z^2
-    dropout: float = 0.02  # fraction of pixels without depth
-
-    def validate(self, path: str) -> None:
-        if not 16 <= self.size_px <= 512:
-            raise ConfigError(f"{path}.size_px: must be in [16, 512], got {self.size_px}")
-        if self.sigma_at_1m_m < 0 or not 0 <= self.dropout < 1:
-            raise ConfigError(f"{path}: sigma_at_1m_m must be >= 0 and dropout in [0, 1), "
-                              f"got {self.sigma_at_1m_m}, {self.dropout}")
-
-
-@dataclass
-class PregraspConfig:
-    """Where the palm goes: beside the target, palm facing it, ``standoff_m`` from its surface."""
-
-    hand: str = "auto"  # auto: the hand on the target's side
-    standoff_m: float = 0.08  # palm centre to the object's surface along the approach axis
-    palm_above_table_m: float = 0.075  # lowest palm-centre height above the table top
-    target: str = "truth"  # truth: from the object's true pose; vision: the diffusion planner on the head camera
-    looks: int = 1  # vision: plans of the image whose median approach point is the target
-    # vision: "depth": the head camera's depth stream measures the table top and the object around
-    # the planner's approach point, and the target is built from that geometry (``g1_stack.perception.tabletop``);
-    # "none": the planner's approach point alone
-    refine: str = "none"
-    depth: DepthCameraConfig = field(default_factory=lambda: DepthCameraConfig())
-
-    def validate(self, path: str) -> None:
-        if self.target not in ("truth", "vision"):
-            raise ConfigError(f"{path}.target: {self.target!r} is not allowed; allowed: truth, vision")
-        if self.refine not in ("none", "depth"):
-            raise ConfigError(f"{path}.refine: {self.refine!r} is not allowed; allowed: none, depth")
-        if self.hand not in HANDS:
-            raise ConfigError(f"{path}.hand: {self.hand!r} is not allowed; allowed: {', '.join(HANDS)}")
-        if not 0.0 < self.standoff_m < 0.5:
-            raise ConfigError(f"{path}.standoff_m: must be in (0, 0.5) m, got {self.standoff_m}")
+    acc_bias_mps2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    acc_noise_mps2: NonNegative = 0.0  # white noise, standard deviation per 2 ms sample
+    seed: int = 0  # added to the run's seed
 
 
 @dataclass
 class SimConfig:
-    max_duration_s: float = 12.0  # hard stop of the closed loop [s of sim time]
-    stand_before_s: float = 0.5  # balance only, before the reach starts
-    control_dt_s: float = 0.002  # balance + smoothing period (physics is 0.002)
-    settle_speed_m_s: float = 0.005  # palm speed under which the reach counts as settled
-    settle_hold_s: float = 0.5  # ... for this long
-    metrics_dt_s: float = 0.02  # clearance sampling period
+    """The simulator: control period (a multiple of the 2 ms physics step), metrics sampling, sensor errors."""
+
+    control_dt_s: Annotated[float, Range(lo=0.002)] = 0.002
+    metrics_dt_s: Positive = 0.02  # truth sampling period (clearance, traces)
+    sensors: SimSensors = field(default_factory=SimSensors)
 
     def validate(self, path: str) -> None:
-        if self.control_dt_s < 0.002 or abs(self.control_dt_s / 0.002 - round(self.control_dt_s / 0.002)) > 1e-9:
+        if abs(self.control_dt_s / 0.002 - round(self.control_dt_s / 0.002)) > 1e-9:
             raise ConfigError(f"{path}.control_dt_s: must be a multiple of the 0.002 s physics step, "
                               f"got {self.control_dt_s}")
+
+
+# -- the reach ----------------------------------------------------------------------------------------------
+
+
+@dataclass
+class DepthCameraConfig:
+    """The head camera's depth stream (a D435 on the G1) as the simulator renders it, with an assumed D435-like error
+    model (``g1_stack.perception.tabletop``)."""
+
+    size_px: Annotated[int, Range(16, 512)] = 128  # square depth image (the D435 streams up to 848x480)
+    sigma_at_1m_m: NonNegative = 0.003  # depth noise sigma = this * z^2
+    dropout: Annotated[float, Range(0.0, 1.0, hi_open=True)] = 0.02  # fraction of pixels without depth
+
+
+@dataclass
+class PregraspConfig:
+    """Where the palm goes: beside the target, palm facing it, ``standoff_m`` from its surface
+    (``models.g1.pregrasp``)."""
+
+    hand: Literal["auto", "left", "right"] = "auto"  # auto: the hand on the target's side
+    standoff_m: Annotated[float, Range(0.0, 0.5, lo_open=True, hi_open=True)] = STANDOFF_M
+    palm_above_table_m: float = PALM_ABOVE_TABLE_M  # lowest palm-centre height above the table top
+    target: Literal["truth", "vision"] = "truth"  # truth: the object's true pose; vision: the planner's look
+    looks: Annotated[int, Range(lo=1)] = 1  # vision: plans of the image whose median approach point is the target
+    # vision: "depth": the depth stream measures the table top and the object around the planner's approach point
+    # and the target is built from that geometry; "none": the planner's approach point alone
+    refine: Literal["none", "depth"] = "none"
+    depth: DepthCameraConfig = field(default_factory=DepthCameraConfig)
+
+
+@dataclass
+class ReachPhaseConfig:
+    """The reach phase: standing balance for ``stand_before_s``, then the IK path through ruckig until the palm is
+    still (slower than ``settle_speed_m_s`` for ``settle_hold_s``), at most ``max_duration_s`` (from its start)."""
+
+    stand_before_s: NonNegative = 0.5
+    max_duration_s: Positive = 12.0
+    settle_speed_m_s: Positive = 0.005
+    settle_hold_s: NonNegative = 0.5
+
+    def validate(self, path: str) -> None:
         if self.max_duration_s <= self.stand_before_s:
             raise ConfigError(f"{path}.max_duration_s: must exceed stand_before_s")
 
 
 @dataclass
 class SuccessConfig:
-    pos_tol_m: float = 0.02
-    ori_tol_rad: float = 0.15
+    pos_tol_m: Positive = 0.02  # palm position error [m]
+    ori_tol_rad: Positive = 0.15  # palm orientation error [rad]
+
+
+# -- walking --------------------------------------------------------------------------------------------------
 
 
 @dataclass
@@ -111,22 +136,18 @@ class WalkCommand:
     vx: float = 0.0
     vy: float = 0.0
     wz: float = 0.0
-    duration_s: float = 1.0
-
-    def validate(self, path: str) -> None:
-        if self.duration_s <= 0:
-            raise ConfigError(f"{path}.duration_s: must be > 0, got {self.duration_s}")
+    duration_s: Positive = 1.0
 
 
 @dataclass
 class Push:
-    """An instant change of the base's linear velocity (world frame) at ``t_s``: a disturbance."""
+    """An instant change of the base's linear velocity (world frame) at ``t_s``: a disturbance by the simulator."""
 
     t_s: float
     dv_mps: tuple[float, float, float]
 
 
-RANDOM_COMMAND_KINDS = ("forward", "backward", "lateral", "turn", "mixed", "stop")
+RandomKind = Literal["forward", "backward", "lateral", "turn", "mixed", "stop"]
 
 
 @dataclass
@@ -138,30 +159,31 @@ class RandomCommands:
     stop. ``pushes`` pushes of ``push_mps`` in random horizontal directions fall at random times of the sequence
     (at least ``push_gap_s`` apart and after the first command began). The drawn sequence is in metrics.json."""
 
-    count: int = 0  # 0: off (the scenario's own commands and pushes)
-    kinds: tuple = ("forward", "lateral", "turn", "mixed", "stop")
-    duration_s: tuple = (3.0, 4.5)
-    max_vx: float = 0.5
-    max_backward: float = 0.0
-    max_vy: float = 0.2
-    max_wz: float = 0.6
-    pushes: int = 2
-    push_mps: float = 0.3
-    push_gap_s: float = 4.0
+    count: Annotated[int, Range(lo=0, zero="off: the scenario's own commands and pushes")] = 0
+    kinds: tuple[RandomKind, ...] = ("forward", "lateral", "turn", "mixed", "stop")
+    duration_s: Span = (3.0, 4.5)
+    max_vx: NonNegative = 0.5
+    max_backward: NonNegative = 0.0
+    max_vy: NonNegative = 0.2
+    max_wz: NonNegative = 0.6
+    pushes: Annotated[int, Range(lo=0)] = 2
+    push_mps: NonNegative = 0.3
+    push_gap_s: NonNegative = 4.0
 
     def validate(self, path: str) -> None:
-        if self.count < 0:
-            raise ConfigError(f"{path}.count: must be >= 0 (0: off), got {self.count}")
-        bad = [k for k in self.kinds if k not in RANDOM_COMMAND_KINDS]
-        if bad or not self.kinds:
-            raise ConfigError(f"{path}.kinds: unknown {bad or 'empty list'}; allowed: {', '.join(RANDOM_COMMAND_KINDS)}")
-        if len(self.duration_s) != 2 or not 0 < self.duration_s[0] <= self.duration_s[1]:
+        if not self.kinds:
+            raise ConfigError(f"{path}.kinds: empty list; allowed: {', '.join(RandomKind.__args__)}")
+        if not self.duration_s[0] > 0:
             raise ConfigError(f"{path}.duration_s: [min, max] with 0 < min <= max, got {list(self.duration_s)}")
-        for k in ("max_vx", "max_backward", "max_vy", "max_wz", "push_mps", "push_gap_s"):
-            if getattr(self, k) < 0:
-                raise ConfigError(f"{path}.{k}: must be >= 0, got {getattr(self, k)}")
-        if self.pushes < 0:
-            raise ConfigError(f"{path}.pushes: must be >= 0, got {self.pushes}")
+
+
+@dataclass
+class WalkPhaseConfig:
+    """The walk: standing ``stand_before_s`` before the first command and ``stand_after_s`` after the last (the
+    metrics include both)."""
+
+    stand_before_s: NonNegative = 1.0
+    stand_after_s: NonNegative = 2.0
 
 
 @dataclass
@@ -170,173 +192,202 @@ class PathSpec:
 
     waypoints: list[list[float]] = field(default_factory=lambda: [[1.0, 0.0]])  # [[x, y], ...]
     final_heading_rad: float | None = None
-    goal_tolerance_m: float = 0.15  # success radius (the follower stops at its own, tighter tolerance)
-    timeout_s: float = 40.0
+    goal_tolerance_m: Positive = 0.15  # success radius (the follower stops at its own, tighter tolerance)
+    timeout_s: Positive = 40.0  # after stand_before_s
+    stand_before_s: NonNegative = 1.0  # standing before following
+
+
+# -- vision ---------------------------------------------------------------------------------------------------
 
 
 @dataclass
 class NavConfig:
     """Vision navigation (goal_nav, ref_goal, explore, walk_then_reach): the planner in the loop."""
 
-    planner: str = "diffusion"  # diffusion | gt_attention (baseline) | straight (baseline: line to the true goal)
-    plan_hz: float = 10.0  # of robot time
-    max_duration_s: float = 30.0
-    arrive_m: float = 0.15  # goal_nav ends this close to the (frozen) goal estimate, by the robot's own estimate
-    freeze_m: float = 1.0  # the goal estimate is frozen once this close
-    # near the goal estimate (within near_goal_m) with no plan passing the check (near a table the
-    # footprint check sees the table): "freeze": the last goal estimate is frozen and walked to
-    # blind; "stop": the robot counts as arrived where it stands (walk_then_reach: the approach,
-    # with its own looks, takes over); "none": it keeps standing until plans pass
-    near_goal_no_plan: str = "none"
-    near_goal_m: float = 1.6
-    goal_filter_n: int = 5  # the goal estimate: median of the last n planned goals
-    stop_short_m: float = 0.2  # stop this far before the frozen goal estimate (its error is ~0.2 m; the table is behind it)
-    success_m: float = 0.5  # goal_nav success radius (truth), as in the paper
-    max_off_floor_m: float = 0.25  # plan check: lifted waypoints on the floor plane
-    min_traversability: float = 0.5  # plan check: predicted traversable at each waypoint
-    footprint_half_width_m: float = 0.35  # plan check: and this far either side of the path (the hands reach 0.28 m; 0: off)
-    min_goal_attention: float = 0.05  # goal modes: an attention peak under this is "goal not visible"
-    stop_after_rejects: int = 5
-    on_reject: str = "stop"  # stop: after keep_rejects, slow to a stand until plans pass; keep: follow the previous path
-    keep_rejects: int = 2  # rejections in a row through which the last accepted path is still followed
-    resume_accepts: int = 2  # after a stop, plans in a row that must pass before walking on
-    search_turn_rad_s: float = 0.0  # explore: turn in place at this rate while no plan passes (0: stand)
+    planner: Literal["diffusion", "gt_attention", "straight"] = "diffusion"  # the last two: baselines
+    plan_hz: Annotated[float, Range(0.5, 50.0)] = 10.0  # of robot time
+    stand_before_s: NonNegative = 1.0  # standing before the first plan
+    max_duration_s: Positive = 30.0
+    arrive_m: Positive = 0.15  # goal_nav ends this close to the (frozen) goal estimate, by the robot's own estimate
+    freeze_m: NonNegative = 1.0  # the goal estimate is frozen once this close
+    # near the goal estimate (within near_goal_m) with no plan passing the check (near a table the footprint check
+    # sees the table): "freeze": the last goal estimate is frozen and walked to; "stop": the robot counts as arrived
+    # where it stands (walk_then_reach: the approach, with its own looks, takes over); "none": it stands until plans
+    # pass
+    near_goal_no_plan: Literal["none", "freeze", "stop"] = "none"
+    near_goal_m: NonNegative = 1.6
+    goal_filter_n: Annotated[int, Range(lo=1)] = 5  # the goal estimate: median of the last n planned goals
+    stop_short_m: NonNegative = 0.2  # stop this far before the frozen goal estimate (the table is behind it)
+    success_m: Positive = 0.5  # goal_nav success radius (truth), as in the paper
+    max_off_floor_m: Positive = 0.25  # plan check: lifted waypoints on the floor plane
+    min_traversability: Annotated[float, Range(0.0, 1.0)] = 0.5  # plan check: predicted traversable at each waypoint
+    # plan check: and this far either side of the path (the hands reach 0.28 m)
+    footprint_half_width_m: Annotated[float, Range(lo=0.0, zero="off")] = 0.35
+    min_goal_attention: Annotated[float, Range(0.0, 1.0)] = 0.05  # goal modes: a lower attention peak: "goal not visible"
+    stop_after_rejects: Annotated[int, Range(lo=1)] = 5
+    on_reject: Literal["stop", "keep"] = "stop"  # stop: after keep_rejects, slow to a stand; keep: follow the last path
+    keep_rejects: Annotated[int, Range(lo=0)] = 2  # rejections in a row through which the last path is followed
+    resume_accepts: Annotated[int, Range(lo=1)] = 2  # after a stop, plans in a row that must pass before walking on
+    search_turn_rad_s: Annotated[float, Range(zero="stand")] = 0.0  # explore: turn in place while no plan passes
     # goal_nav: "depth": the goal point measured by the head camera's depth stream
-    # (``perception.tabletop.table_approach_point``: 0.45 m in front of the table top the planner's goal
-    # points at, toward where the robot started), from depth_within_m on, until within
-    # refine_until_m of it; once frozen the robot walks only to the measurement (median of the
-    # last goal_filter_n), never blind. "none": the planner's goal estimate alone. (ref_goal's
-    # goals may have no horizontal top: leave it at none there)
-    goal_refine: str = "none"
-    refine_until_m: float = 0.3
-    depth_within_m: float = 1.6  # depth looks once the planner's goal estimate is this near (from the head
-    # camera a 0.65 m table top is in view only within about 1.6 m)
+    # (``perception.tabletop.table_approach_point``: 0.45 m in front of the table top the planner's goal points at,
+    # toward where the robot started), from depth_within_m on, until within refine_until_m of it; once frozen the
+    # robot walks only to the measurement, never blind. "none": the planner's goal estimate alone (ref_goal's goals
+    # may have no horizontal top)
+    goal_refine: Literal["none", "depth"] = "none"
+    refine_until_m: NonNegative = 0.3
+    depth_within_m: NonNegative = 1.6  # from the head camera a 0.65 m table top is in view only within ~1.6 m
     depth: DepthCameraConfig = field(default_factory=DepthCameraConfig)
-    # ... and a measured goal is walked to holonomically, ending face-on to the table (pure pursuit
-    # turns to walk forward: past the goal it turned about next to the table, seed 2009's hand hit it)
+    # a measured goal is walked to holonomically, ending face-on to the table (pure pursuit turns to walk forward)
     final_move: PoseApproachConfig = field(default_factory=lambda: PoseApproachConfig(max_speed_m_s=0.2,
                                                                                       turn_first_rad=0.12))
-
-    def validate(self, path: str) -> None:
-        if self.planner not in ("diffusion", "gt_attention", "straight"):
-            raise ConfigError(f"{path}.planner: {self.planner!r} is not allowed; allowed: diffusion, gt_attention, "
-                              f"straight")
-        if self.on_reject not in ("stop", "keep"):
-            raise ConfigError(f"{path}.on_reject: {self.on_reject!r} is not allowed; allowed: stop, keep")
-        if self.near_goal_no_plan not in ("none", "freeze", "stop"):
-            raise ConfigError(f"{path}.near_goal_no_plan: {self.near_goal_no_plan!r} is not allowed; "
-                              f"allowed: none, freeze, stop")
-        if not 0.5 <= self.plan_hz <= 50:
-            raise ConfigError(f"{path}.plan_hz: must be in [0.5, 50], got {self.plan_hz}")
-        if self.goal_refine not in ("none", "depth"):
-            raise ConfigError(f"{path}.goal_refine: {self.goal_refine!r} is not allowed; allowed: none, depth")
-        self.depth.validate(f"{path}.depth")
 
 
 @dataclass
 class ApproachConfig:
-    """walk_then_reach: from where navigation stops to the stance for the reach. The planner in
-    pre-grasp mode locates the target object; the stance puts it where reaches start (the
-    pre-grasp training views: table edge 0.20-0.26 m ahead, object 0.26-0.38 m ahead, 0.10-0.22 m
-    aside)."""
+    """walk_then_reach: from where navigation stops to the stance for the reach. The planner in pre-grasp mode
+    locates the target object; the stance puts it where reaches start (the pre-grasp training views: table edge
+    0.20-0.26 m ahead, object 0.26-0.38 m ahead, 0.10-0.22 m aside)."""
 
-    object_forward_m: float = 0.35  # approach point ahead of the pelvis at the stance (heading frame); the
-    # object sits 0.06-0.12 m behind the table's edge, so the pelvis stays 0.23-0.29 m from it (the knees
-    # rise to a 0.6 m table top when stepping closer)
-    object_lateral_m: tuple[float, float] = (0.10, 0.17)  # |aside| of the approach point, clamped into this range
-    plan_hz: float = 5.0  # pre-grasp looks while standing still (robot time)
-    filter_n: int = 5  # the object estimate: median of the last n
-    correct_m: float = 0.05  # after a step, looking again: step again if the stance is off by more
-    correct_yaw_rad: float = 0.08  # ... or its heading (square_to_table)
-    max_corrections: int = 1
-    max_duration_s: float = 25.0
-    settle_s: float = 0.5  # standing still before each look and before the controller switch
+    # approach point ahead of the pelvis at the stance (heading frame): the object sits 0.06-0.12 m behind the
+    # table's edge, so the pelvis stays 0.23-0.29 m from it (the knees rise to a 0.6 m table top when closer)
+    object_forward_m: Annotated[float, Range(0.1, 0.6)] = 0.35
+    object_lateral_m: Span = (0.10, 0.17)  # |aside| of the approach point, clamped into this range
+    plan_hz: Positive = 5.0  # pre-grasp looks while standing still (robot time)
+    filter_n: Annotated[int, Range(lo=1)] = 5  # the object estimate: median of the last n
+    correct_m: NonNegative = 0.05  # after a step, looking again: step again if the stance is off by more
+    correct_yaw_rad: NonNegative = 0.08  # ... or its heading (square_to_table)
+    max_corrections: Annotated[int, Range(lo=0)] = 1
+    max_duration_s: Positive = 25.0
+    settle_s: NonNegative = 0.5  # standing still before each look and before the controller switch
     move: PoseApproachConfig = field(default_factory=PoseApproachConfig)
-    # with pregrasp.refine: depth, looks that see no object on the table (the depth stream finds
-    # none near the planner's point) turn the robot in place to search: this far, then twice as far
-    # toward the side where more of the table shows, then this far to the other side (max_searches)
-    search_turn_rad: float = 0.6
-    max_searches: int = 3
+    # with pregrasp.refine: depth, looks that see no object on the table turn the robot in place to search: this
+    # far, then twice as far toward the side where more of the table shows, then this far to the other side
+    search_turn_rad: NonNegative = 0.6
+    max_searches: Annotated[int, Range(lo=0)] = 3
     square_to_table: bool = True  # step to the stance facing the measured table edge squarely
-    min_edge_m: float = 0.22  # depth tracking while stepping: the stance's pelvis at least this far from the edge
-    backoff_m: float = 0.08  # the edge out of the camera's view (nearer than that): step back at least this far
-    track_top_tolerance_m: float = 0.01  # ... a measurement counts if its top is this close to the looks' top
-    track_jump_m: float = 0.05  # ... and its object point this close to the last one
-    # a step to the stance that carries the robot away (its odometry this much further from the
-    # stance than it has been on this move) is stopped: the robot stands, settles and looks again
-    # (seed 2017: slow sideways steps mixed with turning drifted 1.2 m the wrong way, then it fell)
-    diverge_m: float = 0.15
-    # the reach starts only this close to the stance (by the robot's own odometry); further off
-    # (the steps used up) the task ends standing, status stance_not_reached (seed 2017 reached from
-    # 0.29 m off, the IK stalled and the robot fell)
-    max_stance_error_m: float = 0.10
+    min_edge_m: NonNegative = 0.22  # depth tracking while stepping: the stance's pelvis at least this far from the edge
+    backoff_m: NonNegative = 0.08  # the edge out of the camera's view (nearer than that): step back at least this far
+    track_top_tolerance_m: NonNegative = 0.01  # ... a measurement counts if its top is this close to the looks' top
+    track_jump_m: NonNegative = 0.05  # ... and its object point this close to the last one
+    # a step to the stance that carries the robot this much further from it than it has been on this move is
+    # stopped: the robot stands, settles and looks again
+    diverge_m: Positive = 0.15
+    # the reach starts only this close to the stance (by the robot's own odometry); further off the task ends
+    # standing, status stance_not_reached
+    max_stance_error_m: NonNegative = 0.10
 
     def validate(self, path: str) -> None:
-        if self.diverge_m <= 0 or self.max_stance_error_m < 0:
-            raise ConfigError(f"{path}: diverge_m must be > 0 and max_stance_error_m >= 0, "
-                              f"got {self.diverge_m}, {self.max_stance_error_m}")
-        lo, hi = self.object_lateral_m
-        if not 0.0 <= lo <= hi:
-            raise ConfigError(f"{path}.object_lateral_m: need 0 <= min <= max, got {self.object_lateral_m}")
-        if not 0.1 <= self.object_forward_m <= 0.6:
-            raise ConfigError(f"{path}.object_forward_m: must be in [0.1, 0.6] m, got {self.object_forward_m}")
+        if self.object_lateral_m[0] < 0:
+            raise ConfigError(f"{path}.object_lateral_m: need 0 <= min <= max, got {list(self.object_lateral_m)}")
+
+
+# -- the scenarios, one per task ------------------------------------------------------------------------------
 
 
 @dataclass
-class SimSensors:
-    """Errors of the simulated accelerometer (MuJoCo's is ideal), in the IMU frame."""
-
-    acc_bias_mps2: list = field(default_factory=lambda: [0.0, 0.0, 0.0])
-    acc_noise_mps2: float = 0.0  # white noise, standard deviation per 2 ms sample
-    seed: int = 0
-
-    def validate(self, path: str) -> None:
-        b = self.acc_bias_mps2
-        if not (isinstance(b, (list, tuple)) and len(b) == 3 and all(isinstance(v, (int, float)) for v in b)):
-            raise ConfigError(f"{path}.acc_bias_mps2: need 3 numbers [x, y, z], got {b!r}")
-        if not self.acc_noise_mps2 >= 0:
-            raise ConfigError(f"{path}.acc_noise_mps2: must be >= 0, got {self.acc_noise_mps2}")
-
-
-@dataclass
-class WalkSim:
-    stand_before_s: float = 1.0  # standing before the first command
-    stand_after_s: float = 2.0  # standing after the last command (metrics include it)
-    control_dt_s: float = 0.002
-    metrics_dt_s: float = 0.02
-    sensors: SimSensors = field(default_factory=SimSensors)
-
-
-@dataclass
-class Scenario:
+class _Scenario:
     task: str
     scene: SceneConfig = field(default_factory=SceneConfig)
     description: str = ""
+    name: str = ""  # the file's stem unless given
+    sim: SimConfig = field(default_factory=SimConfig)
+    safety: SafetyConfig = field(default_factory=lambda: SafetyConfig(gain_ramp_s=0.0))
+
+
+@dataclass
+class _Reaching:
     pregrasp: PregraspConfig = field(default_factory=PregraspConfig)
+    reach: ReachPhaseConfig = field(default_factory=ReachPhaseConfig)
     ik: IkConfig = field(default_factory=IkConfig)
     balance: BalanceConfig = field(default_factory=BalanceConfig)
     smoothing: SmoothingConfig = field(default_factory=SmoothingConfig)
-    sim: SimConfig = field(default_factory=SimConfig)
     success: SuccessConfig = field(default_factory=SuccessConfig)
-    safety: SafetyConfig = field(default_factory=lambda: SafetyConfig(gain_ramp_s=0.0))
+
+
+@dataclass
+class _Walking:
+    walking: WalkingConfig = field(default_factory=WalkingConfig)
+    command_limits: CommandLimits = field(default_factory=CommandLimits)
+
+
+@dataclass
+class PregraspScenario(_Reaching, _Scenario):
+    """Standing whole-body reach to the pre-grasp pose (target from the object's true pose or from the planner)."""
+
+    task: Literal["pregrasp"] = "pregrasp"
+
+
+@dataclass
+class WalkScenario(_Walking, _Scenario):
+    """Velocity commands held in order (or drawn from the seed), optional pushes."""
+
+    task: Literal["walk"] = "walk"
+    scene: SceneConfig = field(default_factory=lambda: SceneConfig(kind="flat"))
     commands: list[WalkCommand] = field(default_factory=list)
     pushes: list[Push] = field(default_factory=list)
     random_commands: RandomCommands = field(default_factory=RandomCommands)
+    walk: WalkPhaseConfig = field(default_factory=WalkPhaseConfig)
+
+
+@dataclass
+class FollowPathScenario(_Walking, _Scenario):
+    """Waypoints in the world frame, obstacles in the scene; the path follower on the robot's own odometry."""
+
+    task: Literal["follow_path"] = "follow_path"
+    scene: SceneConfig = field(default_factory=lambda: SceneConfig(kind="course"))
     path: PathSpec = field(default_factory=PathSpec)
-    walking: WalkingConfig = field(default_factory=WalkingConfig)
-    command_limits: CommandLimits = field(default_factory=CommandLimits)
     follower: PathFollowerConfig = field(default_factory=PathFollowerConfig)
-    walk_sim: WalkSim = field(default_factory=WalkSim)
+
+
+@dataclass
+class NavScenario(_Walking, _Scenario):
+    """The planner in the loop: walk to the table it picks (goal_nav), to an object shown in a reference image
+    (ref_goal), or explore."""
+
+    task: Literal["goal_nav", "ref_goal", "explore"] = "goal_nav"
+    scene: SceneConfig = field(default_factory=lambda: SceneConfig(kind="room"))
     nav: NavConfig = field(default_factory=NavConfig)
+    follower: PathFollowerConfig = field(default_factory=PathFollowerConfig)
+
+
+@dataclass
+class WalkThenReachScenario(_Reaching, _Walking, _Scenario):
+    """Walk to a table where the planner points, step into a stance it locates, reach the object it sees."""
+
+    task: Literal["walk_then_reach"] = "walk_then_reach"
+    nav: NavConfig = field(default_factory=NavConfig)
+    follower: PathFollowerConfig = field(default_factory=PathFollowerConfig)
     approach: ApproachConfig = field(default_factory=ApproachConfig)
-    name: str = ""
-
-    def validate(self, path: str) -> None:
-        if self.task not in TASKS:
-            raise ConfigError(f"task: unknown task {self.task!r}; allowed: {', '.join(TASKS)}")
 
 
-def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scenario:
+SCENARIOS: dict[str, type] = {"pregrasp": PregraspScenario, "walk": WalkScenario, "follow_path": FollowPathScenario,
+                              "goal_nav": NavScenario, "ref_goal": NavScenario, "explore": NavScenario,
+                              "walk_then_reach": WalkThenReachScenario}
+TASKS = tuple(SCENARIOS)
+Scenario = PregraspScenario | WalkScenario | FollowPathScenario | NavScenario | WalkThenReachScenario
+
+
+def scenario_from_dict(raw: dict, path: str = ""):
+    """The scenario of ``raw["task"]``, every field checked."""
+    task = raw.get("task")
+    if task not in SCENARIOS:
+        close = difflib.get_close_matches(str(task), TASKS, n=1) if isinstance(task, str) else []
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        what = "missing required field 'task'" if task is None else f"task: unknown task {task!r}{hint}"
+        raise ConfigError(f"{what}; allowed tasks: {', '.join(TASKS)}")
+    cls = SCENARIOS[task]
+    allowed = [f.name for f in fields(cls)]
+    for k in raw:
+        if k not in allowed:
+            other = [t for t, c in SCENARIOS.items() if k in {f.name for f in fields(c)}]
+            if other:
+                raise ConfigError(f"{k}: not a section of a {task} scenario (it belongs to {', '.join(other)}); "
+                                  f"allowed sections: {', '.join(allowed)}")
+    return from_dict(cls, raw, path)
+
+
+def load_scenario(path: str | Path, overrides: list[str] | None = None):
     """Read and validate a scenario file; ``overrides`` are ``key=value`` strings (``--set``)."""
     path = Path(path)
     if not path.is_file():
@@ -347,12 +398,25 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scena
         raise ScenarioError(f"{path}: not valid YAML: {e}") from None
     if not isinstance(raw, dict):
         raise ScenarioError(f"{path}: a scenario file is a mapping with at least 'task' and 'scene'")
-    if "task" not in raw:
-        raise ScenarioError(f"{path}: missing required field 'task'; allowed tasks: {', '.join(TASKS)}")
     try:
         raw = apply_overrides(raw, overrides or [])
-        sc = from_dict(Scenario, raw, "")
+        sc = scenario_from_dict(raw)
     except ConfigError as e:
         raise ScenarioError(f"{path}: {str(e).lstrip('.')}") from None
     sc.name = sc.name or path.stem
     return sc
+
+
+def scenario_schema() -> dict:
+    """JSON Schema of a scenario file: one variant per task (chosen by ``task``), each scene generator's params."""
+    variants = []
+    for cls in dict.fromkeys(SCENARIOS.values()):
+        s = json_schema(cls)
+        s["required"] = ["task"]
+        s["properties"]["scene"]["properties"]["kind"]["enum"] = list(GENERATORS)
+        s["properties"]["scene"]["properties"]["params"] = {
+            "anyOf": [json_schema(GENERATORS[k][0]) for k in GENERATORS],
+            "description": "the generator's fields (by scene.kind)"}
+        variants.append(s)
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": "g1-stack scenario",
+            "oneOf": variants}

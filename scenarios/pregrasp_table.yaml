@@ -14,7 +14,7 @@ scene:
 pregrasp:
   hand: auto
   standoff_m: 0.08
-sim:
+reach:
   max_duration_s: 12.0
 success:
   pos_tol_m: 0.02

@@ -17,10 +17,10 @@ pregrasp:
   hand: auto
   standoff_m: 0.08
   target: vision
-  # the planner's approach point refined by the head camera's depth stream (g1_stack/tasks/tabletop.py);
+  # the planner's approach point refined by the head camera's depth stream (g1_stack/perception/tabletop.py);
   # --set pregrasp.refine=none: the planner's point alone
   refine: depth
-sim:
+reach:
   max_duration_s: 12.0
 success:
   pos_tol_m: 0.03

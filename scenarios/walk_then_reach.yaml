@@ -24,10 +24,10 @@ approach: {object_forward_m: 0.35, object_lateral_m: [0.10, 0.17], plan_hz: 5, c
            move: {pos_tolerance_m: 0.03, yaw_tolerance_rad: 0.08, turn_first_rad: 0.12}, max_duration_s: 40}
 # the planner finds the object and its approach point (2-7 cm off in height at a walked-to stance);
 # the head camera's depth stream measures the table top and the object's sides around that point
-# (g1_stack/tasks/tabletop.py), and the target and the reach's collision model come from that
+# (g1_stack/perception/tabletop.py), and the target and the reach's collision model come from that
 pregrasp: {hand: auto, standoff_m: 0.08, target: vision, refine: depth}
 # the hand rises from beside the hip past the table's edge: 8 cm (not 5) on the way, as the
 # executed hand runs up to 3 cm ahead of and below the planned path there (measured, seed 1005)
 ik: {min_clearance_m: 0.08}
-sim: {max_duration_s: 12.0, stand_before_s: 0.5}
+reach: {max_duration_s: 12.0, stand_before_s: 0.5}
 success: {pos_tol_m: 0.03, ori_tol_rad: 0.15}

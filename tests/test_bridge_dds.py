@@ -291,7 +291,7 @@ def _deploy(srv, *extra):
     import subprocess
     import sys
     return subprocess.Popen([sys.executable, "-m", "g1_stack.cli", "deploy", "scenarios/pregrasp_table.yaml",
-                             "--domain", str(srv.domain), "--iface", "lo", "--set", "sim.max_duration_s=3.0", *extra],
+                             "--domain", str(srv.domain), "--iface", "lo", "--set", "reach.max_duration_s=3.0", *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 

@@ -6,6 +6,7 @@ import pytest
 from control.estimation import LegOdometry
 from control.reach import ReachController
 from g1_stack.robot.mujoco_backend import MujocoRobot
+from g1_stack.sim.truth import SimTruth
 
 
 def test_odometry_tracks_truth_through_a_reach_and_contact_changes(flat_world, pin_model):
@@ -154,7 +155,6 @@ def test_imu_filter_estimates_the_accelerometer_bias_while_standing(flat_world, 
 def _reach_palm_track(world, pin_model, skip_rng=None, t_end_s=2.5):
     """Palm (truth) every 20 ms of a reach. With ``skip_rng`` the control loop sees the state
     only every 2 or 3 physics steps, as a busy computer on a real-time robot does."""
-    from g1_stack.tasks.pregrasp import _palm_truth
 
     robot = MujocoRobot(world)
     ctrl = ReachController(pin_model, world.joints, world.model, [], 0.002)
@@ -168,7 +168,7 @@ def _reach_palm_track(world, pin_model, skip_rng=None, t_end_s=2.5):
             robot.advance(0.002)
             k = int(round(robot.time_s / 0.002))
             if k % 10 == 0:
-                track[k] = _palm_truth(world.model, robot.data, "right")[0].copy()
+                track[k] = SimTruth(world, robot).palm("right")[0]
     return track
 
 

@@ -89,3 +89,17 @@ def test_the_graph_sees_the_imports_it_checks():
     assert "g1_stack.sim.views" in g["planner.simdata.labels"]
     assert "planner.checkpoint" in g["planner.policy"]
     assert any(d.startswith("planner") for d in g["g1_stack.tasks.navigate"])  # imported inside a function
+
+
+def test_task_and_locomotion_functions_stay_short():
+    """Every function in ``g1_stack/tasks`` and ``control/locomotion`` fits in 80 lines (the episode loop is shared;
+    a task or controller stage that grows past that wants splitting)."""
+    long = []
+    for folder in ("g1_stack/tasks", "control/locomotion"):
+        for path in (ROOT / folder).rglob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    n = node.end_lineno - node.lineno + 1
+                    if n > 80:
+                        long.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name} ({n} lines)")
+    assert not long, "\n".join(long)

@@ -9,7 +9,7 @@ import numpy as np
 
 from g1_stack.runner import run_one
 from g1_stack.scenario import NavConfig
-from g1_stack.tasks.navigate import _check
+from g1_stack.tasks.phases.navigate import check_plan
 
 
 def _plan(trav_value: float = 1.0):
@@ -20,14 +20,14 @@ def _plan(trav_value: float = 1.0):
 def test_plan_check_rejects_off_floor_untraversable_and_nonfinite():
     cfg = NavConfig()
     on_floor = np.column_stack([np.linspace(0.5, 2.0, 8), np.zeros(8), np.zeros(8)])
-    assert _check(_plan(), on_floor, cfg) is None
+    assert check_plan(_plan(), on_floor, cfg) is None
     up = on_floor.copy()
     up[-1, 2] = 0.6  # a waypoint on a table top
-    assert "off the floor" in _check(_plan(), up, cfg)
-    assert "non-traversable" in _check(_plan(0.2), on_floor, cfg)
+    assert "off the floor" in check_plan(_plan(), up, cfg)
+    assert "non-traversable" in check_plan(_plan(0.2), on_floor, cfg)
     nan = on_floor.copy()
     nan[3, 0] = np.nan
-    assert "non-finite" in _check(_plan(), nan, cfg)
+    assert "non-finite" in check_plan(_plan(), nan, cfg)
 
 
 def test_goal_nav_closed_loop_walks_toward_the_table():
@@ -101,14 +101,14 @@ class _ProjectingPlanner:
 
 def _navigator(policy: str, plan_world, **nav_cfg):
     from control.kinematics import mj_to_pin
-    from g1_stack.scenario import Scenario
-    from g1_stack.tasks.navigate import VisionNavigator
+    from g1_stack.scenario import NavScenario
+    from g1_stack.tasks.phases import VisionNavigator
 
     m = plan_world.model
     qpos = m.key_qpos[m.key("stand").id].copy()
     q, v = mj_to_pin(plan_world.joints, qpos[:36], np.zeros(m.nv))  # standing still
     est = SimpleNamespace(q=q, v=v)
-    scn = Scenario(task="goal_nav", nav=NavConfig(**{"near_goal_no_plan": policy, "near_goal_m": 1.6, "freeze_m": 0.5,
+    scn = NavScenario(task="goal_nav", nav=NavConfig(**{"near_goal_no_plan": policy, "near_goal_m": 1.6, "freeze_m": 0.5,
                                                      "footprint_half_width_m": 0.0, **nav_cfg}))
     cam = SimpleNamespace(rgb=lambda data: np.zeros((64, 64, 3), np.uint8),
                           intrinsics=SimpleNamespace(K=np.array([[57.7, 0, 31.5], [0, 57.7, 31.5], [0, 0, 1.0]])))
@@ -158,16 +158,17 @@ def _room_navigator(seed: int, back_m: float):
     from scipy.spatial.transform import Rotation
 
     from control.kinematics import mj_to_pin
-    from g1_stack.scenario import Scenario
+    from g1_stack.scenario import NavScenario
     from g1_stack.sim.camera import HeadCamera
     from g1_stack.sim.scene import RoomParams, generate_scene
     from g1_stack.sim.world import build_world
-    from g1_stack.tasks.navigate import VisionNavigator, _face_a_table, _goal_point
+    from g1_stack.tasks.navigate import face_a_table, goal_point
+    from g1_stack.tasks.phases import VisionNavigator
 
     scene = generate_scene("room", RoomParams(), seed)
-    table = _face_a_table(scene, seed)
+    table = face_a_table(scene, seed)
     start = np.array(scene.robot_start_xy_yaw[:2])
-    goal = _goal_point(scene, table, start)
+    goal = goal_point(scene, table, start)
     u = (start - goal) / np.linalg.norm(start - goal)
     world = build_world(scene, static_objects=True)
     m = world.model
@@ -179,7 +180,7 @@ def _room_navigator(seed: int, back_m: float):
     mujoco.mj_forward(m, data)
     q, v = mj_to_pin(world.joints, data.qpos[:36], np.zeros(m.nv))
     est = SimpleNamespace(q=q, v=v)
-    scn = Scenario(task="goal_nav", nav=NavConfig(goal_refine="depth"))
+    scn = NavScenario(task="goal_nav", nav=NavConfig(goal_refine="depth"))
     cam = SimpleNamespace(intrinsics=SimpleNamespace(K=np.eye(3)))
     nav = VisionNavigator(scn, "goal_nav", None, cam, m, world.joints, seed, depth_camera=HeadCamera(m, 128, 128))
     nav.origin_xy = start

@@ -39,7 +39,7 @@ def test_unreachable_target_is_reported_not_silent(tmp_path):
     """A table far out of reach: the run ends without success and says why."""
     out = tmp_path / "far"
     rc = main(["run", "scenarios/pregrasp_table.yaml", "--seed", "2", "--out", str(out),
-               "--set", "scene.params.table_distance_m=[0.9, 0.9]", "--set", "sim.max_duration_s=3.0",
+               "--set", "scene.params.table_distance_m=[0.9, 0.9]", "--set", "reach.max_duration_s=3.0",
                "--set", "ik.max_iters=150"])
     assert rc == 0
     m = json.loads((out / "metrics.json").read_text())

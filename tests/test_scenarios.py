@@ -58,8 +58,8 @@ BAD = [
     ("task: walk_then_reach\nscene: {kind: table}\napproach: {diverge_m: 0}\n",
      "approach: diverge_m must be > 0 and max_stance_error_m >= 0"),
     ("task: goal_nav\nnav: {depth: {dropout: 1.5}}\n", "nav.depth: sigma_at_1m_m must be >= 0 and dropout in [0, 1)"),
-    ("task: walk\nwalk_sim: {sensors: {acc_bias_mps2: [0.1, 0.2]}}\n",
-     "walk_sim.sensors.acc_bias_mps2: need 3 numbers [x, y, z], got [0.1, 0.2]"),
+    ("task: walk\nsim: {sensors: {acc_bias_mps2: [0.1, 0.2]}}\n",
+     "sim.sensors.acc_bias_mps2: expected a list of 3 values, got [0.1, 0.2]"),
     ("task: walk\nwalking: {odom_imu: {slip_gate: 0}}\n", "walking.odom_imu.slip_gate: must be > 0, got 0"),
     ("task: walk\nwalking: {cop_margin_y_m: 0.03}\n", "walking.cop_margin_y_m: must be in [0, 0.025)"),
     ("task: walk\nwalking: {com_plan: lipm}\n", "walking.com_plan: must be 'preview' or 'dcm'"),
@@ -111,10 +111,10 @@ def test_a_nested_config_given_in_part_keeps_its_factory_defaults():
 
     from models.config import from_dict
     from g1_stack.robot.safety import SafetyConfig
-    from g1_stack.scenario import Scenario
+    from g1_stack.scenario import scenario_from_dict
 
-    plain = from_dict(Scenario, {"task": "walk"}, "")
-    part = from_dict(Scenario, {"task": "walk", "safety": {"max_kp": 300}, "nav": {"final_move": {"pos_tolerance_m": 0.05}}}, "")
+    plain = scenario_from_dict({"task": "goal_nav"})
+    part = scenario_from_dict({"task": "goal_nav", "safety": {"max_kp": 300}, "nav": {"final_move": {"pos_tolerance_m": 0.05}}})
     assert SafetyConfig().gain_ramp_s == 1.0 and plain.safety.gain_ramp_s == 0.0
     assert part.safety.gain_ramp_s == 0.0 and part.safety.max_kp == 300.0
     for k in ("max_speed_m_s", "turn_first_rad"):

@@ -132,12 +132,12 @@ def _room_view(seed: int, back_m: float):
     from scipy.spatial.transform import Rotation
 
     from g1_stack.sim.scene import RoomParams
-    from g1_stack.tasks.navigate import _face_a_table, _goal_point
+    from g1_stack.tasks.navigate import face_a_table, goal_point
 
     scene = generate_scene("room", RoomParams(), seed)
-    table = _face_a_table(scene, seed)
+    table = face_a_table(scene, seed)
     start = np.array(scene.robot_start_xy_yaw[:2])
-    goal = _goal_point(scene, table, start)
+    goal = goal_point(scene, table, start)
     u = (start - goal) / np.linalg.norm(start - goal)
     p = goal + back_m * u
     world = build_world(scene, static_objects=True)
@@ -160,7 +160,7 @@ def _room_view(seed: int, back_m: float):
 def test_navigation_goal_measured_by_depth_matches_the_tasks_goal_point(seed):
     """0.7 m out, the planner's goal 0.3 m aside and 0.1 m short: the depth-measured approach
     point lands within 8 cm of the goal point the task defines from the scene's footprints
-    (``_goal_point``: 0.45 m clear of them, toward the start)."""
+    (``goal_point``: 0.45 m clear of them, toward the start)."""
     from planner import GOAL_STANDOFF_M
 
     from g1_stack.perception.tabletop import table_approach_point

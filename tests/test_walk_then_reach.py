@@ -8,8 +8,9 @@ import pytest
 
 from control.locomotion.commands import PoseApproach, PoseApproachConfig
 from g1_stack.runner import run_one
-from g1_stack.tasks.walk_then_reach import (OBJECT_RADIUS_M, TABLE_EDGE_BEHIND_POINT_M, TABLE_TOP_BELOW_POINT_M,
-                                            perceived_scene, stance_for)
+from g1_stack.perception.scene_model import (OBJECT_RADIUS_M, TABLE_EDGE_BEHIND_POINT_M, TABLE_TOP_BELOW_POINT_M,
+                                             perceived_scene)
+from g1_stack.tasks.phases.approach import stance_for
 
 
 @pytest.mark.parametrize("heading", [0.0, 0.7, -2.5])
@@ -108,7 +109,7 @@ def _looks(ap, n, p, xy, top):
 def test_stance_approach_searches_when_the_looks_see_the_table_but_no_object():
     from g1_stack.scenario import ApproachConfig
     from g1_stack.perception.tabletop import TableTop
-    from g1_stack.tasks.walk_then_reach import StanceApproach
+    from g1_stack.tasks.phases import StanceApproach
 
     cfg = ApproachConfig(search_turn_rad=0.6, max_searches=3)
     xy = np.array([1.0, 0.0])
@@ -137,7 +138,7 @@ def test_stance_approach_searches_when_the_looks_see_the_table_but_no_object():
 def test_stance_approach_faces_the_measured_table_edge_and_uses_the_measured_object():
     from g1_stack.scenario import ApproachConfig
     from g1_stack.perception.tabletop import TableTop
-    from g1_stack.tasks.walk_then_reach import StanceApproach
+    from g1_stack.tasks.phases import StanceApproach
 
     cfg = ApproachConfig()
     xy = np.array([0.0, 0.0])
@@ -157,7 +158,7 @@ def test_stance_approach_faces_the_measured_table_edge_and_uses_the_measured_obj
 def test_stance_approach_steps_back_when_nearer_the_edge_than_the_stance_allows():
     from g1_stack.scenario import ApproachConfig
     from g1_stack.perception.tabletop import TableTop
-    from g1_stack.tasks.walk_then_reach import StanceApproach
+    from g1_stack.tasks.phases import StanceApproach
 
     cfg = ApproachConfig(max_corrections=0, min_edge_m=0.22, square_to_table=False)
     xy = np.array([0.0, 0.0])
@@ -179,7 +180,7 @@ def test_stance_approach_stops_a_step_that_carries_the_robot_away():
     is more than ``diverge_m`` further than the closest it came, the move stops (zero command,
     counted) and the approach goes on to settle and look again."""
     from g1_stack.scenario import ApproachConfig
-    from g1_stack.tasks.walk_then_reach import StanceApproach
+    from g1_stack.tasks.phases import StanceApproach
 
     cfg = ApproachConfig()
     ap = StanceApproach(cfg, np.zeros(2), 0.0)

@@ -543,13 +543,13 @@ def test_step_adjustment_on_the_dcm_plan_catches_a_sideways_push_the_ankle_canno
 
 def _pushed_walk_metrics(out: Path, commands: list, t_s: float, dv: tuple, overrides: list) -> dict:
     """Run the walk task with ``commands`` and one instant push ``dv`` (x, y) at ``t_s``; its metrics."""
-    from models.config import apply_overrides, from_dict
-    from g1_stack.scenario import Scenario
+    from models.config import apply_overrides
+    from g1_stack.scenario import scenario_from_dict
     from g1_stack.tasks.walk import run_walk
 
     raw = {"task": "walk", "scene": {"kind": "flat"}, "commands": commands,
            "pushes": [{"t_s": t_s, "dv_mps": [dv[0], dv[1], 0.0]}]}
-    scn = from_dict(Scenario, apply_overrides(raw, overrides), "")
+    scn = scenario_from_dict(apply_overrides(raw, overrides))
     scn.name = "push"
     return run_walk(scn, 0, out)
 

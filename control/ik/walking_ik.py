@@ -31,12 +31,8 @@ class WalkingIkConfig:
     posture_cost: float = 1.0  # waist and arms
     # Vertical angular momentum (resolved momentum control, Kajita et al. 2003, the z row only): the joints' motion
     # should carry no angular momentum about the vertical through the CoM, so the arms (and the waist, with a low
-    # torso_yaw_cost) swing against the swing leg and the stance sole needs less friction torque. Its yaw slip limits
-    # the walking speed (control/locomotion/README.md). On by default since 2026-12-15 (third session), together with
-    # step adjustment on the DCM plan (``walking.com_plan=dcm``, ``k_step``): alone it lost sideways pushes, which
-    # the slipping sole had ridden out and which now need a step. 0: off. 150 since the fifth session (2026-12-15):
-    # walk_random 94/100 with no fall (100: 93/100), and the done sequence passes with 10 of 12 one-parameter
-    # neighbours (100: 2 of 12); 200 made 3 pushed walk_random runs fall (control/locomotion/README.md)
+    # torso_yaw_cost) swing against the swing leg and the stance sole needs less friction torque, whose yaw slip
+    # limits the walking speed. Without step adjustment it loses sideways pushes (docs/walking.md). 0: off
     angmom_cost: float = 150.0
     torso_yaw_cost: float = 5.0  # the torso's heading (low: the waist yaw swings with the arms; 50 without the task)
     # only the arms and waist cancel: the legs' momentum (from the last IK step) is the task's error and the legs'

@@ -6,15 +6,20 @@ xi_dot = omega (xi - p): with p held constant,
 
     xi(t) = p + exp(omega t) (xi(0) - p),     c follows xi as c_dot = omega (xi - c).
 
-The walking controller uses the same DCM for its balance feedback (the measured DCM error drives the
-centre of pressure, and optionally the step adjustment); the CoM plan itself comes from LIPM
-preview control (``preview``), which handles the footstep plan's ZMP reference directly.
+The walker plans its CoM from the DCM of the footsteps' ZMP (``dcm_plan``) and feeds back on the measured DCM
+error (``DcmTracker``, walker stage 4): it drives the centre of pressure (the ankle strategy) and the step
+adjustment.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from models.config import Positive
+
+from . import gait as G
 from .gait import rot
 
 GRAVITY = 9.81
@@ -65,3 +70,39 @@ def dcm_error(xi_meas_rel: np.ndarray, xi_ref_rel: np.ndarray, turn_rad: float =
     reference turned rigidly about its stance sole then has no error."""
     return np.asarray(xi_meas_rel, float) - rot(turn_rad) @ np.asarray(xi_ref_rel, float)
 
+
+@dataclass
+class DcmConfig:
+    """``walking.dcm``: how the measured DCM is compared with the plan."""
+
+    # in the stance sole's own frame (its measured yaw against the planned one), the planned CoP turned with it, so
+    # a robot turned about its stance sole by slip has no DCM error from the turn alone
+    sole_frame: bool = True
+    error_filter_hz: Positive = 10.0  # low-pass on the DCM error used for stepping and capture (touchdown impacts)
+
+
+class DcmTracker:
+    """Walker stage 4: the DCM error relative to the support (``e_xi``), the stance sole's measured minus planned
+    yaw (``turn``) and the low-passed error (``e_xi_filt``) the step adjustment and capture steps use."""
+
+    def __init__(self, cfg: DcmConfig, dt_s: float):
+        self.cfg, self.dt = cfg, dt_s
+        self.reset()
+
+    def reset(self) -> None:
+        self.turn = 0.0
+        self.e_xi = np.zeros(2)
+        self.e_xi_filt = np.zeros(2)
+
+    def update(self, ph: G.Phase, c_ref, cd_ref, c_meas, v_meas, w: float, estimator) -> None:
+        off_ref, off_meas, anchor = estimator.support_point(ph)
+        xi_ref = c_ref + cd_ref / w - off_ref
+        xi_meas = c_meas[:2] + v_meas[:2] / w - off_meas
+        turn = 0.0  # the stance sole's measured minus planned yaw
+        if self.cfg.sole_frame and anchor is not None:
+            turn = G.wrap(estimator.sole_pose(anchor)[1] - ph.feet[anchor][2])
+        self.e_xi = dcm_error(xi_meas, xi_ref, turn)
+        self.turn = turn
+        self.off_ref, self.off_meas = off_ref, off_meas
+        a_e = 1.0 - np.exp(-2 * np.pi * self.cfg.error_filter_hz * self.dt)
+        self.e_xi_filt += a_e * (self.e_xi - self.e_xi_filt)

@@ -1,4 +1,4 @@
-"""CoM reference from the DCM of the footstep plan (the alternative to ``preview``; ``walking.com_plan=dcm``).
+"""Walker stage 3, the CoM reference: from the DCM of the footstep plan.
 
 The gait gives the ZMP reference z_0 .. z_N over the horizon (``gait.zmp_preview``, period dt). The DCM
 xi = c + c_dot / omega obeys xi_dot = omega (xi - z); its only bounded solution for that ZMP is the backward
@@ -9,23 +9,37 @@ end; the truncation error is a^N, 0.2 % for 1.6 s), i.e. one dot product:
 
 The CoM follows it stably, c_dot = omega (xi - c), integrated in closed form over each period with z held at z_0
 (``sample``): the CoM stays continuous when the plan changes and the DCM jumps with it. Within an unchanged plan the
-recursion is exact, and the reference is the LIPM solution preview control converges to (with the ZMP on z).
+recursion is exact, and the reference is the LIPM solution ZMP preview control converges to (with the ZMP on z).
 
-What it is for: the reference DCM is recomputed from the footsteps every period, so a footstep moved to catch a
-push (step adjustment) moves the reference DCM with it at once, by s delta (``landing_sensitivity``), and the
-reference CoM follows; preview control keeps its own state and took the moved foot only through its tracking
-transient, which left the error in place after touchdown (control/locomotion/README.md).
+The reference DCM is recomputed from the footsteps every period, so a footstep moved to catch a push (step
+adjustment) moves the reference DCM with it at once, by s delta (``landing_sensitivity``), and the reference CoM
+follows.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from .dcm import com_after, dcm_after
+from models.config import NonNegative, Positive
+
+from . import gait as G
+from .dcm import com_after, dcm_after, omega
+
+
+@dataclass
+class ComPlanConfig:
+    """``walking.com``: the CoM plan."""
+
+    height_m: Positive = 0.66  # walking CoM height (the LIPM's)
+    height_rate_m_s: NonNegative = 0.05  # how fast the CoM height moves to a new goal (``set_com_height``)
+    dt_s: Positive = 0.01  # the plan's period (sampled in between at the control rate)
+    horizon_s: Positive = 1.6  # the footstep plan looked ahead
 
 
 class DcmPlan:
-    """Same interface as ``preview.LipmPreview``: ``step(zmp_ref)`` once per period, ``sample(tau)`` in between."""
+    """``step(zmp_ref)`` once per period, ``sample(tau)`` in between."""
 
     def __init__(self, dt: float, w: float, horizon_n: int, com_xy: np.ndarray):
         if not (dt > 0 and w > 0 and horizon_n >= 1):
@@ -66,3 +80,33 @@ class DcmPlan:
         c = com_after(self.c0, self.xi0, self.z, self.w, tau)
         cd = self.w * (xi - c)
         return np.array([c, cd, self.w**2 * (c - self.z)])
+
+
+class ComPlanner:
+    """The CoM reference each control tick: the DCM plan restarted every ``dt_s`` from the gait's ZMP reference,
+    sampled in between; the CoM height ramped to its goal."""
+
+    def __init__(self, cfg: ComPlanConfig, gait: G.GaitParams, control_dt_s: float):
+        self.cfg, self.gait, self.dt = cfg, gait, control_dt_s
+        self.w = omega(cfg.height_m)
+        self.n_sub = max(1, int(round(cfg.dt_s / control_dt_s)))
+        self.horizon_n = int(round(cfg.horizon_s / cfg.dt_s))
+
+    def reset(self, com: np.ndarray) -> None:
+        self.plan = DcmPlan(self.cfg.dt_s, self.w, self.horizon_n, com[:2])
+        self.tick = 0
+        self.z = float(com[2])
+        self.z_goal = self.cfg.height_m
+
+    def update(self, ph: G.Phase, t_in: float, command: np.ndarray):
+        """(c_ref, cd_ref, cdd_ref, zmp_ref) (2,) each, horizontal [m, m/s, m/s^2, m]."""
+        sub = self.tick % self.n_sub
+        if sub == 0:
+            self.plan.step(G.zmp_preview(ph, t_in, command, self.gait, self.cfg.dt_s, self.plan.horizon + 1))
+        x = self.plan.sample(sub * self.dt)
+        self.tick += 1
+        c_ref, cd_ref, cdd_ref = x[0], x[1], x[2]
+        zmp_ref = c_ref - cdd_ref / self.w**2
+        dz = self.cfg.height_rate_m_s * self.dt
+        self.z += float(np.clip(self.z_goal - self.z, -dz, dz))
+        return c_ref, cd_ref, cdd_ref, zmp_ref

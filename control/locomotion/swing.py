@@ -4,7 +4,19 @@ touchdown, so the foot is set down rather than dropped)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+
+from models.config import Fraction, Positive
+
+
+@dataclass
+class SwingConfig:
+    """``walking.swing``."""
+
+    height_m: Positive = 0.06  # the bump's peak at mid-swing
+    lift_frac: Fraction = 0.05  # fraction of the swing at each end with vertical motion only (lift-off, touchdown)
 
 
 def min_jerk(s: float) -> tuple[float, float, float]:

@@ -170,7 +170,7 @@ class WalkerService:
 
     @property
     def estimate(self):
-        return self.ctrl.odometry._last
+        return self.ctrl.estimate
 
 
 def damping_cmd(state: LowState, kd: float, enabled: bool = True) -> LowCmd:

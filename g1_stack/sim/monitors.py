@@ -118,3 +118,66 @@ class ClearanceMonitor:
             best = min(best, d)
         self.min_clearance_m = min(self.min_clearance_m, best)
         return best
+
+
+class SlipMonitor:
+    """Horizontal travel of each foot while it touches the floor (ground truth)."""
+
+    def __init__(self, world):
+        m = world.model
+        self.world = world
+        self.site = {s: m.site(C.FOOT_SITES[s]).id for s in ("left", "right")}
+        self.body = {s: m.body(C.FOOT_BODIES[s]).id for s in ("left", "right")}
+        self.start = {"left": None, "right": None}
+        self.max_slip = 0.0
+        self.total = 0.0
+        self._last = {"left": None, "right": None}
+
+    def update(self, data) -> None:
+        m = self.world.model
+        touching = {"left": False, "right": False}
+        for i in range(data.ncon):
+            c = data.contact[i]
+            for s, b in self.body.items():
+                if (m.geom_bodyid[c.geom1] == b and c.geom2 == self.world.floor_geom) or \
+                   (m.geom_bodyid[c.geom2] == b and c.geom1 == self.world.floor_geom):
+                    touching[s] = True
+        for s in ("left", "right"):
+            p = data.site_xpos[self.site[s]][:2].copy()
+            if touching[s]:
+                if self.start[s] is None:
+                    self.start[s] = p
+                else:
+                    self.max_slip = max(self.max_slip, float(np.linalg.norm(p - self.start[s])))
+                    self.total += float(np.linalg.norm(p - self._last[s]))
+                self._last[s] = p
+            else:
+                self.start[s] = None
+
+
+def tracking_rms(t, v_true, cmd, change_times, window_s, exclude_s=1.0):
+    """(window-averaged, instantaneous) RMS of the true velocity ``v_true`` (n, d) against the command ``cmd`` (n, d)
+    sampled at times ``t`` (n,) [s]: the velocity averaged over ``window_s`` (a centred window; a walking robot's
+    pelvis sways and surges within each step by design, and the command is a mean velocity). Samples within
+    ``exclude_s`` after a command change, or whose window reaches back across one, are left out."""
+    t = np.asarray(t)
+    n = len(t)
+    if n < 3:
+        return float("nan"), float("nan")
+    dt = float(np.median(np.diff(t)))
+    half = max(1, int(round(0.5 * window_s / dt)))
+    csum = np.concatenate([np.zeros((1, v_true.shape[1])), np.cumsum(v_true, axis=0)])
+    keep, avg = [], []
+    for i in range(half, n - half):
+        ti = t[i]
+        if any(tc - 1e-9 <= ti < tc + exclude_s or (tc <= ti + 0.5 * window_s and ti - 0.5 * window_s < tc)
+               for tc in change_times):
+            continue
+        keep.append(i)
+        avg.append((csum[i + half + 1] - csum[i - half]) / (2 * half + 1))
+    if not keep:
+        return float("nan"), float("nan")
+    keep = np.array(keep)
+    e_avg = np.array(avg) - cmd[keep]
+    e_raw = v_true[keep] - cmd[keep]
+    return float(np.sqrt(np.mean(np.sum(e_avg**2, axis=1)))), float(np.sqrt(np.mean(np.sum(e_raw**2, axis=1))))

@@ -14,7 +14,7 @@ from typing import Callable
 import mujoco
 import numpy as np
 
-from models.config import ConfigError
+from models.config import ConfigError, IntSpan, Span
 
 SHAPES = ("box", "cylinder", "sphere", "capsule")
 _MJ_SHAPE = {
@@ -110,19 +110,19 @@ class TableParams:
     (at the world origin, facing +x) to the table's front edge.
     """
 
-    table_distance_m: tuple[float, float] = (0.20, 0.26)
-    table_height_m: tuple[float, float] = (0.60, 0.70)
-    table_depth_m: tuple[float, float] = (0.5, 0.7)
-    table_width_m: tuple[float, float] = (0.9, 1.3)
+    table_distance_m: Span = (0.20, 0.26)
+    table_height_m: Span = (0.60, 0.70)
+    table_depth_m: Span = (0.5, 0.7)
+    table_width_m: Span = (0.9, 1.3)
     object_shapes: tuple[str, ...] = ("box", "cylinder", "sphere", "capsule")
-    object_radius_m: tuple[float, float] = (0.025, 0.04)
-    object_half_height_m: tuple[float, float] = (0.03, 0.06)
-    object_depth_m: tuple[float, float] = (0.06, 0.12)  # from the table's front edge
-    object_lateral_m: tuple[float, float] = (0.10, 0.22)  # |y| of the target
-    n_distractors: tuple[int, int] = (0, 2)
+    object_radius_m: Span = (0.025, 0.04)
+    object_half_height_m: Span = (0.03, 0.06)
+    object_depth_m: Span = (0.06, 0.12)  # from the table's front edge
+    object_lateral_m: Span = (0.10, 0.22)  # |y| of the target
+    n_distractors: IntSpan = (0, 2)
     walls: bool = False  # a room around the robot and the table (1.5 m margin behind and beside)
-    robot_lateral_m: tuple[float, float] = (0.0, 0.0)  # start offset across the table's axis
-    robot_yaw_rad: tuple[float, float] = (0.0, 0.0)  # start heading away from facing the table
+    robot_lateral_m: Span = (0.0, 0.0)  # start offset across the table's axis
+    robot_yaw_rad: Span = (0.0, 0.0)  # start heading away from facing the table
 
     def validate(self, path: str) -> None:
         bad = [s for s in self.object_shapes if s not in SHAPES]
@@ -134,10 +134,10 @@ class TableParams:
 class RoomParams:
     """A walled room with box/cylinder obstacles and tables, the robot at the origin."""
 
-    room_size_m: tuple[float, float] = (6.0, 8.0)
-    n_obstacles: tuple[int, int] = (3, 6)
-    obstacle_size_m: tuple[float, float] = (0.15, 0.35)
-    n_tables: tuple[int, int] = (1, 2)
+    room_size_m: Span = (6.0, 8.0)
+    n_obstacles: IntSpan = (3, 6)
+    obstacle_size_m: Span = (0.15, 0.35)
+    n_tables: IntSpan = (1, 2)
     keep_clear_m: float = 0.8  # free radius around the robot's start
 
 

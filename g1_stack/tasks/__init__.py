@@ -1,4 +1,4 @@
-"""Task runners: one closed-loop episode of a scenario, returning its metrics."""
+"""Tasks: one closed-loop ``Episode`` of a scenario, made of phases, returning its metrics."""
 
 from .navigate import run_navigate
 from .pregrasp import run_pregrasp

@@ -1,256 +1,119 @@
-"""Pre-grasp reach: the G1 stands before a table and brings a palm to the pre-grasp pose
-beside the target object, closed loop in MuJoCo.
+"""Pre-grasp reach: the G1 stands before a table and brings a palm to the pre-grasp pose beside the target object,
+one ``Reach`` phase from the scene's start pose.
 
-The target object's true pose gives the pre-grasp pose (the vision planner replaces this
-later). Timeline: stand (balance only) -> plan the whole-body IK path -> execute it through
-ruckig -> hold until the palm is still -> measure with simulator ground truth.
+The target comes from the object's true pose (``pregrasp.target: truth``) or from the diffusion planner on the head
+camera (``vision``), optionally refined by the depth stream (``pregrasp.refine: depth``); success is measured
+against the pose from the truth. The IK's collision model is the scene's tables and objects (static).
 """
 
 from __future__ import annotations
 
-import json
-import sys
-import time
-from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
-from control.ik.whole_body import rotation_error_rad
-from control.kinematics import build_pin_model
-from control.reach import ReachController
+from control.kinematics import base_yaw
 from models.g1 import constants as C
-from models.g1.pregrasp import PreGraspTarget, pose_from_surface_point
+from models.g1.pregrasp import pose_from_surface_point
 
-from ..robot.factory import RobotOptions, make_robot
-from ..scenario import PregraspConfig, Scenario
-from ..sim.monitors import ClearanceMonitor, ContactMonitor
-from ..sim.scene import generate_scene
+from ..robot.factory import RobotOptions
+from ..scenario import PregraspScenario
 from ..sim.truth import scene_pregrasp_target
-from ..sim.world import build_world
+from .episode import Episode
+from .phases import Reach
+from .plots import plot_reach
 
 
-def run_pregrasp(scn: Scenario, seed: int, out_dir: Path | None = None, video: bool = False,
-                 viewer: bool = False, robot_opts: RobotOptions | None = None) -> dict:
-    """One closed-loop pre-grasp episode. Returns the metrics dict (also written to out_dir)."""
-    wall0 = time.perf_counter()
-    scene = generate_scene(scn.scene.kind, scn.scene.params_obj, seed)
-    world = build_world(scene)
-    plan_world = build_world(scene, static_objects=True)
-    obstacles = [int(g) for k in ("table", "object") for g in plan_world.scene_geoms.get(k, [])]
-    robot = make_robot(world, robot_opts, scn.safety)
-    target = truth_target = scene_pregrasp_target(scene, scn.pregrasp.hand, scn.pregrasp.standoff_m,
-                                                          scn.pregrasp.palm_above_table_m)  # the truth: what success is measured against
-    vision = scn.pregrasp.target == "vision"
-    vision_info = None
-    if vision:
-        from planner.policy import DiffusionPlanner
+class StandingReach(Reach):
+    """The reach from where the robot stands at the start."""
 
-        from ..sim.camera import HeadCamera
-        planner = DiffusionPlanner(threads=1)  # beside the controller, one thread (see navigate.py)
-        camera = HeadCamera(world.model)
-    ctrl = ReachController(build_pin_model(), world.joints, plan_world.model, obstacles, scn.sim.control_dt_s,
-                           scn.ik, scn.balance, scn.smoothing)
-    contacts = ContactMonitor(world)
-    clearance = ClearanceMonitor(world)
-    rec = None
-    if video and out_dir is not None:
-        from ..sim.video import VideoRecorder
-        rec = VideoRecorder(world.model, Path(out_dir) / "video.mp4")
-    view = _open_viewer(world.model, robot.data) if viewer else None
+    def __init__(self, scn, planner=None, camera=None):
+        super().__init__(scn)
+        self.planner, self.camera = planner, camera  # vision: the planner and the head camera
+        self.vision_info = None
 
-    state = robot.read()
-    # a robot over DDS says where it is (its odometry); the simulator starts at the scene's pose
-    start = robot.start_xy_yaw(scene.robot_start_xy_yaw) if hasattr(robot, "start_xy_yaw") else scene.robot_start_xy_yaw
-    ctrl.reset(state, start)
-    wall_clock = (robot_opts or RobotOptions()).backend != "sim"
-    pool = ThreadPoolExecutor(max_workers=1) if wall_clock else None
-    switch = sys.getswitchinterval()
-    if wall_clock:  # the 500 Hz loop must get the GIL back within a tick while the IK thread plans
-        sys.setswitchinterval(0.0005)
-    planning = None
-    n_metrics = max(1, int(round(scn.sim.metrics_dt_s / scn.sim.control_dt_s)))
-    ik_res = None
-    settle_time = None
-    trace = []
-    loop_wall = 0.0
-    k = 0
-    while robot.time_s < scn.sim.max_duration_s - 1e-9:
-        t_loop = time.perf_counter()
-        state = robot.read()
-        t = robot.time_s
-        if vision and vision_info is None and t >= scn.sim.stand_before_s:
-            target, vision_info = _look(planner, camera, robot.data, ctrl, plan_world, world, scn, seed)
-        if ik_res is None and t >= scn.sim.stand_before_s:
-            if not wall_clock:  # simulated time waits for the planner: plan in line, deterministic
-                ik_res = ctrl.plan_reach(target.p_world, target.R_world, target.hand, t)
-            elif planning is None:  # a real-time robot must keep getting commands while the IK plans
-                planning = pool.submit(ctrl.solve_reach, target.p_world, target.R_world, target.hand)
-            elif planning.done():
-                plan = planning.result()
-                ctrl.start_path(plan, t)
-                ik_res = plan[0]
-        cmd = ctrl.step(state, t)
-        robot.write(cmd)
-        robot.advance(scn.sim.control_dt_s)
-        truth = robot.data  # simulator ground truth, for metrics only; None on a real robot
-        if truth is not None:
-            contacts.update(truth)
-        if k % n_metrics == 0:
-            palm = _palm_truth(world.model, truth, target.hand) if truth is not None else ctrl.palm_estimate(target.hand)
-            if truth is not None:
-                clearance.update(truth)
-            trace.append((t, *palm[0], *ctrl.last_balance.cop_world, *ctrl.last_balance.dcm_world))
-        loop_wall += time.perf_counter() - t_loop
-        if rec is not None and truth is not None:
-            rec.maybe_capture(truth, truth.xpos[world.model.body("pelvis").id] + np.array([0.15, 0, -0.15]))
-        if view is not None:
-            view.sync()
-        k += 1
-        if contacts.fell:
-            break
-        if ik_res is not None and ctrl.settled(t, target.hand, scn.sim.settle_speed_m_s, scn.sim.settle_hold_s):
-            settle_time = t
-            break
-    if pool is not None:
-        pool.shutdown(wait=True)
-        sys.setswitchinterval(switch)
-    if rec is not None:
-        rec.close()
-    if view is not None:
-        view.close()
+    def collision_world(self, ep):
+        return ep.plan_world
 
-    truth = robot.data
-    has_truth = truth is not None
-    p_palm, R_palm = (_palm_truth(world.model, truth, target.hand) if has_truth
-                      else ctrl.palm_estimate(target.hand)[:2])
-    pos_err = float(np.linalg.norm(p_palm - truth_target.p_world))
-    ori_err = rotation_error_rad(truth_target.R_world, R_palm)
-    if target.hand != truth_target.hand:
-        ori_err = float(np.pi)  # the wrong hand: not the pre-grasp pose
-    fell = bool(contacts.fell)
-    sim_t = robot.time_s
-    success = (pos_err <= scn.success.pos_tol_m and ori_err <= scn.success.ori_tol_rad and contacts.collisions == 0
-               and not fell)
-    hand_body = C.HAND_BODIES[target.hand]
-    metrics = {
-        "scenario": scn.name,
-        "task": scn.task,
-        "seed": seed,
-        "success": bool(success),
-        "fell": fell,
-        "collisions": contacts.collisions,
-        "min_clearance_m": round(clearance.min_clearance_m, 5),
-        "hand_pos_error_m": round(pos_err, 5),
-        "hand_ori_error_rad": round(ori_err, 5),
-        "real_time_factor": round(sim_t / max(loop_wall, 1e-9), 3),
-        "wall_time_s": round(time.perf_counter() - wall0, 3),
-        "sim_time_s": round(sim_t, 3),
-        "settled": settle_time is not None,
-        "settle_time_s": None if settle_time is None else round(settle_time, 3),
-        "hand": target.hand,
-        "ik_reachable": bool(ik_res.reachable) if ik_res else False,
-        "ik_reason": ik_res.reason if ik_res else "not_planned",
-        "ik_iterations": ik_res.iterations if ik_res else 0,
-        "ik_ms_per_iter": round(ik_res.per_iter_ms, 4) if ik_res else None,
-        "ik_pos_error_m": round(ik_res.pos_error_m, 5) if ik_res else None,
-        "max_tilt_rad": round(contacts.max_tilt_rad, 4),
-        "rejected_cmds": robot.rejected_cmds,
-        "torque_clamp_steps": robot.clamp_steps,
-        "robot_backend": (robot_opts or RobotOptions()).backend,
-        "safety": robot.report() if hasattr(robot, "report") else None,
-        "smoother_errors": ctrl.smoother.errors,
-        "collision_events": [e.as_dict() for e in contacts.events[:20]],
-        "ground_truth": has_truth,  # False: errors are the controller's own estimates (a real robot)
-        "final_qpos": [float(x) for x in truth.qpos[:36]] if has_truth else None,
-        "hand_frame": {"body": hand_body, "site": C.PALM_SITES[target.hand],
-                       "pos_in_body_m": list(C.PALM_POS_IN_HAND_M[target.hand]),
-                       "quat_in_body_wxyz": list(C.PALM_QUAT_IN_HAND_WXYZ[target.hand])},
-        "target_source": scn.pregrasp.target,
-        "target_hand_pos_world_m": [float(x) for x in truth_target.p_world],
-        "target_hand_rot_world": [[float(x) for x in row] for row in truth_target.R_world],
-        "commanded_hand_pos_world_m": [float(x) for x in target.p_world],
-        "target_error_m": round(float(np.linalg.norm(target.p_world - truth_target.p_world)), 5),
-        "vision": vision_info.__dict__ if vision_info is not None else None,
-        "target_object": {"name": scene.target, "shape": scene.item(scene.target).geoms[0].shape,
-                          "pos_world_m": list(scene.item(scene.target).pos)},
-    }
-    if out_dir is not None:
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
-        np.save(out / "trace.npy", np.array(trace))
-        if video:
-            _plot_trace(np.array(trace), target, out / "reach.png")
-    return metrics
+    def start_pose(self, ep, state):
+        return ep.start_pose()
+
+    def targets(self, ep, t):
+        pg = self.scn.pregrasp
+        truth = scene_pregrasp_target(ep.scene, pg.hand, pg.standoff_m, pg.palm_above_table_m)
+        return truth, truth
+
+    def look(self, ep, t):
+        if self.planner is not None:
+            self.target, self.vision_info = _look(self.planner, self.camera, ep, self.ctrl, self.scn)
 
 
-def _look(planner, camera, data, ctrl, plan_world, world, scn, seed):
+def _look(planner, camera, ep: Episode, ctrl, scn):
     """Render the head camera, plan, lift with the estimated camera pose: the commanded target."""
-    from control.kinematics import base_yaw
-
+    from ..perception.tabletop import refine_with_depth
     from ..perception.targets import camera_pose, vision_pregrasp_target
 
+    data = ep.truth_data()
     rgb = camera.rgb(data)  # the robot's camera image (the simulator renders what the sensor sees)
     q = ctrl.estimate.q
-    T = camera_pose(plan_world.model, world.joints, q)
-    target, info = vision_pregrasp_target(planner, rgb, T, camera.intrinsics.K, base_yaw(q), scn.pregrasp.standoff_m,
-                                          seed, scn.pregrasp.looks)
-    if scn.pregrasp.refine == "depth":  # the head camera's depth stream measures the table and the object
-        from ..sim.camera import HeadCamera
-        from ..perception.tabletop import refine_with_depth
-
-        cfg = scn.pregrasp.depth
-        depth_cam = HeadCamera(world.model, cfg.size_px, cfg.size_px)
-        try:
-            p, top = refine_with_depth(np.array(info.surface_point_world), depth_cam.depth(data), T,
-                                       depth_cam.intrinsics.K, base_yaw(q), cfg, scn.pregrasp.palm_above_table_m,
-                                       np.random.default_rng(seed + 7_000_000))
-        finally:
-            depth_cam.close()
+    T = camera_pose(ep.plan_world.model, ep.world.joints, q)
+    pg = scn.pregrasp
+    target, info = vision_pregrasp_target(planner, rgb, T, camera.intrinsics.K, base_yaw(q), pg.standoff_m, ep.seed,
+                                          pg.looks)
+    if pg.refine == "depth":  # the head camera's depth stream measures the table and the object
+        depth_cam = ep.camera(pg.depth.size_px)
+        p, top = refine_with_depth(np.array(info.surface_point_world), depth_cam.depth(data), T,
+                                   depth_cam.intrinsics.K, base_yaw(q), pg.depth, pg.palm_above_table_m,
+                                   np.random.default_rng(ep.seed + 7_000_000))
         info.depth_refined = top is not None and top.has_object
         info.planner_surface_point_world = info.surface_point_world
         info.surface_point_world = [float(x) for x in p]
-        target = pose_from_surface_point(p, T[:3, 3], base_yaw(q), scn.pregrasp.standoff_m)
+        target = pose_from_surface_point(p, T[:3, 3], base_yaw(q), pg.standoff_m)
     return target, info
 
 
-def _palm_truth(model: mujoco.MjModel, data: mujoco.MjData, hand: str):
-    sid = model.site(C.PALM_SITES[hand]).id
-    return data.site_xpos[sid].copy(), data.site_xmat[sid].reshape(3, 3).copy()
+def run_pregrasp(scn: PregraspScenario, seed: int, out_dir: Path | None = None, video: bool = False,
+                 viewer: bool = False, robot_opts: RobotOptions | None = None) -> dict:
+    """One closed-loop pre-grasp episode. Returns the metrics dict (also written to out_dir)."""
+    with Episode(scn, seed, out_dir, video, viewer, robot_opts, video_offset_m=(0.15, 0.0, -0.15)) as ep:
+        planner = camera = None
+        if scn.pregrasp.target == "vision":
+            from planner.policy import DiffusionPlanner
+            planner = DiffusionPlanner(threads=1)  # beside the controller, one thread
+            camera = ep.camera()
+        reach = StandingReach(scn, planner, camera)
+        ep.run([reach], scn.reach.max_duration_s)
+        m = _metrics(ep, reach)
+        ep.write(m, trace_npy=np.array(reach.trace))
+        if video and out_dir is not None:
+            plot_reach(np.array(reach.trace), reach.target, Path(out_dir) / "reach.png", scn.success.pos_tol_m)
+    return m
 
 
-def _open_viewer(model, data):
-    try:
-        import mujoco.viewer
-        return mujoco.viewer.launch_passive(model, data)
-    except Exception as e:  # no display, no GLFW
-        raise RuntimeError(f"--viewer needs a display (DISPLAY set, GLFW working): {e}") from None
-
-
-def _plot_trace(trace: np.ndarray, target: PreGraspTarget, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    if len(trace) == 0:
-        return
-    t = trace[:, 0]
-    err = np.linalg.norm(trace[:, 1:4] - target.p_world, axis=1)
-    fig, ax = plt.subplots(1, 2, figsize=(10, 3.5))
-    ax[0].plot(t, 100 * err)
-    ax[0].axhline(2.0, color="r", ls="--", lw=0.8, label="2 cm success")
-    ax[0].set(xlabel="t [s]", ylabel="palm error [cm]", title="palm to pre-grasp target", yscale="log")
-    ax[0].legend()
-    ax[1].plot(t, trace[:, 4], label="CoP x")
-    ax[1].plot(t, trace[:, 6], label="DCM x")
-    ax[1].plot(t, trace[:, 5], label="CoP y")
-    ax[1].plot(t, trace[:, 7], label="DCM y")
-    ax[1].set(xlabel="t [s]", ylabel="[m]", title="balance: commanded CoP and measured DCM")
-    ax[1].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+def _metrics(ep: Episode, reach: StandingReach) -> dict:
+    scn, target, truth = ep.scn, reach.target, reach.truth_target
+    pos_err, ori_err = reach.errors(ep)
+    success = (pos_err <= scn.success.pos_tol_m and ori_err <= scn.success.ori_tol_rad
+               and ep.contacts.collisions == 0 and not ep.contacts.fell)
+    data = ep.truth_data()
+    obj = ep.scene.item(ep.scene.target)
+    return {
+        **ep.common_metrics(), **reach.ik_metrics(),
+        "success": bool(success), "status": ep.status,
+        "collisions": ep.contacts.collisions,
+        "min_clearance_m": round(reach.clearance.min_clearance_m, 5),
+        "hand_pos_error_m": round(pos_err, 5), "hand_ori_error_rad": round(ori_err, 5),
+        "hand": target.hand,
+        "smoother_errors": reach.ctrl.smoother.errors,
+        "final_qpos": ep.truth.robot_qpos() if data is not None else None,
+        "hand_frame": {"body": C.HAND_BODIES[target.hand], "site": C.PALM_SITES[target.hand],
+                       "pos_in_body_m": list(C.PALM_POS_IN_HAND_M[target.hand]),
+                       "quat_in_body_wxyz": list(C.PALM_QUAT_IN_HAND_WXYZ[target.hand])},
+        "target_source": scn.pregrasp.target,
+        "target_hand_pos_world_m": [float(x) for x in truth.p_world],
+        "target_hand_rot_world": [[float(x) for x in row] for row in truth.R_world],
+        "commanded_hand_pos_world_m": [float(x) for x in target.p_world],
+        "target_error_m": round(float(np.linalg.norm(target.p_world - truth.p_world)), 5),
+        "vision": reach.vision_info.__dict__ if reach.vision_info is not None else None,
+        "target_object": {"name": ep.scene.target, "shape": obj.geoms[0].shape, "pos_world_m": list(obj.pos)},
+    }

@@ -30,8 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from models.config import from_dict
-from ..scenario import Scenario
+from ..scenario import WalkScenario, scenario_from_dict
 from .walk import run_walk
 
 FULL = {
@@ -59,17 +58,17 @@ VEL_OK, YAW_OK = 0.10, 0.15
 ACHIEVED_TOL = 0.15  # max_tracked also needs the mean achieved velocity within 15 % of the command
 
 
-def _scenario(name: str, commands, pushes=(), limits: dict | None = None, stand_after_s: float = 1.5) -> Scenario:
+def _scenario(name: str, commands, pushes=(), limits: dict | None = None, stand_after_s: float = 1.5) -> WalkScenario:
     raw = {
         "task": "walk",
         "scene": {"kind": "flat"},
         "commands": [{"vx": c[0], "vy": c[1], "wz": c[2], "duration_s": c[3]} for c in commands],
         "pushes": [{"t_s": t, "dv_mps": [dx, dy, 0.0]} for t, dx, dy in pushes],
-        "walk_sim": {"stand_after_s": stand_after_s},
+        "walk": {"stand_after_s": stand_after_s},
     }
     if limits:
         raw["command_limits"] = limits
-    scn = from_dict(Scenario, raw, "")
+    scn = scenario_from_dict(raw)
     scn.name = name
     return scn
 

@@ -1,0 +1,51 @@
+"""The reach's collision model from what the robot saw: the table and the object as its pre-grasp looks (and the
+depth stream) measured them, in the robot's own odometry frame, where its estimate and the target live (after
+walking, that frame has drifted from the world by centimetres; a model from the true geometry would sit off by as
+much)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from control.locomotion.gait import rot
+from models.g1.pregrasp import side_of
+
+from ..sim.scene import Scene, SceneGeom, SceneItem, make_table
+from .tabletop import TableTop
+
+
+# the perceived table and object around a pre-grasp approach point (see perceived_scene)
+TABLE_TOP_BELOW_POINT_M = 0.045  # approach points are >= 0.075 m above the top (labels); 3 cm of that is kept as margin for the looks' height error
+TABLE_EDGE_BEHIND_POINT_M = 0.14  # objects stand 0.06-0.12 m behind the edge (+ radius): the edge is assumed nearer
+OBJECT_RADIUS_M = 0.035
+
+
+def perceived_scene(p_surface: np.ndarray, viewer_xy: np.ndarray, heading_yaw: float,
+                    measured: TableTop | None = None) -> Scene:
+    """A table and the object as the pre-grasp looks see them, facing ``heading_yaw``.
+
+    With a depth measurement (``measured``): the top at its measured height and near edge, the
+    object a cylinder at its measured centre, half-width and height. From the planner's approach
+    point alone: the top ``TABLE_TOP_BELOW_POINT_M`` under it, its front edge
+    ``TABLE_EDGE_BEHIND_POINT_M`` nearer (both on the safe side of the labels' ranges), and a
+    cylinder of radius ``OBJECT_RADIUS_M`` just beyond the point along the palm's approach (the
+    hand on the object's side, seen from ``viewer_xy``, reaches it from outside: the object lies
+    toward the robot's mid-line)."""
+    fwd, left = rot(heading_yaw).T
+    p = np.asarray(p_surface, float)
+    depth, width = 0.6, 1.4
+    if measured is not None:
+        top = measured.top_z_m
+        centre = (measured.edge_fwd_m + depth / 2) * fwd + float(p[:2] @ left) * left
+        c, radius = measured.object_center[:2], max(measured.object_half_width_m, 0.01)
+        hh = max(measured.object_center[2] - top, 0.01)
+    else:
+        top = float(p[2] - TABLE_TOP_BELOW_POINT_M)
+        centre = p[:2] + (depth / 2 - TABLE_EDGE_BEHIND_POINT_M) * fwd
+        c = p[:2] - OBJECT_RADIUS_M * side_of(p, viewer_xy, heading_yaw) * left
+        radius, hh = OBJECT_RADIUS_M, 0.05
+    sc = Scene("perceived", 0)
+    sc.items.append(make_table("table0", centre, float(heading_yaw), depth, width, top, (0.5, 0.5, 0.5, 1.0)))
+    sc.items.append(SceneItem("obj0", "object", (float(c[0]), float(c[1]), top + hh), 0.0,
+                              [SceneGeom("cylinder", (radius, hh))]))
+    return sc

@@ -1,0 +1,129 @@
+"""Reach: the whole-body pre-grasp reach. Standing balance for ``reach.stand_before_s``, then the IK path (mink, with
+the collision model the phase is given) through ruckig until the palm is still; done ("reached") when settled,
+"reach_not_settled" / "reach_timeout" after ``reach.max_duration_s``."""
+
+from __future__ import annotations
+
+import sys
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from control.ik.whole_body import rotation_error_rad
+from control.kinematics import build_pin_model
+from control.reach import ReachController
+from models.g1.pregrasp import PreGraspTarget
+
+from ...sim.world import World
+from ..episode import Phase
+
+
+class Reach(Phase):
+    """``collision_world(ep)``: the controller's model of the scene (its tables and objects are what the IK avoids);
+    ``start_pose(ep, state)``: where the controller's odometry starts; ``targets(ep, t)``: (the commanded palm target,
+    the true one); ``look(ep, t)``: called once before the IK plans, may replace the commanded target. Subclasses
+    fill these in; the loop, the planning and the metrics are here."""
+
+    name = "reach"
+
+    def __init__(self, scn):
+        self.scn, self.cfg = scn, scn.reach
+        self.ctrl: ReachController | None = None
+        self.target: PreGraspTarget | None = None
+        self.truth_target: PreGraspTarget | None = None
+        self.ik = None
+        self.settle_time: float | None = None
+        self.trace: list[tuple] = []
+        self._looked = False
+        self._pool = self._planning = None
+
+    # -- what a reach differs in -----------------------------------------------------------------------------
+
+    def collision_world(self, ep) -> World:
+        raise NotImplementedError
+
+    def start_pose(self, ep, state) -> tuple[float, float, float]:
+        raise NotImplementedError
+
+    def targets(self, ep, t: float) -> tuple[PreGraspTarget, PreGraspTarget]:
+        raise NotImplementedError
+
+    def look(self, ep, t: float) -> None:
+        """Before planning (the target may be refined by a look here)."""
+
+    # -- the phase -------------------------------------------------------------------------------------------
+
+    def start(self, ep, state, t):
+        self.t0 = t
+        world = self.collision_world(ep)
+        obstacles = [int(g) for k in ("table", "object") for g in world.scene_geoms.get(k, [])]
+        self.ctrl = ReachController(build_pin_model(), ep.world.joints, world.model, obstacles, ep.dt, self.scn.ik,
+                                    self.scn.balance, self.scn.smoothing)
+        self.ctrl.reset(state, self.start_pose(ep, state))
+        self.clearance = ep.clearance()
+        self.target, self.truth_target = self.targets(ep, t)
+        if not ep.sim_clock:  # a real-time robot keeps getting commands while the IK plans in a thread
+            self._pool = ThreadPoolExecutor(max_workers=1)
+            self._switch = sys.getswitchinterval()
+            sys.setswitchinterval(0.0005)  # the 500 Hz loop gets the GIL back within a tick
+
+    def command(self, ep, state, t):
+        if self.ik is None and t - self.t0 >= self.cfg.stand_before_s:
+            if not self._looked:
+                self.look(ep, t)
+                self._looked = True
+            tg = self.target
+            if ep.sim_clock:  # simulated time waits for the planner: plan in line, deterministic
+                self.ik = self.ctrl.plan_reach(tg.p_world, tg.R_world, tg.hand, t)
+            elif self._planning is None:
+                self._planning = self._pool.submit(self.ctrl.solve_reach, tg.p_world, tg.R_world, tg.hand)
+            elif self._planning.done():
+                plan = self._planning.result()
+                self.ctrl.start_path(plan, t)
+                self.ik = plan[0]
+        return self.ctrl.step(state, t)
+
+    def sample(self, ep, t):
+        data = ep.truth_data()
+        palm = ep.truth.palm(self.target.hand) if data is not None else self.ctrl.palm_estimate(self.target.hand)
+        if data is not None:
+            self.clearance.update(data)
+        bal = self.ctrl.last_balance
+        self.trace.append((t, *palm[0], *bal.cop_world, *bal.dcm_world))
+
+    def after_tick(self, ep, t):
+        if self.ik is not None and self.ctrl.settled(t, self.target.hand, self.cfg.settle_speed_m_s,
+                                                     self.cfg.settle_hold_s):
+            self.settle_time = t
+            return "reached"
+        if t - self.t0 > self.cfg.max_duration_s:
+            return "reach_not_settled" if self.ik is not None else "reach_timeout"
+        return None
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            sys.setswitchinterval(self._switch)
+            self._pool = None
+
+    # -- results ---------------------------------------------------------------------------------------------
+
+    def errors(self, ep) -> tuple[float, float]:
+        """Palm position [m] and orientation [rad] error against the true target at the end (the controller's own
+        palm estimate where the robot has no simulator); the wrong hand counts as pi."""
+        if ep.truth_data() is not None:
+            p, R = ep.truth.palm(self.target.hand)
+        else:
+            p, R = self.ctrl.palm_estimate(self.target.hand)[:2]
+        pos = float(np.linalg.norm(p - self.truth_target.p_world))
+        ori = float(np.pi) if self.target.hand != self.truth_target.hand else rotation_error_rad(self.truth_target.R_world, R)
+        return pos, ori
+
+    def ik_metrics(self) -> dict:
+        ik = self.ik
+        return {"ik_reachable": bool(ik.reachable) if ik else False, "ik_reason": ik.reason if ik else "not_planned",
+                "ik_iterations": ik.iterations if ik else 0,
+                "ik_ms_per_iter": round(ik.per_iter_ms, 4) if ik else None,
+                "ik_pos_error_m": round(ik.pos_error_m, 5) if ik else None,
+                "settled": self.settle_time is not None,
+                "settle_time_s": None if self.settle_time is None else round(self.settle_time, 3)}
