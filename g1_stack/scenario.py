@@ -220,10 +220,10 @@ class NavConfig:
     stop_short_m: NonNegative = 0.2  # stop this far before the frozen goal estimate (the table is behind it)
     success_m: Positive = 0.5  # goal_nav success radius (truth), as in the paper
     max_off_floor_m: Positive = 0.25  # plan check: lifted waypoints on the floor plane
-    min_traversability: Annotated[float, Range(0.0, 1.0)] = 0.5  # plan check: predicted traversable at each waypoint
+    min_traversability: NonNegative = 0.5  # plan check: predicted traversable at each waypoint (> 1: none passes)
     # plan check: and this far either side of the path (the hands reach 0.28 m)
     footprint_half_width_m: Annotated[float, Range(lo=0.0, zero="off")] = 0.35
-    min_goal_attention: Annotated[float, Range(0.0, 1.0)] = 0.05  # goal modes: a lower attention peak: "goal not visible"
+    min_goal_attention: NonNegative = 0.05  # goal modes: a lower attention peak is "goal not visible" (> 1: always)
     stop_after_rejects: Annotated[int, Range(lo=1)] = 5
     on_reject: Literal["stop", "keep"] = "stop"  # stop: after keep_rejects, slow to a stand; keep: follow the last path
     keep_rejects: Annotated[int, Range(lo=0)] = 2  # rejections in a row through which the last path is followed

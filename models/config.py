@@ -167,8 +167,9 @@ def from_dict(cls, data: Any, path: str, base=None):
     names = [f.name for f in dataclasses.fields(cls) if f.init]
     unknown = [k for k in data if k not in names]
     if unknown:
+        moved = getattr(cls, "RENAMED", {}).get(unknown[0])  # a field that moved into a section keeps a pointer
         close = difflib.get_close_matches(str(unknown[0]), names, n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
+        hint = f"; it is now {path}.{moved}" if moved else (f"; did you mean {close[0]!r}?" if close else "")
         raise ConfigError(f"{path}: unknown field {unknown[0]!r}{hint}; allowed fields: {', '.join(names)}")
     kwargs = {}
     for f in dataclasses.fields(cls):

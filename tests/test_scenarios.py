@@ -23,12 +23,17 @@ def test_scenario_loads_steps_and_stays_finite(path):
     from g1_stack.robot.mujoco_backend import MujocoRobot
     from g1_stack.sim.world import build_world
 
+    from control.locomotion.walking import WalkingController
+
     scn = load_scenario(path)
     scene = generate_scene(scn.scene.kind, scn.scene.params_obj, 0)
     world = build_world(scene)
     robot = MujocoRobot(world)
-    ctrl = ReachController(build_pin_model(), world.joints, build_world(scene, static_objects=True).model, [],
-                           scn.sim.control_dt_s, scn.ik, scn.balance, scn.smoothing)
+    if hasattr(scn, "walking"):  # the scenario's first controller: the walker, or the reach's balance
+        ctrl = WalkingController(build_pin_model(), world.joints, scn.sim.control_dt_s, scn.walking)
+    else:
+        ctrl = ReachController(build_pin_model(), world.joints, build_world(scene, static_objects=True).model, [],
+                               scn.sim.control_dt_s, scn.ik, scn.balance, scn.smoothing)
     ctrl.reset(robot.read(), scene.robot_start_xy_yaw)
     for _ in range(100):  # 0.2 s closed loop
         robot.write(ctrl.step(robot.read(), robot.time_s))
@@ -39,36 +44,51 @@ def test_scenario_loads_steps_and_stays_finite(path):
 
 BAD = [
     ("scene: {kind: table}\n", "missing required field 'task'"),
-    ("task: juggle\n", "unknown task 'juggle'; allowed: pregrasp"),
-    ("task: pregrasp\nscene: {kind: tabel}\n", "scene.kind: unknown scene generator 'tabel'; allowed: flat, table, room"),
+    ("task: juggle\n", "unknown task 'juggle'; allowed tasks: pregrasp"),
+    ("task: walkk\n", "unknown task 'walkk'; did you mean 'walk'?"),
+    ("task: pregrasp\nscene: {kind: tabel}\n", "scene.kind: unknown scene generator 'tabel'; did you mean 'table'?; "
+     "allowed: flat, table, room"),
     ("task: pregrasp\nscene: {kind: table, params: {table_hieght_m: [0.6, 0.7]}}\n",
-     "scene.params: unknown field 'table_hieght_m'; allowed fields: table_distance_m"),
+     "scene.params: unknown field 'table_hieght_m'; did you mean 'table_height_m'?; allowed fields: table_distance_m"),
     ("task: pregrasp\nscene: {kind: table, params: {table_height_m: [0.8, 0.6]}}\n", "needs min <= max"),
     ("task: pregrasp\nscene: {kind: table, params: {object_shapes: [box, donut]}}\n",
      "scene.params.object_shapes: ['donut'] not allowed; allowed: box, cylinder, sphere, capsule"),
     ("task: pregrasp\npregrasp: {hand: both}\n", "pregrasp.hand: 'both' is not allowed; allowed: auto, left, right"),
     ("task: pregrasp\nik: {max_iters: lots}\n", "ik.max_iters: expected an integer, got 'lots'"),
     ("task: pregrasp\nsim: {control_dt_s: 0.003}\n", "sim.control_dt_s: must be a multiple of the 0.002 s physics step"),
+    ("task: pregrasp\nsim: {control_dt_s: 0.001}\n", "sim.control_dt_s: must be >= 0.002, got 0.001"),
     ("task: pregrasp\nbalance: 3\n", "balance: expected a mapping of fields"),
     ("task: pregrasp\npregrasp: {refine: lidar}\n", "pregrasp.refine: 'lidar' is not allowed; allowed: none, depth"),
     ("task: pregrasp\npregrasp: {depth: {size_px: 4}}\n", "pregrasp.depth.size_px: must be in [16, 512]"),
+    ("task: pregrasp\nreach: {max_duration_s: 0.2}\n", "reach.max_duration_s: must exceed stand_before_s"),
+    ("task: pregrasp\nwalking: {}\n", "walking: not a section of a pregrasp scenario (it belongs to walk"),
+    ("task: walk\nik: {max_iters: 3}\n", "ik: not a section of a walk scenario (it belongs to pregrasp, walk_then_reach)"),
     ("task: goal_nav\nnav: {near_goal_no_plan: jump}\n",
      "nav.near_goal_no_plan: 'jump' is not allowed; allowed: none, freeze, stop"),
     ("task: goal_nav\nnav: {goal_refine: sonar}\n", "nav.goal_refine: 'sonar' is not allowed; allowed: none, depth"),
-    ("task: walk_then_reach\nscene: {kind: table}\napproach: {diverge_m: 0}\n",
-     "approach: diverge_m must be > 0 and max_stance_error_m >= 0"),
-    ("task: goal_nav\nnav: {depth: {dropout: 1.5}}\n", "nav.depth: sigma_at_1m_m must be >= 0 and dropout in [0, 1)"),
+    ("task: goal_nav\nnav: {plan_hz: 100}\n", "nav.plan_hz: must be in [0.5, 50], got 100.0"),
+    ("task: walk_then_reach\nscene: {kind: table}\napproach: {diverge_m: 0}\n", "approach.diverge_m: must be > 0, got 0.0"),
+    ("task: goal_nav\nnav: {depth: {dropout: 1.5}}\n", "nav.depth.dropout: must be in [0, 1), got 1.5"),
     ("task: walk\nsim: {sensors: {acc_bias_mps2: [0.1, 0.2]}}\n",
      "sim.sensors.acc_bias_mps2: expected a list of 3 values, got [0.1, 0.2]"),
-    ("task: walk\nwalking: {odom_imu: {slip_gate: 0}}\n", "walking.odom_imu.slip_gate: must be > 0, got 0"),
-    ("task: walk\nwalking: {cop_margin_y_m: 0.03}\n", "walking.cop_margin_y_m: must be in [0, 0.025)"),
-    ("task: walk\nwalking: {com_plan: lipm}\n", "walking.com_plan: must be 'preview' or 'dcm'"),
-    ("task: walk\nwalking: {capture_dcm_m: [0.1]}\n", "walking.capture_dcm_m: must be two numbers >= 0"),
-    ("task: walk\nwalking: {base_vel_slew_m_s2: -1}\n", "walking.base_vel_slew_m_s2: must be >= 0"),
-    ("task: walk\nwalking: {k_step_back: -0.5}\n", "walking.k_step_back: must be >= 0"),
-    ("task: walk\nwalking: {k_step_across: -0.7}\n", "walking.k_step_across: must be >= 0"),
-    ("task: walk\nwalking: {step_timing_max_speed_m_s: -0.3}\n", "walking.step_timing_max_speed_m_s: must be >= 0"),
-    ("task: walk\nwalking: {k_step_back_fast: -0.6}\n", "walking.k_step_back_fast: must be >= 0"),
+    ("task: walk\nwalking: {estimator: {imu: {slip_gate: 0}}}\n", "walking.estimator.imu.slip_gate: must be > 0, got 0"),
+    ("task: walk\nwalking: {cop: {margin_y_m: 0.03}}\n", "walking.cop.margin_y_m: must be in [0, 0.025)"),
+    ("task: walk\nwalking: {cop: {corner_cut: 2}}\n", "walking.cop.corner_cut: must be in [0, 1], got 2.0"),
+    ("task: walk\nwalking: {com_plan: lipm}\n", "walking: unknown field 'com_plan'"),
+    ("task: walk\nwalking: {k_step_across: 0.5}\n", "walking: unknown field 'k_step_across'; it is now "
+     "walking.step_adjust.k_across"),
+    ("task: walk\nwalking: {step_adjust: {k_acros: 0.3}}\n", "walking.step_adjust: unknown field 'k_acros'; did you "
+     "mean 'k_across'?"),
+    ("task: walk\nwalking: {capture: {dcm_m: [0.1]}}\n", "walking.capture.dcm_m: expected a list of 2 values"),
+    ("task: walk\nwalking: {capture: {dcm_m: [0.1, -0.1]}}\n", "walking.capture.dcm_m: must be two numbers >= 0"),
+    ("task: walk\nwalking: {estimator: {vel_slew_m_s2: -1}}\n",
+     "walking.estimator.vel_slew_m_s2: must be >= 0 (0: off: the kinematic velocity)"),
+    ("task: walk\nwalking: {step_adjust: {k_back: -0.5}}\n", "walking.step_adjust.k_back: must be >= 0 (0: k)"),
+    ("task: walk\nwalking: {step_adjust: {k_across: -0.7}}\n", "walking.step_adjust.k_across: must be >= 0 (0: k)"),
+    ("task: walk\nwalking: {step_adjust: {timing_max_speed_m_s: -0.3}}\n",
+     "walking.step_adjust.timing_max_speed_m_s: must be >= 0 (0: any speed)"),
+    ("task: walk\nwalking: {step_adjust: {k_back_fast: -0.6}}\n", "walking.step_adjust.k_back_fast: must be >= 0"),
+    ("task: walk\nwalking: {step_adjust: {deadband_m: [0.06, -0.04]}}\n", "walking.step_adjust.deadband_m: must be two"),
     ("task: walk\nwalking: {gait: {fast_speed_m_s: [0.6, 0.5]}}\n", "walking.gait.fast_speed_m_s: must be two speeds"),
     ("task: walk\ncommand_limits: {max_acc: [1.0, 0.8]}\n", "command_limits.max_acc: must be three numbers > 0"),
     ("task: walk\ncommand_limits: {fast_vx_m_s: -0.45}\n", "command_limits: fast_vx_m_s must be >= 0 (0: off)"),
@@ -96,12 +116,12 @@ def test_overrides_apply_and_are_validated():
 
 
 def test_overriding_one_odometry_fusion_field_keeps_the_others_default():
-    """``--set walking.odom_imu.slip_gate=9`` builds the nested config from that one field: the fusion must stay on
-    (it did not while ``enabled`` defaulted off in the class and on only in the walker's factory)."""
+    """``--set walking.estimator.imu.slip_gate=9`` builds the nested config from that one field: the fusion stays
+    on."""
     path = Path(__file__).resolve().parents[1] / "scenarios" / "walk_velocity.yaml"
-    s = load_scenario(path, ["walking.odom_imu.slip_gate=9"])
-    assert s.walking.odom_imu.enabled and s.walking.odom_imu.slip_gate == 9.0
-    assert load_scenario(path).walking.odom_imu.enabled
+    s = load_scenario(path, ["walking.estimator.imu.slip_gate=9"])
+    assert s.walking.estimator.imu.enabled and s.walking.estimator.imu.slip_gate == 9.0
+    assert load_scenario(path).walking.estimator.imu.enabled
 
 
 def test_a_nested_config_given_in_part_keeps_its_factory_defaults():

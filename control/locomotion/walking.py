@@ -79,6 +79,29 @@ class WalkingConfig:
     torso: TorsoConfig = field(default_factory=TorsoConfig)
     gains: LegGainsConfig = field(default_factory=LegGainsConfig)
 
+    # the flat names of the walker's settings before they had sections, for the error message of an old file
+    RENAMED = {"odom_contact_point_m": "estimator.contact_point_m", "odom_imu": "estimator.imu",
+               "base_vel_slew_m_s2": "estimator.vel_slew_m_s2", "dcm_filter_hz": "estimator.com_vel_filter_hz",
+               "capture_dcm_m": "capture.dcm_m", "capture_shift_s": "capture.shift_s", "com_height_m": "com.height_m",
+               "com_height_rate_m_s": "com.height_rate_m_s", "preview_dt_s": "com.dt_s",
+               "preview_horizon_s": "com.horizon_s", "dcm_sole_frame": "dcm.sole_frame",
+               "step_adjust_filter_hz": "dcm.error_filter_hz", "k_step": "step_adjust.k",
+               "k_step_back": "step_adjust.k_back", "k_step_back_fast": "step_adjust.k_back_fast",
+               "max_step_adjust_back_m": "step_adjust.max_back_m", "k_step_across": "step_adjust.k_across",
+               "step_adjust_deadband_xy_m": "step_adjust.deadband_m", "step_adjust_from": "step_adjust.from_frac",
+               "step_adjust_until": "step_adjust.until_frac", "max_step_adjust_m": "step_adjust.max_m",
+               "step_adjust_rate_m_s": "step_adjust.rate_m_s", "step_adjust_max_reach_m": "step_adjust.max_reach_m",
+               "step_adjust_max_reach_across_m": "step_adjust.max_reach_across_m", "step_timing": "step_adjust.timing",
+               "step_timing_max_speed_m_s": "step_adjust.timing_max_speed_m_s",
+               "min_swing_s": "step_adjust.min_swing_s", "min_swing_left_s": "step_adjust.min_swing_left_s",
+               "step_timing_deficit_m": "step_adjust.timing_deficit_m", "step_height_m": "swing.height_m",
+               "swing_lift_frac": "swing.lift_frac", "arm_abduction_rad": "arms.abduction_rad",
+               "arm_posture_ramp_s": "arms.ramp_s", "k_cop": "cop.k_dcm", "cop_margin_x_m": "cop.margin_x_m",
+               "cop_margin_y_m": "cop.margin_y_m", "cop_corner_cut": "cop.corner_cut",
+               "swing_id": "feedforward.swing_id", "upper_id": "feedforward.upper_id",
+               "swing_acc_filter_hz": "feedforward.acc_filter_hz", "torso_kp": "torso.kp", "torso_kd": "torso.kd",
+               "swing_tilt_comp": "torso.swing_tilt_comp", "leg_kp": "gains.leg_kp", "leg_kd": "gains.leg_kd"}
+
 
 @dataclass
 class WalkingDiagnostics:
