@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from models.config import NonNegative
 from models.g1 import constants as C
 from models.g1.joint_table import JointTable
 
@@ -39,11 +40,11 @@ GRAVITY = 9.81
 class BalanceConfig:
     """Tunable through ``--set balance.<field>=value``."""
 
-    k_dcm: float = 1.5  # DCM convergence, in units of omega
-    support_margin_m: float = 0.015  # keep the commanded CoP this far inside the soles
+    k_dcm: NonNegative = 1.5  # DCM convergence, in units of omega
+    support_margin_m: NonNegative = 0.015  # keep the commanded CoP this far inside the soles
     feedforward: bool = True  # gravity compensation + CoP torques; off = joint PD only
-    kp_scale: float = 1.0  # multiplies the default motor kp
-    kd_scale: float = 1.0
+    kp_scale: NonNegative = 1.0  # multiplies the default motor kp
+    kd_scale: NonNegative = 1.0
 
 
 @dataclass

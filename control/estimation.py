@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from models.config import ConfigError
+from models.config import Positive
 from models.g1 import constants as C
 from models.g1.joint_table import JointTable
 
@@ -35,22 +35,16 @@ class ImuFusionConfig:
     """Noise model of ``ImuLegFilter`` (standard deviations; ``enabled`` switches the fusion on)."""
 
     enabled: bool = True
-    acc_noise: float = 0.02  # accelerometer white noise and unmodelled vibration [m/s^2 per sqrt(Hz)]
-    acc_bias_walk: float = 0.002  # random walk of the accelerometer bias [m/s^2 per sqrt(s)]
-    acc_bias_prior: float = 0.1  # bias at start [m/s^2] (estimated while the robot stands)
-    contact_walk: float = 0.002  # random walk of an anchored contact point [m per sqrt(s)]
-    kinematics_noise: float = 0.0005  # the contact point relative to the IMU from the encoders [m]
+    acc_noise: Positive = 0.02  # accelerometer white noise and unmodelled vibration [m/s^2 per sqrt(Hz)]
+    acc_bias_walk: Positive = 0.002  # random walk of the accelerometer bias [m/s^2 per sqrt(s)]
+    acc_bias_prior: Positive = 0.1  # bias at start [m/s^2] (estimated while the robot stands)
+    contact_walk: Positive = 0.002  # random walk of an anchored contact point [m per sqrt(s)]
+    kinematics_noise: Positive = 0.0005  # the contact point relative to the IMU from the encoders [m]
     # chi^2 of a contact's innovation (3 dof) above which it is taken to slip. Low on purpose: the walking stance
     # foot creeps (~1 cm in 0.1 s), which a 99.9 % gate (16.3) only half catches (3 s at 0.3 m/s: 17 mm off
     # against 8 mm with 4); a false alarm costs little, the prior widens by the (small) innovation only
-    slip_gate: float = 4.0
-    floor_noise: float = 0.002  # an anchored contact point's height above the floor plane [m]
-
-    def validate(self, path: str) -> None:
-        for k in ("acc_noise", "acc_bias_walk", "acc_bias_prior", "contact_walk", "kinematics_noise", "floor_noise",
-                  "slip_gate"):
-            if not getattr(self, k) > 0:
-                raise ConfigError(f"{path}.{k}: must be > 0, got {getattr(self, k)}")
+    slip_gate: Positive = 4.0
+    floor_noise: Positive = 0.002  # an anchored contact point's height above the floor plane [m]
 
 
 class ImuLegFilter:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from ruckig import InputParameter, OutputParameter, Result, Ruckig
 
+from models.config import Annotated, Positive, Range
 from models.g1 import constants as C
 
 
@@ -20,9 +21,9 @@ from models.g1 import constants as C
 class SmoothingConfig:
     """Limits as fractions of the G1's joint velocity limits, and absolute acc/jerk."""
 
-    velocity_scale: float = 0.1  # of each joint's URDF velocity limit
-    max_acceleration_rad_s2: float = 10.0
-    max_jerk_rad_s3: float = 200.0
+    velocity_scale: Annotated[float, Range(0.0, 1.0, lo_open=True)] = 0.1  # of each joint's URDF velocity limit
+    max_acceleration_rad_s2: Positive = 10.0
+    max_jerk_rad_s3: Positive = 200.0
 
 
 def g1_limits(cfg: SmoothingConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

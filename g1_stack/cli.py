@@ -192,6 +192,19 @@ def _cmd_compare(a) -> int:
     return 0 if all(not r["differences"] for r in res.values()) else 1
 
 
+def _cmd_schema(a) -> int:
+    from .scenario import scenario_schema
+
+    text = json.dumps(scenario_schema(), indent=1)
+    if a.out:
+        Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(a.out).write_text(text + "\n")
+        print(f"wrote {a.out}")
+    else:
+        print(text)
+    return 0
+
+
 def _cmd_sim_server(a) -> int:
     from .bridge.server_cli import serve
 
@@ -248,6 +261,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("b", help="the same layout, from the other version or setting")
     c.add_argument("--rel-tol", type=float, default=0.0, help="numbers within this relative tolerance count as equal")
     c.set_defaults(fn=_cmd_compare)
+
+    sc = sub.add_parser("schema", help="JSON Schema of the scenario files (for editors: completion and checks)")
+    sc.add_argument("--out", default="", help="write it here instead of printing it")
+    sc.set_defaults(fn=_cmd_schema)
 
     s = sub.add_parser("sweep", help="grid over settings; writes OUT/sweep.csv and OUT/sweep.png")
     s.add_argument("scenario")

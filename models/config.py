@@ -39,7 +39,7 @@ class Range:
     zero: str = ""
 
     def check(self, v: float, path: str) -> None:
-        ok = not (isinstance(v, float) and math.isnan(v))
+        ok = math.isfinite(v)
         if ok and self.lo is not None:
             ok = v > self.lo if self.lo_open else v >= self.lo
         if ok and self.hi is not None:

@@ -90,8 +90,13 @@ BAD = [
     ("task: walk\nwalking: {step_adjust: {k_back_fast: -0.6}}\n", "walking.step_adjust.k_back_fast: must be >= 0"),
     ("task: walk\nwalking: {step_adjust: {deadband_m: [0.06, -0.04]}}\n", "walking.step_adjust.deadband_m: must be two"),
     ("task: walk\nwalking: {gait: {fast_speed_m_s: [0.6, 0.5]}}\n", "walking.gait.fast_speed_m_s: must be two speeds"),
-    ("task: walk\ncommand_limits: {max_acc: [1.0, 0.8]}\n", "command_limits.max_acc: must be three numbers > 0"),
-    ("task: walk\ncommand_limits: {fast_vx_m_s: -0.45}\n", "command_limits: fast_vx_m_s must be >= 0 (0: off)"),
+    ("task: walk\ncommand_limits: {max_acc: [1.0, 0.8]}\n", "command_limits.max_acc: expected a list of 3 values"),
+    ("task: walk\ncommand_limits: {max_acc: [1.0, 0.0, 1.0]}\n", "command_limits.max_acc[1]: must be > 0, got 0.0"),
+    ("task: walk\ncommand_limits: {fast_vx_m_s: -0.45}\n", "command_limits.fast_vx_m_s: must be >= 0 (0: off)"),
+    ("task: pregrasp\nsafety: {max_kp: .nan}\n", "safety.max_kp: must be >= 0, got nan"),
+    ("task: pregrasp\nsafety: {watchdog_s: .inf}\n", "safety.watchdog_s: must be > 0, got inf"),
+    ("task: pregrasp\nsafety: {damping_kd: -1}\n", "safety.damping_kd: must be >= 0, got -1.0"),
+    ("task: pregrasp\nik: {solver: cvxopt}\n", "ik.solver: 'cvxopt' is not allowed; allowed: daqp, osqp"),
     ("- just\n- a list\n", "a scenario file is a mapping"),
     ("task: [unclosed\n", "not valid YAML"),
 ]
@@ -220,3 +225,43 @@ def test_a_seed_that_raises_is_reported_and_the_other_seeds_are_summarised(tmp_p
     assert s["errors"] == {"1": "RuntimeError: ruckig failed on the command limiter"}
     assert "second line" in (out / "seed_1" / "error.txt").read_text()
     assert "seed 1 raised" in capsys.readouterr().out
+
+
+def test_every_scenario_file_validates_against_the_generated_schema_and_bad_ones_do_not():
+    """``g1-stack schema`` describes the files the loader accepts: each shipped scenario validates against it (an
+    independent validator, jsonschema), and a misspelt field, a value out of its choices or range, and a section of
+    another task are refused by both."""
+    import json
+
+    import jsonschema
+    import yaml
+
+    from g1_stack.cli import main
+    from g1_stack.scenario import scenario_schema
+
+    schema = scenario_schema()
+    jsonschema.Draft202012Validator.check_schema(schema)
+    validator = jsonschema.Draft202012Validator(schema)
+    for path in SCENARIOS:
+        errors = list(validator.iter_errors(yaml.safe_load(path.read_text())))
+        assert not errors, (path.name, [e.message for e in errors[:3]])
+    base = yaml.safe_load(SCENARIOS[0].read_text())
+    for bad in ({"nav": {"planer": "diffusion"}}, {"nav": {"on_reject": "panic"}}, {"nav": {"plan_hz": 100}},
+                {"ik": {"max_iters": 3}}, {"sim": {"sensors": {"acc_bias_mps2": [0, 0]}}}):
+        raw = {**base, **bad}
+        assert not validator.is_valid(raw), bad
+        with pytest.raises(Exception):
+            from g1_stack.scenario import scenario_from_dict
+            scenario_from_dict(raw)
+    assert main(["schema"]) == 0
+
+
+def test_the_schema_describes_choices_ranges_and_defaults():
+    from g1_stack.scenario import scenario_schema
+
+    walk = next(v for v in scenario_schema()["oneOf"] if v["properties"]["task"].get("enum") == ["walk"])
+    sa = walk["properties"]["walking"]["properties"]["step_adjust"]["properties"]
+    assert sa["k_across"]["minimum"] == 0.0 and sa["k_across"]["default"] == 0.5 and "0: k" in sa["k_across"]["description"]
+    cop = walk["properties"]["walking"]["properties"]["cop"]["properties"]
+    assert cop["corner_cut"]["maximum"] == 1.0
+    assert walk["properties"]["scene"]["properties"]["kind"]["enum"] == ["flat", "table", "room", "course"]

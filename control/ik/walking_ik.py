@@ -18,29 +18,30 @@ import mink
 import mujoco
 import numpy as np
 
+from models.config import Literal, NonNegative
 from models.g1 import constants as C
 
 
 @dataclass
 class WalkingIkConfig:
-    com_cost: float = 200.0
-    foot_position_cost: float = 100.0
-    foot_orientation_cost: float = 30.0
-    pelvis_orientation_cost: float = 100.0
-    torso_orientation_cost: float = 50.0
-    posture_cost: float = 1.0  # waist and arms
+    com_cost: NonNegative = 200.0
+    foot_position_cost: NonNegative = 100.0
+    foot_orientation_cost: NonNegative = 30.0
+    pelvis_orientation_cost: NonNegative = 100.0
+    torso_orientation_cost: NonNegative = 50.0
+    posture_cost: NonNegative = 1.0  # waist and arms
     # Vertical angular momentum (resolved momentum control, Kajita et al. 2003, the z row only): the joints' motion
     # should carry no angular momentum about the vertical through the CoM, so the arms (and the waist, with a low
     # torso_yaw_cost) swing against the swing leg and the stance sole needs less friction torque, whose yaw slip
     # limits the walking speed. Without step adjustment it loses sideways pushes (docs/walking.md). 0: off
-    angmom_cost: float = 150.0
-    torso_yaw_cost: float = 5.0  # the torso's heading (low: the waist yaw swings with the arms; 50 without the task)
+    angmom_cost: NonNegative = 150.0
+    torso_yaw_cost: NonNegative = 5.0  # the torso's heading (low: the waist yaw swings with the arms; 50 without the task)
     # only the arms and waist cancel: the legs' momentum (from the last IK step) is the task's error and the legs'
     # columns are out of its Jacobian, so the momentum task cannot bend the legs' motion
     angmom_arms_only: bool = False
-    leg_posture_cost: float = 0.01  # a weak pull toward the standing legs (knee bend)
-    damping: float = 1e-6
-    solver: str = "daqp"
+    leg_posture_cost: NonNegative = 0.01  # a weak pull toward the standing legs (knee bend)
+    damping: NonNegative = 1e-6
+    solver: Literal["daqp", "osqp"] = "daqp"
 
 
 class VerticalMomentumTask(mink.Task):

@@ -24,6 +24,7 @@ import mink
 import mujoco
 import numpy as np
 
+from models.config import Annotated, Literal, NonNegative, Positive, Range
 from models.g1 import constants as C
 
 SELF_COLLISION_BODIES = ("pelvis", "torso_link", "left_hip_roll_link", "right_hip_roll_link",
@@ -34,32 +35,32 @@ SELF_COLLISION_BODIES = ("pelvis", "torso_link", "left_hip_roll_link", "right_hi
 class IkConfig:
     """Tunable through ``--set ik.<field>=value``. Costs are QP weights (unitless)."""
 
-    solver: str = "daqp"
-    dt_s: float = 0.02  # one iteration = this much path time
-    max_iters: int = 600
+    solver: Literal["daqp", "osqp"] = "daqp"  # the QP solver (qpsolvers) mink calls
+    dt_s: Positive = 0.02  # one iteration = this much path time
+    max_iters: Annotated[int, Range(lo=1)] = 600
     freeze_other_arm: bool = True  # the free arm holds its posture (hard constraint)
-    hand_position_cost: float = 10.0
-    hand_orientation_cost: float = 3.0
-    com_cost: float = 20.0
-    pelvis_orientation_cost: float = 0.1
-    torso_orientation_cost: float = 0.5
-    posture_cost: float = 0.02
-    damping: float = 1e-3
-    leg_velocity_rad_s: float = 0.3
-    waist_velocity_rad_s: float = 0.3
-    arm_velocity_rad_s: float = 0.3
-    base_linear_velocity_m_s: float = 0.1  # pelvis, in the base frame
-    base_angular_velocity_rad_s: float = 0.3
-    min_clearance_m: float = 0.05  # keep the arm this far from the table and objects ...
-    final_clearance_m: float = 0.015  # ... except on the last, straight approach
-    approach_back_m: float = 0.06  # approach waypoint: this far back along the approach axis
+    hand_position_cost: NonNegative = 10.0
+    hand_orientation_cost: NonNegative = 3.0
+    com_cost: NonNegative = 20.0
+    pelvis_orientation_cost: NonNegative = 0.1
+    torso_orientation_cost: NonNegative = 0.5
+    posture_cost: NonNegative = 0.02
+    damping: NonNegative = 1e-3
+    leg_velocity_rad_s: Positive = 0.3
+    waist_velocity_rad_s: Positive = 0.3
+    arm_velocity_rad_s: Positive = 0.3
+    base_linear_velocity_m_s: Positive = 0.1  # pelvis, in the base frame
+    base_angular_velocity_rad_s: Positive = 0.3
+    min_clearance_m: NonNegative = 0.05  # keep the arm this far from the table and objects ...
+    final_clearance_m: NonNegative = 0.015  # ... except on the last, straight approach
+    approach_back_m: NonNegative = 0.06  # approach waypoint: this far back along the approach axis
     approach_up_m: float = 0.04  # ... and this far above the pre-grasp pose
-    self_clearance_m: float = 0.02  # ... and this far from the robot's own body
-    detection_distance_m: float = 0.15
-    pos_tol_m: float = 0.004
-    ori_tol_rad: float = 0.04
-    support_margin_m: float = 0.02
-    stall_iters: int = 40
+    self_clearance_m: NonNegative = 0.02  # ... and this far from the robot's own body
+    detection_distance_m: Positive = 0.15
+    pos_tol_m: Positive = 0.004
+    ori_tol_rad: Positive = 0.04
+    support_margin_m: NonNegative = 0.02
+    stall_iters: Annotated[int, Range(lo=1)] = 40
 
 
 @dataclass

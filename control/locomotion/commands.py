@@ -23,41 +23,24 @@ from dataclasses import dataclass
 import numpy as np
 from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig, RuckigError
 
-from models.config import ConfigError
+from models.config import Annotated, NonNegative, Positive, Range, off_at_zero
 
 from .gait import rot, wrap
 
 
 @dataclass
 class CommandLimits:
-    max_vx_m_s: float = 0.5
-    min_vx_m_s: float = -0.3
-    max_vy_m_s: float = 0.25
-    max_wz_rad_s: float = 0.8
-    # d/dt of (vx, vy, wz) [m/s^2, m/s^2, rad/s^2]. The walker lags its command by about a step on top of this
-    # ramp; (0.5, 0.4, 1.0) with jerk (2, 2, 4) took 1.1 s to stop from 0.42 m/s. walk_random seeds 0-99: 93 pass,
-    # 1 fall with those; 93 pass, 0 falls, mean vel RMS 0.062 -> 0.056 with these; yaw at 1.5 rad/s^2 (jerk 6) made
-    # seed 83 fall in a mixed command (2026-12-15, control/locomotion/README.md)
-    max_acc: tuple = (1.0, 0.8, 1.0)
-    max_jerk: tuple = (4.0, 4.0, 4.0)
+    max_vx_m_s: Positive = 0.5
+    min_vx_m_s: Annotated[float, Range(hi=0.0)] = -0.3
+    max_vy_m_s: Positive = 0.25
+    max_wz_rad_s: Positive = 0.8
+    # d/dt of (vx, vy, wz) [m/s^2, m/s^2, rad/s^2]; the walker lags its command by about a step on top of this ramp
+    max_acc: tuple[Positive, Positive, Positive] = (1.0, 0.8, 1.0)
+    max_jerk: tuple[Positive, Positive, Positive] = (4.0, 4.0, 4.0)
     # speeding up forward past fast_vx_m_s, vx changes by at most fast_max_acc_x_m_s2 (the jerk limit anticipated, so
-    # the lower limit holds from that speed on); slowing down keeps max_acc. 0: off. 0.7 m/s from standing fell 2.7 s
-    # into the walk without it and holds 10 s with it (three phase samples); scripts/fast_eval.py 1 fall of 72
-    # against 3 (2026-12-21, control/locomotion/README.md). Walks below ~0.34 m/s are unchanged [m/s, m/s^2]
-    fast_vx_m_s: float = 0.45
-    fast_max_acc_x_m_s2: float = 0.3
-
-    def validate(self, path: str) -> None:
-        if not (self.max_vx_m_s > 0 and self.min_vx_m_s <= 0 and self.max_vy_m_s > 0 and self.max_wz_rad_s > 0):
-            raise ConfigError(f"{path}: max_vx_m_s, max_vy_m_s, max_wz_rad_s must be > 0 and min_vx_m_s <= 0, got "
-                              f"{self.max_vx_m_s}, {self.max_vy_m_s}, {self.max_wz_rad_s}, {self.min_vx_m_s}")
-        for k in ("max_acc", "max_jerk"):
-            v = list(getattr(self, k))
-            if len(v) != 3 or min(v) <= 0:
-                raise ConfigError(f"{path}.{k}: must be three numbers > 0 (vx, vy, wz), got {v}")
-        if self.fast_vx_m_s < 0 or self.fast_max_acc_x_m_s2 <= 0:
-            raise ConfigError(f"{path}: fast_vx_m_s must be >= 0 (0: off) and fast_max_acc_x_m_s2 > 0, got "
-                              f"{self.fast_vx_m_s}, {self.fast_max_acc_x_m_s2}")
+    # the lower limit holds from that speed on); slowing down keeps max_acc: 0.7 m/s from standing needs it [m/s]
+    fast_vx_m_s: off_at_zero("off") = 0.45
+    fast_max_acc_x_m_s2: Positive = 0.3
 
 
 class CommandLimiter:
@@ -155,20 +138,18 @@ class CommandLimiter:
 
 @dataclass
 class PathFollowerConfig:
-    cruise_speed_m_s: float = 0.3
-    lookahead_m: float = 0.4
-    goal_tolerance_m: float = 0.08
-    heading_tolerance_rad: float = 0.1
-    k_heading: float = 1.0  # wz = k_heading * heading error
-    max_wz_rad_s: float = 0.6
-    decel_m_s2: float = 0.15  # speed <= sqrt(2 a d) near the goal
-    k_goal: float = 1.0  # ... and <= k_goal * d [1/s]
-    lateral_gain: float = 0.0  # 0: walk forward and turn (unicycle); >0 also side-step toward the path
+    cruise_speed_m_s: Positive = 0.3
+    lookahead_m: Positive = 0.4
+    goal_tolerance_m: Positive = 0.08
+    heading_tolerance_rad: Positive = 0.1
+    k_heading: NonNegative = 1.0  # wz = k_heading * heading error
+    max_wz_rad_s: Positive = 0.6
+    decel_m_s2: Positive = 0.15  # speed <= sqrt(2 a d) near the goal
+    k_goal: Positive = 1.0  # ... and <= k_goal * d [1/s]
+    lateral_gain: NonNegative = 0.0  # 0: walk forward and turn (unicycle); >0 also side-step toward the path
     # the walker's stopping lead: the distance to the goal is taken short by (measured velocity toward the goal) x
-    # this, for the speed law and the stop. The walker lags its command by about a step (0.43 s) and then takes a
-    # square-up step: walk_path's goal error 0.108 m with 0 (it stopped past the goal), 0.071 with 0.5 (short of
-    # it), 0.053 with 0.35 (measured with a quicker start and yaw ramp; 0.013 on the defaults) [s]
-    stop_lead_s: float = 0.35
+    # this, for the speed law and the stop; the walker lags its command by about a step, then squares up [s]
+    stop_lead_s: NonNegative = 0.35
     align_final_heading: bool = False
 
 
@@ -244,17 +225,16 @@ class PathFollower:
 
 @dataclass
 class PoseApproachConfig:
-    max_speed_m_s: float = 0.15  # short, precise moves: slow
-    max_vy_m_s: float = 0.12
-    max_wz_rad_s: float = 0.3
-    k_pos: float = 1.0  # [1/s]
-    k_yaw: float = 1.0  # [1/s]
-    pos_tolerance_m: float = 0.03
-    yaw_tolerance_rad: float = 0.05
-    # heading off by more than this: turn in place first (0: turn and translate together); the
-    # walker drifts sideways when slow lateral steps and turning are mixed (measured: walk_then_reach
-    # seed 2003 wandered 0.4 m from its stance)
-    turn_first_rad: float = 0.0
+    max_speed_m_s: Positive = 0.15  # short, precise moves: slow
+    max_vy_m_s: Positive = 0.12
+    max_wz_rad_s: Positive = 0.3
+    k_pos: Positive = 1.0  # [1/s]
+    k_yaw: Positive = 1.0  # [1/s]
+    pos_tolerance_m: Positive = 0.03
+    yaw_tolerance_rad: Positive = 0.05
+    # heading off by more than this: turn in place first (0: turn and translate together); the walker drifts
+    # sideways when slow lateral steps and turning are mixed
+    turn_first_rad: off_at_zero("turn and translate together") = 0.0
 
 
 class PoseApproach:

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from models.config import ConfigError
+from models.config import ConfigError, NonNegative, Positive
 
 OTHER = {"left": "right", "right": "left"}
 SIGN = {"left": 1.0, "right": -1.0}
@@ -31,31 +31,25 @@ SIGN = {"left": 1.0, "right": -1.0}
 
 @dataclass
 class GaitParams:
-    # 0.35 + 0.08 s steps: shorter steps at speed (the trailing knee no longer straightens at 0.5 m/s, see
-    # control/locomotion/README.md), 0.2 m/s lateral within max_lateral_extra_m, and more steps to catch pushes
-    single_support_s: float = 0.35
-    double_support_s: float = 0.08
+    # 0.35 + 0.08 s steps: short enough for 0.5 m/s and 0.2 m/s lateral within max_lateral_extra_m, and enough steps
+    # to catch pushes
+    single_support_s: Positive = 0.35
+    double_support_s: Positive = 0.08
     # stand -> walk: the ZMP stays centred this long first (the CoM plan's anticipation), then moves onto the first
-    # stance foot over start_shift_s. 0.2 + 0.4 s cut walk_random's vel RMS (seeds 0-19 mean 0.061 -> 0.053) but
-    # walk_random seeds 54 and 82 fell with it, and pass with these (control/locomotion/README.md)
-    start_hold_s: float = 0.4
-    start_shift_s: float = 0.6
-    final_shift_s: float = 0.4  # last touchdown -> stand: the ZMP moves back to the centre
-    width_m: float = 0.237  # nominal lateral distance between the sole centres
-    max_forward_m: float = 0.32
-    max_backward_m: float = 0.15
-    max_lateral_extra_m: float = 0.2  # 0.26 (full 0.2 m/s at 0.6 s steps) fell in closed loop
-    max_step_yaw_rad: float = 0.35
-    stop_speed_m_s: float = 0.015
-    stop_yaw_rate: float = 0.03
+    # stance foot over start_shift_s
+    start_hold_s: NonNegative = 0.4
+    start_shift_s: Positive = 0.6
+    final_shift_s: Positive = 0.4  # last touchdown -> stand: the ZMP moves back to the centre
+    width_m: Positive = 0.237  # nominal lateral distance between the sole centres
+    max_forward_m: Positive = 0.32
+    max_backward_m: NonNegative = 0.15
+    max_lateral_extra_m: NonNegative = 0.2  # more (the full 0.2 m/s at 0.6 s steps) fell in closed loop
+    max_step_yaw_rad: Positive = 0.35
+    stop_speed_m_s: NonNegative = 0.015
+    stop_yaw_rate: NonNegative = 0.03
     # fast walking: above fast_speed_m_s[0] forward the single support shortens, linearly, to fast_single_support_s
-    # at fast_speed_m_s[1] and beyond (shorter, quicker steps). At 0.6 m/s for 10 s: 0.35 s fell, 0.30 s held and
-    # tracked (velocity RMS 0.097); at 0.5 m/s 0.32 s tracked worse than 0.35 (0.112 against 0.101), so nothing
-    # changes up to 0.5 m/s, the default command limit (control/locomotion/README.md, twelfth session). 0.28 since the
-    # seventeenth session: over 48 fast cases (``scripts/fast_eval.py``, two phase samples) 6 falls against 13 with
-    # 0.30 (0.27: 2 of 24, 0.29 and 0.26: 5, 0.32: 13), every forward hold of 0.55-0.65 m/s survived, at a slightly
-    # higher yaw-rate RMS (3 of 48 within both done limits against 8)
-    fast_single_support_s: float = 0.28
+    # at fast_speed_m_s[1] and beyond (shorter, quicker steps); nothing changes up to 0.5 m/s (docs/walking.md)
+    fast_single_support_s: Positive = 0.28
     fast_speed_m_s: tuple = (0.5, 0.6)
 
     @property
@@ -78,9 +72,6 @@ class GaitParams:
         lo_hi = self.fast_speed_m_s
         if len(lo_hi) != 2 or not all(isinstance(x, (int, float)) for x in lo_hi) or not 0 <= lo_hi[0] <= lo_hi[1]:
             raise ConfigError(f"{path}.fast_speed_m_s: must be two speeds 0 <= from <= to [m/s], got {lo_hi}")
-        for k in ("single_support_s", "fast_single_support_s", "double_support_s"):
-            if not getattr(self, k) > 0:
-                raise ConfigError(f"{path}.{k}: must be > 0 [s], got {getattr(self, k)}")
 
 
 @dataclass

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from models.config import Annotated, NonNegative, Positive, Range
 from models.g1 import constants as C
 
 from models.g1.messages import MOTOR_MODE_ENABLED, LowCmd, LowState
@@ -35,15 +36,15 @@ KINDS = ("rejected_nonfinite", "rejected_negative_gain", "q_clipped", "dq_clippe
 
 @dataclass
 class SafetyConfig:
-    max_target_rate_rad_s: float = 12.0  # joint target slew limit (walking swings hips at ~7 rad/s)
-    q_margin_rad: float = 0.01  # targets kept this far inside the joint limits
-    max_kp: float = 500.0
-    max_kd: float = 50.0
-    damping_kd: float = 3.0  # Unitree's damping mode: kp 0, a moderate kd
-    watchdog_s: float = 0.1  # no command for this long -> damping
-    gain_ramp_s: float = 1.0
-    fall_tilt_rad: float = 0.9  # pelvis tilt from upright that counts as a fall
-    max_log: int = 50
+    max_target_rate_rad_s: Positive = 12.0  # joint target slew limit (walking swings hips at ~7 rad/s)
+    q_margin_rad: NonNegative = 0.01  # targets kept this far inside the joint limits
+    max_kp: NonNegative = 500.0
+    max_kd: NonNegative = 50.0
+    damping_kd: NonNegative = 3.0  # Unitree's damping mode: kp 0, a moderate kd
+    watchdog_s: Positive = 0.1  # no command for this long -> damping
+    gain_ramp_s: NonNegative = 1.0
+    fall_tilt_rad: Annotated[float, Range(0.0, 3.2, lo_open=True)] = 0.9  # pelvis tilt that counts as a fall
+    max_log: Annotated[int, Range(lo=0)] = 50
 
 
 @dataclass
