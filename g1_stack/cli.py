@@ -62,16 +62,20 @@ def _cmd_sweep(a) -> int:
 
 def _cmd_bench(a) -> int:
     if a.what == "closed-loop":
-        from .bench import format_closed_loop_bench, run_closed_loop_bench
+        from .bench.closed_loop import format_closed_loop_bench, run_closed_loop_bench
 
         res = run_closed_loop_bench(Path(a.out))
         print(format_closed_loop_bench(res))
         print(f"wrote {Path(a.out) / 'closed_loop_bench.json'}")
         return 0
     if a.what == "walking":
-        from .tasks.walk_bench import format_walking_bench, run_walking_bench
+        from .bench.walking import format_walking_bench, run_walking_bench
 
-        res = run_walking_bench(Path(a.out), quick=a.quick)
+        from .bench.walking import DEFAULT_RUNGS
+
+        rungs = tuple(a.rungs.split(",")) if a.rungs else DEFAULT_RUNGS
+        res = run_walking_bench(Path(a.out), quick=a.quick, rungs=rungs, overrides=a.set,
+                                jobs=a.jobs or min(os.cpu_count() or 1, 2))
         print(format_walking_bench(res))
         print(f"wrote {Path(a.out) / 'walking_bench.json'}")
         return 0
@@ -82,7 +86,7 @@ def _cmd_bench(a) -> int:
         print(format_bridge_bench(res))
         print(f"wrote {Path(a.out) / 'bridge_bench.json'}")
         return 0
-    from .bench import format_bench, run_bench
+    from .bench.stack import format_bench, run_bench
 
     res = run_bench(Path(a.out), a.scenario, a.seeds)
     print(format_bench(res))
@@ -192,6 +196,16 @@ def _cmd_compare(a) -> int:
     return 0 if all(not r["differences"] for r in res.values()) else 1
 
 
+def _cmd_diag_walking(a) -> int:
+    from .diag import diag_walking, format_steps
+
+    m = diag_walking(a.scenario, a.seed, Path(a.out), a.set)
+    print(format_steps(m["step_rows"], a.tail, m["fall_time_s"]))
+    print(f"{m['steps']} steps, fell: {m['fell']}" + (f" at {m['fall_time_s']:.2f} s" if m["fell"] else ""))
+    print(f"wrote {Path(a.out) / 'diag.npz'}, steps.csv and diag.png")
+    return 0
+
+
 def _cmd_schema(a) -> int:
     from .scenario import scenario_schema
 
@@ -262,6 +276,16 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--rel-tol", type=float, default=0.0, help="numbers within this relative tolerance count as equal")
     c.set_defaults(fn=_cmd_compare)
 
+    dg = sub.add_parser("diag", help="diagnostics: the controller's view tick by tick beside the truth")
+    dsub = dg.add_subparsers(dest="diag_cmd", required=True)
+    dw = dsub.add_parser("walking", help="a walk scenario: diag.npz per tick, steps.csv per touchdown, diag.png")
+    dw.add_argument("scenario")
+    dw.add_argument("--seed", type=int, default=0)
+    dw.add_argument("--out", default="runs/diag")
+    dw.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    dw.add_argument("--tail", type=float, default=None, help="print only the steps this long before a fall [s]")
+    dw.set_defaults(fn=_cmd_diag_walking)
+
     sc = sub.add_parser("schema", help="JSON Schema of the scenario files (for editors: completion and checks)")
     sc.add_argument("--out", default="", help="write it here instead of printing it")
     sc.set_defaults(fn=_cmd_schema)
@@ -277,7 +301,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("bench", help="timings and real-time factors: the stack (default) or the DDS bridge")
     b.add_argument("what", nargs="?", default="stack", choices=("stack", "bridge", "walking", "closed-loop"))
-    b.add_argument("--quick", action="store_true", help="walking: a short smoke version of the ladder")
+    b.add_argument("--quick", action="store_true", help="walking: a short smoke version of the ladders")
+    b.add_argument("--rungs", default="", help="walking: comma list of forward, lateral, yaw, push_standing, "
+                   "push_walking, nominal (the default set), push_sweep, fast")
+    b.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="walking: override for every run")
+    b.add_argument("--jobs", type=int, default=None, help="walking: processes for push_sweep and fast")
     b.add_argument("--out", default="runs/bench")
     b.add_argument("--seconds", type=float, default=5.0, help="bridge: seconds of traffic per measurement")
     b.add_argument("--scenario", default="scenarios/pregrasp_table.yaml")

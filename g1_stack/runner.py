@@ -55,22 +55,28 @@ def _run_star(args):
         return {"seed": seed, "success": False, "error": f"{type(e).__name__}: {first}"}
 
 
-def run_many(jobs: list[tuple], workers: int, desc: str) -> list[dict]:
-    """Run (scenario, seed, out_dir, overrides) jobs on a process pool with a progress bar."""
+def map_jobs(fn, jobs: list, workers: int, desc: str) -> list:
+    """``[fn(job) for job in jobs]`` on ``workers`` processes (spawned; in line for 1), in order, with a progress
+    bar."""
+    from concurrent.futures import as_completed
+
     from tqdm import tqdm
 
-    results: list[dict | None] = [None] * len(jobs)
+    results: list = [None] * len(jobs)
     if workers <= 1:
         for i, job in enumerate(tqdm(jobs, desc=desc, unit="run")):
-            results[i] = _run_star(job)
-        return results  # type: ignore[return-value]
+            results[i] = fn(job)
+        return results
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        futs = {pool.submit(_run_star, job): i for i, job in enumerate(jobs)}
-        from concurrent.futures import as_completed
-
+        futs = {pool.submit(fn, job): i for i, job in enumerate(jobs)}
         for fut in tqdm(as_completed(futs), total=len(futs), desc=desc, unit="run"):
             results[futs[fut]] = fut.result()
-    return results  # type: ignore[return-value]
+    return results
+
+
+def run_many(jobs: list[tuple], workers: int, desc: str) -> list[dict]:
+    """Run (scenario, seed, out_dir, overrides, video) jobs; a job that raises becomes its seed's row."""
+    return map_jobs(_run_star, jobs, workers, desc)
 
 
 def summarize(rows: list[dict]) -> dict:

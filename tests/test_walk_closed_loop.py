@@ -277,7 +277,7 @@ def test_a_backward_push_while_walking_needs_the_stronger_backward_step(tmp_path
 def test_walking_bench_quick(tmp_path):
     import json
 
-    from g1_stack.tasks.walk_bench import format_walking_bench, run_walking_bench
+    from g1_stack.bench.walking import format_walking_bench, run_walking_bench
 
     res = run_walking_bench(tmp_path, quick=True)
     saved = json.loads((tmp_path / "walking_bench.json").read_text())
@@ -294,7 +294,7 @@ def test_walking_bench_rung_that_fell_in_the_first_half_has_no_achieved_velocity
     (valid JSON, no NaN), it is not 'tracked', and the summary says when it fell instead of printing a number."""
     import json
 
-    from g1_stack.tasks.walk_bench import _mean_vel, format_walking_bench
+    from g1_stack.bench.walking import _mean_vel, format_walking_bench
 
     tr = {"t": np.arange(0.0, 3.0, 0.002), "v": np.tile([0.6, 0.0, 0.0], (1500, 1))}
     assert _mean_vel(tr, 1.0, 2.0) == pytest.approx([0.6, 0.0, 0.0])

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..bench import _timeit
+from ..bench import timeit
 from models.g1.messages import LowCmd, LowState
 from . import codec, idl
 from .dds import BytesReader, BytesWriter, participant
@@ -44,20 +44,20 @@ def _codec_costs() -> dict:
     ref_cmd, ref_st = idl.zero_lowcmd(), idl.zero_lowstate()
     b_cmd, b_st = codec.encode_lowcmd(cmd), codec.encode_lowstate(st)
     res = {
-        "encode_lowcmd_us": _timeit(lambda: codec.encode_lowcmd(cmd), 2000)["median_us"],
-        "decode_lowstate_us": _timeit(lambda: codec.decode_lowstate(b_st), 2000)["median_us"],
-        "encode_lowstate_us": _timeit(lambda: codec.encode_lowstate(st), 2000)["median_us"],
-        "decode_lowcmd_us": _timeit(lambda: codec.decode_lowcmd(b_cmd), 2000)["median_us"],
-        "crc_lowcmd_us": _timeit(lambda: codec.lowcmd_crc(cmd), 2000)["median_us"],
-        "crc_lowstate_us": _timeit(lambda: codec.lowstate_crc(st), 2000)["median_us"],
+        "encode_lowcmd_us": timeit(lambda: codec.encode_lowcmd(cmd), 2000)["median_us"],
+        "decode_lowstate_us": timeit(lambda: codec.decode_lowstate(b_st), 2000)["median_us"],
+        "encode_lowstate_us": timeit(lambda: codec.encode_lowstate(st), 2000)["median_us"],
+        "decode_lowcmd_us": timeit(lambda: codec.decode_lowcmd(b_cmd), 2000)["median_us"],
+        "crc_lowcmd_us": timeit(lambda: codec.lowcmd_crc(cmd), 2000)["median_us"],
+        "crc_lowstate_us": timeit(lambda: codec.lowstate_crc(st), 2000)["median_us"],
         # what the 500 Hz loops run: one pack with the CRC, and the CRC checked from the wire bytes
-        "crc_and_encode_lowcmd_us": _timeit(lambda: (codec.lowcmd_crc(cmd), codec.encode_lowcmd(cmd)), 2000)["median_us"],
-        "encode_lowcmd_with_crc_us": _timeit(lambda: codec.encode_lowcmd_with_crc(cmd), 2000)["median_us"],
-        "decode_and_crc_lowstate_us": _timeit(lambda: codec.lowstate_crc(codec.decode_lowstate(b_st)), 2000)["median_us"],
-        "decode_lowstate_checked_us": _timeit(lambda: codec.decode_lowstate_checked(b_st), 2000)["median_us"],
-        "cyclonedds_serialize_lowstate_us": _timeit(ref_st.serialize, 300)["median_us"],
-        "cyclonedds_deserialize_lowstate_us": _timeit(lambda: idl.LowState_.deserialize(b_st), 300)["median_us"],
-        "cyclonedds_serialize_lowcmd_us": _timeit(ref_cmd.serialize, 300)["median_us"],
+        "crc_and_encode_lowcmd_us": timeit(lambda: (codec.lowcmd_crc(cmd), codec.encode_lowcmd(cmd)), 2000)["median_us"],
+        "encode_lowcmd_with_crc_us": timeit(lambda: codec.encode_lowcmd_with_crc(cmd), 2000)["median_us"],
+        "decode_and_crc_lowstate_us": timeit(lambda: codec.lowstate_crc(codec.decode_lowstate(b_st)), 2000)["median_us"],
+        "decode_lowstate_checked_us": timeit(lambda: codec.decode_lowstate_checked(b_st), 2000)["median_us"],
+        "cyclonedds_serialize_lowstate_us": timeit(ref_st.serialize, 300)["median_us"],
+        "cyclonedds_deserialize_lowstate_us": timeit(lambda: idl.LowState_.deserialize(b_st), 300)["median_us"],
+        "cyclonedds_serialize_lowcmd_us": timeit(ref_cmd.serialize, 300)["median_us"],
     }
     res["speedup_lowstate_decode"] = res["cyclonedds_deserialize_lowstate_us"] / res["decode_lowstate_us"]
     return {k: round(v, 2) for k, v in res.items()}

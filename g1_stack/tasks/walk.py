@@ -35,11 +35,9 @@ def _sim_only(scn, robot_opts) -> None:
                          f"simulator); over DDS, drive the sim server's loco service (SetVelocity) instead")
 
 
-def run_walk(scn: WalkScenario, seed: int, out_dir: Path | None = None, video: bool = False, viewer: bool = False,
-             robot_opts: RobotOptions | None = None) -> dict:
-    """The velocity commands (or the seed's random sequence) and pushes; success: no fall and tracking within
-    ``WALK_VEL_LIMIT`` / ``WALK_YAW_RATE_LIMIT``."""
-    _sim_only(scn, robot_opts)
+def walk_schedule(scn: WalkScenario, seed: int):
+    """(the scenario with its drawn sequence where ``random_commands`` asks for one, the schedule of (t_start, t_end,
+    (vx, vy, wz)) in robot time, the episode's end time)."""
     wp = scn.walk
     if scn.random_commands.count > 0:
         commands, pushes = draw_sequence(scn.random_commands, seed, wp.stand_before_s)
@@ -48,10 +46,20 @@ def run_walk(scn: WalkScenario, seed: int, out_dir: Path | None = None, video: b
     for c in scn.commands:
         schedule.append((t0, t0 + c.duration_s, np.array([c.vx, c.vy, c.wz])))
         t0 += c.duration_s
+    return scn, schedule, t0 + wp.stand_after_s
+
+
+def run_walk(scn: WalkScenario, seed: int, out_dir: Path | None = None, video: bool = False, viewer: bool = False,
+             robot_opts: RobotOptions | None = None) -> dict:
+    """The velocity commands (or the seed's random sequence) and pushes; success: no fall and tracking within
+    ``WALK_VEL_LIMIT`` / ``WALK_YAW_RATE_LIMIT``."""
+    _sim_only(scn, robot_opts)
+    wp = scn.walk
+    scn, schedule, t_end = walk_schedule(scn, seed)
     with Episode(scn, seed, out_dir, video, viewer, robot_opts) as ep:
         ep.pushes = list(scn.pushes)
         walk = Walk(Walker(ep, scn.walking, scn.command_limits), wp.stand_before_s, schedule=schedule)
-        ep.run([walk], t0 + wp.stand_after_s)
+        ep.run([walk], t_end)
         m = _walk_metrics(ep, walk)
         T, V, CM = (np.array(walk.log[k]) for k in ("t", "v", "cmd"))
         change_times = [wp.stand_before_s] + [s[1] for s in schedule]
