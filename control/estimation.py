@@ -180,7 +180,7 @@ class LegOdometry:
     stance foot does not stay still as a whole: the swing leg's reaction moment yaws it by
     ~0.1-0.2 rad every step about its front inner corner (the ball of the foot, where the
     ankle strategy puts the centre of pressure), and anchoring the sole centre turns every such
-    rotation into a base translation (see control/locomotion/README.md). The measured foot
+    rotation into a base translation (docs/walking.md). The measured foot
     orientation (IMU + encoders) then accounts for the rotation about the anchored point.
 
     With ``imu`` (an enabled ``ImuFusionConfig``) the base *position* comes from ``ImuLegFilter`` instead: the
@@ -196,14 +196,14 @@ class LegOdometry:
     With ``velocity_crossover_hz`` > 0 the base velocity is a complementary filter instead: the IMU point's velocity
     from the kinematics, low-passed at that frequency, plus the accelerometer's integral, high-passed at it (bias
     from ``ImuLegFilter`` when fused, else none). A stance foot that rolls or chatters on its edge reads in the
-    kinematics as base motion (1-2 m/s swings at ~125 Hz, control/locomotion/README.md) that the accelerometer does
+    kinematics as base motion (1-2 m/s swings at ~125 Hz, docs/walking.md) that the accelerometer does
     not feel; below the crossover the kinematics rule, so the estimate does not drift. 0: the kinematic velocity.
 
     With ``velocity_slew_m_s2`` > 0 (it takes precedence) the base velocity is gated instead: each update the
     accelerometer's prediction (v + a dt) moves toward the kinematic velocity by at most ``velocity_slew_m_s2 * dt``
     per axis. The kinematics set the level (no drift) and pass whole-body motion; a sole's rocking, whose kinematic
     velocity changes by metres per second within a few ticks, is cut to what the slew allows (walking controller
-    default 10 m/s^2: after a push, spikes of 3.8 m/s become 0.3, control/locomotion/README.md). A real push, a
+    default 10 m/s^2: after a push, spikes of 3.8 m/s become 0.3, docs/walking.md). A real push, a
     force, is in the accelerometer; a simulated one, an instant velocity change, reaches the estimate within
     (0.3 m/s) / slew = 30 ms.
     """

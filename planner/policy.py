@@ -86,7 +86,7 @@ class DiffusionPlanner:
         """Higher is better: agreement with the other samples (medoid-like) and, for navigation,
         the predicted traversability under the waypoints, on average and at the worst one (the
         paper's own-prediction check: a sample with one waypoint off the predicted floor loses
-        to one that passes; on held-out explore views, 2026-12-15, this took the lifted-waypoint
+        to one that passes; on held-out explore views this takes the lifted-waypoint
         collisions from 3 to 1 in 80 with goal navigation unchanged)."""
         wp = px[:, :K_WAYPOINTS]
         med = np.median(wp, axis=0)

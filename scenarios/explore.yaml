@@ -1,7 +1,7 @@
 # Vision exploration: 30 s of walking through a room with obstacles where the diffusion
 # planner's explore mode points (floor attention), replanning at 10 Hz. No goal. With no usable
 # plan in view it stands (nav.search_turn_rad_s: 0.3 turns in place until a plan passes instead:
-# it walks further but touched obstacles on 3 of 20 seeds, see the README).
+# it walks further but touched obstacles on 3 of 20 seeds, docs/planner.md).
 # Success: no collision, no fall.
 task: explore
 description: "30 s of planner-driven walking in a room with obstacles; no collision, no fall"

@@ -1,5 +1,5 @@
 # The G1 stands before a table and reaches a palm to the pre-grasp pose beside the target
-# object (its true pose gives the target; the vision planner replaces this later).
+# object (its true pose gives the target; pregrasp_vision.yaml takes it from the planner instead).
 task: pregrasp
 description: standing whole-body reach to a pre-grasp pose beside an object on a table
 scene:

@@ -1,5 +1,5 @@
 # Forward at 0.3 m/s for 4 s, then at 0.5 m/s for 4 s: the stance-sole yaw slip grows with speed
-# (python scripts/stance_diag.py scenarios/walk_fast.yaml; control/locomotion/README.md).
+# (g1-stack diag walking scenarios/walk_fast.yaml: stance slip and landing per step; docs/walking.md).
 task: walk
 description: 0.3 m/s forward 4 s, then 0.5 m/s 4 s (stance-sole slip diagnosis)
 scene: {kind: flat}

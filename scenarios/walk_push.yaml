@@ -1,6 +1,5 @@
 # Pushes: instant base velocity changes applied by the simulator (a disturbance, not support):
-# one while standing, one sideways and one forward while walking. These magnitudes are survived
-# (measured); 0.2 m/s sideways while walking is not yet (see README/issue notes).
+# one while standing, one sideways and one forward while walking.
 task: walk
 description: stand (pushed 0.2 m/s forward), walk 0.2 m/s (pushed 0.1 m/s sideways, 0.15 m/s forward), stop
 scene: {kind: flat}

@@ -1,4 +1,4 @@
-# The walking issue's done check with sequences that are in no file: each seed draws 8 commands of 3-4.5 s
+# Walking checked on sequences that are in no file: each seed draws 8 commands of 3-4.5 s
 # (forward up to 0.5 m/s, lateral up to 0.2 m/s, turning up to 0.6 rad/s, mixed, stop) and two 0.3 m/s pushes in
 # random directions at random times (g1_stack.scenario.RandomCommands; the drawn sequence is in metrics.json).
 # Pass: no fall, vel_tracking_rms <= 0.10 m/s, yaw_rate_tracking_rms <= 0.15 rad/s.

@@ -1,4 +1,4 @@
-# The walking issue's "done" sequence: 30 s of forward (up to 0.5 m/s), lateral (0.2 m/s),
+# The walking acceptance sequence: 30 s of forward (up to 0.5 m/s), lateral (0.2 m/s),
 # turning (0.6 rad/s), mixed (including a turn that reverses) and stop commands, with two
 # 0.3 m/s pushes: one sideways while walking at 0.3 m/s, one forward while standing.
 # Pass: no fall, vel_tracking_rms <= 0.10 m/s, yaw_rate_tracking_rms <= 0.15 rad/s.

@@ -184,8 +184,7 @@ def test_slew_gated_base_velocity_reads_a_pushed_walk_closer_to_the_truth(flat_w
 def test_step_adjustment_on_the_dcm_plan_catches_a_sideways_push_the_ankle_cannot(tmp_path):
     """A 0.35 m/s sideways push while walking at 0.3 m/s is more than the sole's +-1.5 cm of lateral CoP can take:
     without steps the walker falls (ground truth). Step adjustment on the DCM plan puts the swing foot out and the
-    same push is survived (measured: the same at 4.0 and 4.2 s, to the left and to the right; 0.3 m/s, which the
-    walker before the upper-body inverse dynamics needed a step for, no longer does)."""
+    same push is survived (measured: the same at 4.0 and 4.2 s, to the left and to the right)."""
     fell = {}
     for k_step in (0.0, 0.3):
         fell[k_step] = _pushed_walk_metrics(tmp_path / f"k{k_step}", [{"vx": 0.3, "vy": 0, "wz": 0, "duration_s": 4.5}],
@@ -208,9 +207,9 @@ def _pushed_walk_metrics(out: Path, commands: list, t_s: float, dv: tuple, overr
 
 @pytest.mark.slow
 def test_capture_step_out_of_standing_catches_pushes_the_ankle_cannot(tmp_path):
-    """Standing, pushed 0.45 m/s forward or backward: the ankle alone (``capture_dcm_m`` off) lets the robot fall
-    (ground truth); with the capture step it steps and stands again. (scripts/push_sweep.py --vx 0 --phases 2: 0.45
-    m/s survived 4/8 without it, 8/8 with it; 0.55 m/s 8/8 with it, 0.7 m/s 0/8.)"""
+    """Standing, pushed 0.45 m/s forward or backward: the ankle alone (``capture.dcm_m`` off) lets the robot fall
+    (ground truth); with the capture step it steps and stands again (over a gait cycle of push times, 0.45 m/s:
+    4 of 8 survived without it, 8 of 8 with it; 0.55 m/s 8 of 8 with it, 0.7 m/s none)."""
     commands = [{"vx": 0, "vy": 0, "wz": 0, "duration_s": 7}]
     for dv in ((0.45, 0.0), (-0.45, 0.0)):
         off = _pushed_walk_metrics(tmp_path / f"off{dv[0]}", commands, 4.0, dv, ["walking.capture.dcm_m=[0,0]"])
@@ -223,12 +222,9 @@ def test_capture_step_out_of_standing_catches_pushes_the_ankle_cannot(tmp_path):
 def test_step_timing_survives_half_metre_per_second_pushes_the_walker_without_it_falls_on(tmp_path):
     """Walking at 0.3 m/s, a 0.5 m/s push to the left at 4.2 s or to the right at 4.5 s: without step timing the
     landing cannot go as far as the DCM error asks and the walker falls (ground truth); landing sooner it survives
-    both. (scripts/push_sweep.py --dv 0.5, 36 push times and directions, on the eleventh session's defaults: 28
-    survived with it, 24 without; ninth session's walker 22 against 19; sixteenth session's, 34 against 28. On by
-    default since then, below 0.35 m/s: ungated it fell more on random sequences, control/locomotion/README.md.)
-    Measured with the CoP allowed into the sole's corners
-    (cop_corner_cut 0, the walker before the fourteenth session): on the cut 0.5 the left push at 4.2 s falls with
-    step timing too, on the default 0.3 both do (where step timing survives the other 34 of 36)."""
+    both. With the CoP allowed into the sole's corners (``cop.corner_cut`` 0), where the two pushes are the ones
+    step timing decides; on the default cut they fall either way, among 36 of which step timing survives the other
+    34 (``g1-stack bench walking --rungs push_sweep``, docs/walking.md)."""
     commands = [{"vx": 0.3, "vy": 0, "wz": 0, "duration_s": 6}, {"vx": 0, "vy": 0, "wz": 0, "duration_s": 1}]
     fell = {}
     for timing in (False, True):
@@ -242,12 +238,12 @@ def test_step_timing_survives_half_metre_per_second_pushes_the_walker_without_it
 @pytest.mark.slow
 def test_a_cop_kept_off_the_soles_corners_stops_the_stance_sole_turning_after_a_push(tmp_path):
     """walk_random seed 30's first 11 s (walking, turning, then a stop pushed 0.3 m/s sideways at 9.42 s): with the
-    CoP allowed into the sole's corners (cop_corner_cut 0) the recovery steps stand on one contact sphere and the
+    CoP allowed into the sole's corners (``cop.corner_cut`` 0) the recovery steps stand on one contact sphere and the
     stance soles turn, the base yaw rate and the feet's slip (ground truth) well past the done limits; with the
     default cut the robot stands the push out. (Measured: yaw-rate RMS 0.244 against 0.069 on the default 0.3 and
     0.067 on 0.5, slip 0.132 against 0.021 and 0.016 m; walk_random 0-99 mean yaw-rate RMS 0.079 -> 0.069 on 0.5.)
-    Both on the lateral step gain it was measured with (k_step_across 0: k_step): with the default 0.5 the recovery
-    steps take more of the sideways error and this push leaves the CoP off the corners without the cut too
+    Both with the lateral step gain equal to the forward one (``step_adjust.k_across`` 0): with the default 0.5 the
+    recovery steps take more of the sideways error and this push leaves the CoP off the corners without the cut too
     (yaw-rate RMS 0.086)."""
     commands = [{"vx": 0.265, "vy": 0.133, "wz": -0.257, "duration_s": 3.06},
                 {"vx": 0.217, "vy": -0.112, "wz": 0.371, "duration_s": 3.51},
@@ -264,9 +260,9 @@ def test_a_cop_kept_off_the_soles_corners_stops_the_stance_sole_turning_after_a_
 @pytest.mark.slow
 def test_a_backward_push_while_walking_needs_the_stronger_backward_step(tmp_path):
     """Walking 0.3 m/s forward, pushed 0.5 m/s backward at 4.2 s: with the forward gain and cap behind the plan too
-    (k_step 0.3, 0.12 m) the steps only shorten to beside the stance foot while the DCM error grows, and the robot
-    falls (ground truth); with the default k_step_back 0.6 / max_step_adjust_back_m 0.25 it steps back and walks on.
-    (scripts/push_sweep.py --dv 0.5: backward pushes 3/9 survived without, 9/9 with.)"""
+    (``step_adjust.k`` 0.3, ``max_m`` 0.12 m) the steps only shorten to beside the stance foot while the DCM error
+    grows, and the robot falls (ground truth); with the default ``k_back`` 0.6 / ``max_back_m`` 0.25 it steps back
+    and walks on (backward pushes over a gait cycle: 3 of 9 survived without, 9 of 9 with)."""
     commands = [{"vx": 0.3, "vy": 0, "wz": 0, "duration_s": 6}]
     off = _pushed_walk_metrics(tmp_path / "off", commands, 4.2, (-0.5, 0.0),
                                ["walking.step_adjust.k_back=0", "walking.step_adjust.max_back_m=0"])

@@ -5,7 +5,7 @@ explore: collision rate (a lifted waypoint inside an obstacle footprint or off t
 clearance; goal_nav: success (lifted goal within 0.5 m of the true goal, as in the paper) on
 views of a table, the goal the attention predictor picks itself (autonomous goal navigation);
 goal_nav_any_object: the same with the target any visible table or obstacle, which the
-predicted attention cannot know (the definition before 2026-12-15, kept for comparison);
+predicted attention cannot know (a harder definition, for comparison);
 ref_goal: those views with the attention matched from a reference image of the target seen
 once from another viewpoint; pregrasp: success within 3 cm. Also ADE/FDE in pixels and metres,
 traversability IoU, plan rate and peak memory; rows for two baselines on the same samples (a
