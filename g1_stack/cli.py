@@ -206,6 +206,17 @@ def _cmd_diag_walking(a) -> int:
     return 0
 
 
+def _cmd_results(a) -> int:
+    from .results import run_results
+
+    rows = run_results(Path(a.spec), Path(a.runs), Path(a.out), a.jobs, a.rerun, a.only.split(",") if a.only else None,
+                       Path(a.readme) if a.readme else None)
+    for r in rows:
+        print(f"{r['label']:<60} {r['successes']:>3}/{r['n']:<3} [{r['ci95'][0]:.2f}, {r['ci95'][1]:.2f}]")
+    print(f"wrote {a.out}")
+    return 0
+
+
 def _cmd_schema(a) -> int:
     from .scenario import scenario_schema
 
@@ -285,6 +296,16 @@ def build_parser() -> argparse.ArgumentParser:
     dw.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     dw.add_argument("--tail", type=float, default=None, help="print only the steps this long before a fall [s]")
     dw.set_defaults(fn=_cmd_diag_walking)
+
+    rs = sub.add_parser("results", help="the documentation's results table from the reporting seed sets")
+    rs.add_argument("--spec", default="docs/results.yaml", help="the rows: scenario, reporting seeds, overrides, label")
+    rs.add_argument("--runs", default="runs/results", help="where each row's validate output goes (kept and reused)")
+    rs.add_argument("--out", default="docs/results.md")
+    rs.add_argument("--jobs", type=int, default=None)
+    rs.add_argument("--rerun", action="store_true", help="run every row again, even where its runs are there")
+    rs.add_argument("--only", default="", help="run only these rows (comma list of keys); the table has all")
+    rs.add_argument("--readme", default="README.md", help="also fill this file's results block ('' : none)")
+    rs.set_defaults(fn=_cmd_results)
 
     sc = sub.add_parser("schema", help="JSON Schema of the scenario files (for editors: completion and checks)")
     sc.add_argument("--out", default="", help="write it here instead of printing it")

@@ -265,3 +265,43 @@ def test_the_schema_describes_choices_ranges_and_defaults():
     cop = walk["properties"]["walking"]["properties"]["cop"]["properties"]
     assert cop["corner_cut"]["maximum"] == 1.0
     assert walk["properties"]["scene"]["properties"]["kind"]["enum"] == ["flat", "table", "room", "course"]
+
+
+def test_results_table_gives_each_row_its_wilson_interval_and_reuses_fresh_runs(tmp_path, monkeypatch):
+    """Two rows of a spec on a stand-in task runner: the table has each row's success count and its 95 % Wilson
+    interval (19 of 20: [0.764, 0.991], the closed form), a second call reuses the runs (the runner is not called),
+    and a row whose overrides changed is run again."""
+    from g1_stack import runner
+    from g1_stack.results import run_results, wilson_interval
+
+    calls = []
+
+    def fake(scn, seed, out_dir, **kw):
+        calls.append(seed)
+        m = {"seed": seed, "success": seed != 3, "fell": False, "collisions": 0, "hand_pos_error_m": 0.01 * seed,
+             "scenario": scn.name}
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / "metrics.json").write_text(__import__("json").dumps(m))
+        return m
+
+    monkeypatch.setitem(runner.TASK_RUNNERS, "pregrasp", fake)
+    spec = tmp_path / "results.yaml"
+    spec.write_text("rows:\n  - {key: a, label: row a, scenario: scenarios/pregrasp_table.yaml, seeds: '0:20'}\n"
+                    "  - {key: b, label: row b, scenario: scenarios/pregrasp_table.yaml, seeds: '0:2', set: [ik.com_cost=5]}\n")
+    out = tmp_path / "results.md"
+    readme = tmp_path / "README.md"
+    readme.write_text("# x\n<!-- results: generated -->\nold\n<!-- /results -->\nafter\n")
+    rows = run_results(spec, tmp_path / "runs", out, jobs=1, readme=readme)
+    assert [r["successes"] for r in rows] == [19, 2] and rows[0]["ci95"] == [0.764, 0.991]
+    filled = readme.read_text()
+    assert "old" not in filled and "| row a |" in filled and filled.endswith("<!-- /results -->\nafter\n")
+    assert wilson_interval(19, 20) == pytest.approx((0.7639, 0.9911), abs=1e-4)
+    text = out.read_text()
+    assert "| row a | `scenarios/pregrasp_table.yaml` | 0:20 | 19/20 = 0.95 [0.76, 0.99] |" in text
+    assert "`--set ik.com_cost=5`" in text
+    n = len(calls)
+    run_results(spec, tmp_path / "runs", out, jobs=1)
+    assert len(calls) == n  # fresh: reused
+    spec.write_text(spec.read_text().replace("ik.com_cost=5", "ik.com_cost=6"))
+    run_results(spec, tmp_path / "runs", out, jobs=1)
+    assert len(calls) == n + 2  # row b's overrides changed: run again
