@@ -305,3 +305,34 @@ def test_results_table_gives_each_row_its_wilson_interval_and_reuses_fresh_runs(
     spec.write_text(spec.read_text().replace("ik.com_cost=5", "ik.com_cost=6"))
     run_results(spec, tmp_path / "runs", out, jobs=1)
     assert len(calls) == n + 2  # row b's overrides changed: run again
+
+
+def test_compare_finds_a_changed_metric_or_trace_and_ignores_timings_and_additions(tmp_path):
+    """Two trees of runs: a timing that differs and a key only B has leave them identical; one changed metric deep
+    in a dict, a changed trace array and a run missing from B are each reported, and the command exits 1."""
+    import json
+
+    from g1_stack.cli import main
+    from g1_stack.compare import compare
+
+    def run(root, name, m, trace):
+        d = root / name
+        d.mkdir(parents=True)
+        (d / "metrics.json").write_text(json.dumps(m))
+        np.savez(d / "trace.npz", xy=trace)
+
+    m = {"success": True, "wall_time_s": 1.0, "safety": {"counts": {"q_clipped": 3}}, "steps": [1, 2]}
+    tr = np.arange(6.0).reshape(3, 2)
+    a, b = tmp_path / "a", tmp_path / "b"
+    run(a, "seed_0", m, tr)
+    run(b, "seed_0", {**m, "wall_time_s": 9.0, "new_metric": 1}, tr)
+    assert compare(a, b) == {"seed_0": {"differences": [], "added": ["new_metric"]}}
+    assert main(["compare", str(a), str(b)]) == 0
+    run(a, "seed_1", m, tr)
+    run(b, "seed_1", {**m, "safety": {"counts": {"q_clipped": 4}}}, tr + 1e-12)
+    run(a, "seed_2", m, tr)
+    res = compare(a, b)
+    assert res["seed_1"]["differences"] == ["safety.counts.q_clipped: 3 against 4", "trace.npz[xy]: differs (shape (3, 2) "
+                                            "against (3, 2))"]
+    assert res["seed_2"]["differences"] == ["missing in B"]
+    assert main(["compare", str(a), str(b)]) == 1
