@@ -121,3 +121,92 @@ def test_fall_detected_from_imu_goes_to_damping(world):
     safe.write(hold_cmd(q0))
     assert safe.fallen and safe.counts["fall_damping"] == 1
     assert rec.sent[-1].motor_cmd.kp[:29].max() == 0.0
+
+
+def _wire_ok(cmd: LowCmd, safe: SafetyLayer) -> None:
+    """What a wire listener asserts on every command: all 35 slots finite, gains within each joint's cap, the slots
+    beyond the 29 motors empty."""
+    m = cmd.motor_cmd
+    fields = np.stack([m.q, m.dq, m.tau, m.kp, m.kd])
+    assert np.isfinite(fields).all(), "NaN or Inf on the wire"
+    assert np.all(m.kp[:29] <= safe.kp_cap + 1e-3) and np.all(m.kd[:29] <= safe.kd_cap + 1e-3)
+    assert not fields[:, 29:].any() and not m.mode[29:].any()
+
+
+def test_a_stream_of_rejected_commands_is_not_fresh_for_the_watchdog(world):
+    """Valid, then nothing but NaN commands: none reaches the robot, and damping comes within watchdog_s of the
+    last valid one (rejected commands do not refresh the watchdog)."""
+    rec, safe = make(world, watchdog_s=0.1, gain_ramp_s=0.0)
+    q0 = safe.read().motor_state.q[:29].copy()
+    safe.write(hold_cmd(q0))
+    t_valid, n_valid = safe.time_s, len(rec.sent)
+    bad = hold_cmd(q0)
+    bad.motor_cmd.kp[5] = np.nan
+    while safe.counts["watchdog_damping"] == 0:
+        safe.advance(0.002)
+        safe.read()
+        safe.write(bad)
+        assert safe.time_s - t_valid <= 0.1 + 0.004
+    assert len(rec.sent) > n_valid and all(c.motor_cmd.kp[:29].max() == 0.0 for c in rec.sent[n_valid:])
+    assert safe.counts["rejected_nonfinite"] >= 40
+    for c in rec.sent:
+        _wire_ok(c, safe)
+
+
+def test_an_invalid_joint_state_never_reaches_the_wire_and_a_run_of_them_latches_damping(world):
+    """A NaN angle on one motor at the start (and an absurd speed on another): the controller sees the last valid
+    value (0 before any), that motor goes out in damping, nothing NaN is sent; once the state is valid again the motor
+    is commanded as asked. 25 invalid states in a row latch damping."""
+    rec, safe = make(world, gain_ramp_s=0.0)
+    robot = rec.robot
+    real_read = robot.read
+
+    def bad_read(nan_motor=3, fast_motor=8):
+        st = real_read()
+        st.motor_state.q[nan_motor] = np.nan
+        st.motor_state.dq[fast_motor] = 1e4
+        return st
+
+    rec.read = bad_read
+    st = safe.read()
+    assert np.isfinite(st.motor_state.q[:29]).all() and st.motor_state.q[3] == 0.0
+    assert abs(st.motor_state.dq[8]) < 1.0
+    q0 = real_read().motor_state.q[:29].copy()
+    safe.write(hold_cmd(q0))
+    out = rec.sent[-1].motor_cmd
+    assert out.kp[3] == 0.0 and out.kp[8] == 0.0 and out.kd[3] > 0 and out.kp[0] == C.default_kp()[0]
+    assert safe.counts["state_invalid"] == 1 and not safe.faulted
+    rec.read = real_read
+    for _ in range(5):
+        safe.advance(0.002)
+        safe.read()
+        safe.write(hold_cmd(q0))
+    assert rec.sent[-1].motor_cmd.kp[3] == C.default_kp()[3]
+    rec.read = bad_read
+    for _ in range(25):
+        safe.advance(0.002)
+        safe.read()
+        safe.write(hold_cmd(q0))
+    assert safe.faulted and safe.counts["state_fault"] == 1
+    assert rec.sent[-1].motor_cmd.kp[:29].max() == 0.0
+    for c in rec.sent:
+        _wire_ok(c, safe)
+
+
+def test_disabled_motors_and_the_spare_slots_go_out_empty_and_gains_are_capped_per_joint(world):
+    """A disabled motor with NaN gains, kp 1e9 in slot 30 and kp 500 on a wrist: the disabled motor and slots 29-34
+    go out as zeros, the wrist's kp stops at its cap (5 N m / 0.1 rad = 50), the hip's at the global 500."""
+    rec, safe = make(world, gain_ramp_s=0.0)
+    q0 = safe.read().motor_state.q[:29].copy()
+    cmd = hold_cmd(q0)
+    m = cmd.motor_cmd
+    m.mode[10] = 0
+    m.kp[10] = m.kd[10] = m.dq[10] = np.nan
+    m.kp[30], m.q[31], m.mode[32] = 1e9, 3.0, 1
+    m.kp[20] = m.kp[0] = 5000.0
+    safe.write(cmd)
+    out = rec.sent[-1].motor_cmd
+    assert out.mode[10] == 0 and out.kp[10] == out.kd[10] == out.dq[10] == out.q[10] == 0.0
+    assert out.kp[20] == pytest.approx(50.0) and out.kp[0] == pytest.approx(500.0)
+    assert safe.counts["gain_clipped"] == 1
+    _wire_ok(rec.sent[-1], safe)

@@ -3,9 +3,11 @@
 Every LowCmd the stack writes passes through ``SafetyLayer.write``; what reaches the robot is:
 
 - rejected whole (the last safe command is held) when an enabled motor's q, dq, tau, kp or
-  kd is NaN/Inf or a gain is negative;
+  kd is NaN/Inf or a gain is negative; a rejected command does not count as a command for the watchdog;
 - joint targets clipped into the joint limits, target velocity to the velocity limits,
-  feed-forward torque to the torque limits, gains to ``[0, max_kp]`` / ``[0, max_kd]``;
+  feed-forward torque to the torque limits, gains to each joint's cap (the joint's torque limit at
+  ``kp_full_torque_error_rad`` of error / ``kd_full_torque_speed_rad_s`` of speed, at most ``max_kp`` /
+  ``max_kd``); disabled motors and the slots beyond the G1's 29 go out as zeros;
 - joint targets rate-limited: each moves at most ``max_target_rate_rad_s`` from the last
   target sent (from the measured angle at start);
 - gains ramped from damping (kp 0, kd ``damping_kd``) to the commanded ones over
@@ -15,11 +17,17 @@ Every LowCmd the stack writes passes through ``SafetyLayer.write``; what reaches
   (no write for ``watchdog_s`` of robot time: checked in ``advance``), on e-stop (latched
   until ``clear_estop``), and on a fall (IMU tilt over ``fall_tilt_rad``, latched).
 
+The state is checked before the controller sees it: a non-finite or out-of-range joint angle or velocity is
+replaced by its last valid value (counted, ``state_invalid``), that motor is held in damping while it stays bad, and
+``max_bad_states`` invalid states in a row latch damping (``state_fault``). What leaves the layer is checked last:
+every field finite, every gain within its cap (``output_check``; a failing command is replaced by damping).
+
 Each intervention is counted by kind in ``counts`` and logged (first ``max_log`` events).
 """
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,7 +39,8 @@ from models.g1.messages import MOTOR_MODE_ENABLED, LowCmd, LowState
 
 NM = C.NUM_MOTORS
 KINDS = ("rejected_nonfinite", "rejected_negative_gain", "q_clipped", "dq_clipped", "tau_clipped", "gain_clipped",
-         "rate_limited", "watchdog_damping", "estop_damping", "fall_damping", "gain_ramp")
+         "rate_limited", "watchdog_damping", "estop_damping", "fall_damping", "gain_ramp", "state_invalid",
+         "state_fault", "output_check")
 
 
 @dataclass
@@ -45,6 +54,10 @@ class SafetyConfig:
     gain_ramp_s: NonNegative = 1.0
     fall_tilt_rad: Annotated[float, Range(0.0, 3.2, lo_open=True)] = 0.9  # pelvis tilt that counts as a fall
     max_log: Annotated[int, Range(lo=0)] = 50
+    kp_full_torque_error_rad: Positive = 0.1  # per-joint kp cap: the joint's torque limit at this position error
+    kd_full_torque_speed_rad_s: Positive = 1.0  # per-joint kd cap: the torque limit at this velocity error
+    q_state_margin_rad: NonNegative = 0.2  # a measured angle this far outside the joint's range is invalid
+    max_bad_states: Annotated[int, Range(lo=1)] = 25  # invalid states in a row (50 ms at 500 Hz) latch damping
 
 
 @dataclass
@@ -79,6 +92,13 @@ class SafetyLayer:
         self.q_hi = np.array([j[i].q_max_rad - m for i in range(NM)], dtype=np.float32)
         self.dq_max = np.array([j[i].dq_max_rad_s for i in range(NM)], dtype=np.float32)
         self.tau_max = np.array([j[i].tau_max_nm for i in range(NM)], dtype=np.float32)
+        cfg = self.cfg
+        self.kp_cap = np.minimum(self.tau_max / cfg.kp_full_torque_error_rad, cfg.max_kp).astype(np.float32)
+        self.kd_cap = np.minimum(self.tau_max / cfg.kd_full_torque_speed_rad_s, cfg.max_kd).astype(np.float32)
+        self.kd_damp = np.minimum(cfg.damping_kd, self.kd_cap)  # Unitree's damping kd, within each joint's cap
+        self.q_state_lo = np.array([j[i].q_min_rad for i in range(NM)]) - cfg.q_state_margin_rad
+        self.q_state_hi = np.array([j[i].q_max_rad for i in range(NM)]) + cfg.q_state_margin_rad
+        self.dq_state_max = 3.0 * self.dq_max  # a measured speed beyond this is a sensor fault, not motion
         self._rest = np.setdiff1d(np.arange(C.NUM_MOTOR_SLOTS), self.slots)  # slots passed through as they are
         self.counts = dict.fromkeys(KINDS, 0)
         self.log: list[Intervention] = []
@@ -91,6 +111,11 @@ class SafetyLayer:
         self._damping = False
         self._last_safe: LowCmd | None = None
         self._state: LowState | None = None
+        self.faulted = False  # max_bad_states invalid states in a row: damping latched
+        self._valid_q: np.ndarray | None = None  # last valid measured angle and velocity per motor
+        self._valid_dq: np.ndarray | None = None
+        self._bad = np.zeros(NM, dtype=bool)  # motors whose state is invalid now: held in damping
+        self._bad_run = 0
 
     def __getattr__(self, name):  # everything else (data, rejected_cmds, ...) is the wrapped robot's
         if name == "robot":
@@ -104,7 +129,7 @@ class SafetyLayer:
         return self.robot.time_s
 
     def read(self) -> LowState:
-        st = self.robot.read()
+        st = self._checked(self.robot.read())
         self._state = st
         tilt = _tilt_rad(st.imu_state.quaternion)
         if not self.fallen and (not np.isfinite(tilt) or tilt > self.cfg.fall_tilt_rad):
@@ -114,9 +139,12 @@ class SafetyLayer:
 
     def write(self, cmd: LowCmd) -> None:
         t = self.time_s
-        self._last_cmd_t = t
-        if self.estopped or self.fallen:
-            self._send_damping("estop_damping" if self.estopped else "fall_damping", count=False)
+        if self._last_cmd_t is None:
+            self._last_cmd_t = t  # the watchdog runs from the first write, valid or not
+        if self.estopped or self.fallen or self.faulted:
+            self._last_cmd_t = t
+            kind = "estop_damping" if self.estopped else ("fall_damping" if self.fallen else "state_fault")
+            self._send_damping(kind, count=False)
             return
         recovering = self._damping
         if recovering:  # back from damping: the gains ramp in again
@@ -125,7 +153,11 @@ class SafetyLayer:
         if safe is None:
             if self._last_q is None or recovering:
                 self._send_damping("rejected_nonfinite", count=False)
-            return  # else the robot holds the last safe command
+            return  # else the robot holds the last safe command, and the watchdog keeps counting
+        if not self._output_ok(safe):
+            self._send_damping("output_check", count=True, detail="a command failed the layer's own output check")
+            return
+        self._last_cmd_t = t
         self._damping = False
         self.robot.write(safe)
         self._last_safe = safe
@@ -183,7 +215,7 @@ class SafetyLayer:
 
     def report(self) -> dict:
         return {"counts": dict(self.counts), "estopped": self.estopped, "fallen": self.fallen,
-                "events": [e.as_dict() for e in self.log]}
+                "faulted": self.faulted, "events": [e.as_dict() for e in self.log]}
 
     # -- internals ---------------------------------------------------------------------------
 
@@ -194,14 +226,49 @@ class SafetyLayer:
 
     def _measured_q(self) -> np.ndarray:
         if self._state is None:
-            self._state = self.robot.read()
+            self._state = self._checked(self.robot.read())
         return self._state.motor_state.q[self.slots].astype(np.float32)
+
+    def _checked(self, st: LowState) -> LowState:
+        """``st``, or a copy with each invalid joint angle / velocity replaced by its last valid value (0 before
+        any); invalid motors are noted in ``_bad`` (held in damping), a run of them latches the fault."""
+        ms, s = st.motor_state, self.slots
+        q, dq = ms.q[s], ms.dq[s]
+        bad = ~(np.isfinite(q) & np.isfinite(dq) & (q >= self.q_state_lo) & (q <= self.q_state_hi)
+                & (np.abs(dq) <= self.dq_state_max))
+        if not bad.any():
+            self._valid_q, self._valid_dq = q.copy(), dq.copy()
+            self._bad[:] = False
+            self._bad_run = 0
+            return st
+        self._bad = bad
+        self._bad_run += 1
+        self._note("state_invalid", f"invalid angle or velocity on motors {np.flatnonzero(bad).tolist()[:6]}")
+        if self._bad_run >= self.cfg.max_bad_states and not self.faulted:
+            self.faulted = True
+            self._note("state_fault", f"{self._bad_run} invalid states in a row: damping, latched")
+        fixed = copy.deepcopy(st)
+        vq = self._valid_q if self._valid_q is not None else np.zeros(len(s), np.float32)
+        vdq = self._valid_dq if self._valid_dq is not None else np.zeros(len(s), np.float32)
+        fixed.motor_state.q[s] = np.where(bad, vq, q)
+        fixed.motor_state.dq[s] = np.where(bad, vdq, dq)
+        return fixed
+
+    def _output_ok(self, cmd: LowCmd) -> bool:
+        """Every field of every slot finite, gains within their caps, nothing beyond the G1's motors."""
+        m, s = cmd.motor_cmd, self.slots
+        fields = np.stack([m.q, m.dq, m.tau, m.kp, m.kd])
+        if not np.isfinite(fields).all():
+            return False
+        if (m.kp[s] > self.kp_cap + 1e-3).any() or (m.kd[s] > self.kd_cap + 1e-3).any():
+            return False
+        return not (len(self._rest) and np.any(fields[:, self._rest]))
 
     def _send_damping(self, kind: str, count: bool, detail: str = "") -> None:
         if count:
             self._note(kind, detail or kind)
         q = self._measured_q()
-        self.robot.write(LowCmd.damping(q, self.cfg.damping_kd, self.slots))
+        self.robot.write(LowCmd.damping(q, self.kd_damp, self.slots))
         self._damping = True
         self._last_q = q
 
@@ -239,21 +306,21 @@ class SafetyLayer:
         tau = np.clip(vals["tau"], -self.tau_max, self.tau_max)
         if np.any(tau != vals["tau"]):
             self._note("tau_clipped", "feed-forward torque over the torque limit")
-        kp = np.minimum(vals["kp"], self.cfg.max_kp)
-        kd = np.minimum(vals["kd"], self.cfg.max_kd)
+        kp = np.minimum(vals["kp"], self.kp_cap)
+        kd = np.minimum(vals["kd"], self.kd_cap)
         if np.any(kp != vals["kp"]) or np.any(kd != vals["kd"]):
-            self._note("gain_clipped", f"gains over kp {self.cfg.max_kp} / kd {self.cfg.max_kd}")
+            over = np.flatnonzero((kp != vals["kp"]) | (kd != vals["kd"])).tolist()[:6]
+            self._note("gain_clipped", f"gains over the joints' caps on motors {over}")
         if self._ramp_t0 is None:
             self._ramp_t0 = t
         ramp = float(np.clip((t - self._ramp_t0) / self.cfg.gain_ramp_s, 0.0, 1.0)) if self.cfg.gain_ramp_s > 0 else 1.0
         if ramp < 1.0:
             self.counts["gain_ramp"] += 1
-            kp, kd = kp * ramp, np.maximum(kd * ramp, np.where(en, self.cfg.damping_kd * (1 - ramp), 0))
-        o.q[s], o.dq[s], o.tau[s], o.kp[s], o.kd[s] = np.where(en, qr, 0.0), dq, tau, kp, kd
+            kp, kd = kp * ramp, np.maximum(kd * ramp, np.where(en, self.kd_damp * (1 - ramp), 0))
+        if self._bad.any():  # a motor whose state is invalid: damping, at its last valid angle
+            kp, kd, tau = np.where(self._bad, 0.0, kp), np.where(self._bad, self.kd_damp, kd), np.where(self._bad, 0.0, tau)
+        # a disabled motor goes out as zeros (its driver applies no torque; nothing the stack asked reaches it)
+        o.q[s], o.dq[s], o.tau[s] = np.where(en, qr, 0.0), np.where(en, dq, 0.0), np.where(en, tau, 0.0)
+        o.kp[s], o.kd[s] = np.where(en, kp, 0.0), np.where(en, kd, 0.0)
         self._last_q = qr.astype(np.float32)
-        # slots beyond the G1's 29 motors pass through untouched (arm_sdk's weight lives in slot 29)
-        if len(self._rest):
-            for f in ("mode", "q", "dq", "tau", "kp", "kd"):
-                v = getattr(m, f)[self._rest]
-                getattr(o, f)[self._rest] = np.where(np.isfinite(v), v, 0)  # non-finite: 0, i.e. nothing asked
-        return out
+        return out  # the slots beyond the G1's 29 motors stay zero (the DDS backend puts arm_sdk's weight in 29)
