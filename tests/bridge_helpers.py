@@ -70,3 +70,58 @@ def wait_for_truth(reader, timeout_s: float = 30.0):
             return got[-1]
         time.sleep(0.02)
     raise TimeoutError("the sim server did not come up")
+
+
+class WireListener:
+    """Every LowCmd on a topic as the robot receives it (decoded by the project's codec, CRC checked), with the host
+    time it arrived: what the motors are sent, measured on the wire."""
+
+    def __init__(self, dp, topic: str = "rt/lowcmd"):
+        import threading
+
+        from g1_stack.bridge.dds import BytesReader
+
+        self.reader = BytesReader(dp, topic, idl.LowCmd_, depth=1024)
+        self.got: list = []  # (t_monotonic, LowCmd, crc_ok)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, daemon=True)
+        self._thread.start()
+
+    def _loop(self) -> None:
+        from g1_stack.bridge import codec
+
+        while not self._stop.wait(0.001):
+            for data in self.reader.take(256):
+                cmd, ok = codec.decode_lowcmd_checked(data)
+                self.got.append((time.monotonic(), cmd, ok))
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=1.0)
+
+    def since(self, t: float) -> list:
+        return [g for g in list(self.got) if g[0] >= t]
+
+    def first_damping_after(self, t: float):
+        """Host time of the first command after ``t`` whose 29 motors all have kp 0 (damping), or None."""
+        for tg, cmd, _ in self.since(t):
+            if cmd.motor_cmd.kp[:29].max() == 0.0:
+                return tg
+        return None
+
+    def assert_safe(self, kp_cap, kd_cap, max_rate_rad_s: float = 12.0) -> int:
+        """Over everything received: every field finite, gains within the caps, the spare slots empty, and no
+        target step beyond the rate limit between two commands; returns how many were checked."""
+        prev = None
+        for t, cmd, ok in list(self.got):
+            m = cmd.motor_cmd
+            fields = np.stack([m.q, m.dq, m.tau, m.kp, m.kd])
+            assert ok and np.isfinite(fields).all(), f"a non-finite or CRC-invalid command on the wire at {t}"
+            assert np.all(m.kp[:29] <= kp_cap + 1e-3) and np.all(m.kd[:29] <= kd_cap + 1e-3), "gain over its cap"
+            assert not fields[:, 30:].any(), "a spare slot carried a value"
+            if prev is not None and m.kp[:29].max() > 0 and prev[1].motor_cmd.kp[:29].max() > 0:
+                dt = max(t - prev[0], 0.002)
+                step = np.abs(m.q[:29] - prev[1].motor_cmd.q[:29]).max()
+                assert step <= max_rate_rad_s * (dt + 0.02) + 1e-3, f"target jumped {step:.3f} rad in {dt:.3f} s"
+            prev = (t, cmd)
+        return len(self.got)

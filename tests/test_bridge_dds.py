@@ -27,7 +27,7 @@ from g1_stack.bridge.server_cli import scenario_scene
 from g1_stack.sim.world import build_world
 from models.g1 import constants as C
 
-from .bridge_helpers import private_domain, start_server, unitree_crc, wait_for_truth
+from .bridge_helpers import WireListener, private_domain, start_server, unitree_crc, wait_for_truth
 
 
 LEFT_SHOULDER_ROLL = 16  # outward is +: away from the body and the table
@@ -240,23 +240,25 @@ def test_faults_drops_nan_out_of_range_then_stale_stream_to_damping(srv):
             return bad
         return cmd
 
+    wire = WireListener(srv.dp)
     before = latest_truth(srv)
-    _stand_loop(safe, ctrl, 2.0, faults)
-    after = latest_truth(srv)
-    assert after.qpos[2] > 0.7, "still standing through drops, delays and bad commands"
-    assert after.cmds_rejected == before.cmds_rejected, "no NaN command reached the robot"
-    c = safe.counts
-    assert c["rejected_nonfinite"] == 1 and c["q_clipped"] >= 1 and c["tau_clipped"] >= 1
-    # the stack stops sending: the robot's own watchdog puts it in damping within its time
-    trips0 = after.watchdog_trips
-    t_stop = after.time_s
-    t_end = time.monotonic() + 2.0
-    while time.monotonic() < t_end:
-        tr = latest_truth(srv)
-        if tr.watchdog_trips > trips0:
-            break
-    assert tr.watchdog_trips == trips0 + 1
-    assert tr.time_s - t_stop <= 0.1 + 0.03, f"damping after {tr.time_s - t_stop:.3f} s"
+    try:
+        _stand_loop(safe, ctrl, 2.0, faults)
+        after = latest_truth(srv)
+        assert after.qpos[2] > 0.7, "still standing through drops, delays and bad commands"
+        assert after.cmds_rejected == before.cmds_rejected, "no NaN command reached the robot"
+        c = safe.counts
+        assert c["rejected_nonfinite"] == 1 and c["q_clipped"] >= 1 and c["tau_clipped"] >= 1
+        # the controller stops: the backend's own watchdog thread damps within watchdog_s (+ 20 ms), on the wire
+        t_stop = time.monotonic()
+        time.sleep(0.4)
+        t_damp = wire.first_damping_after(t_stop)
+        assert t_damp is not None and t_damp - t_stop <= 0.1 + 0.02, "damping within watchdog_s of the last command"
+        assert len(wire.since(t_damp)) >= 40, "damping is a steady stream (every 5 ms), not one command"
+        assert wire.assert_safe(safe.kp_cap, safe.kd_cap) > 300  # 2 s at up to 500 Hz, a fifth dropped
+    finally:
+        wire.close()
+        raw.stop_watchdog()
 
 
 def test_server_restart_is_a_clear_error_then_reconnects(srv):

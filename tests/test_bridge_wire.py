@@ -126,10 +126,17 @@ def test_one_pack_encode_and_wire_crc_check_match_unitree(kind):
         assert not decode(bytes(bad))[1]
 
 
-def test_truncated_or_big_endian_bytes_are_rejected():
-    data = codec.encode_lowcmd(LowCmd())
-    with pytest.raises(codec.WireError, match="bytes"):
-        codec.decode_lowcmd(data[:100])
+def test_truncated_longer_or_big_endian_bytes_are_rejected():
+    """The messages have no sequences: a payload of any other length than the message's is malformed, a CRC-valid
+    body with bytes after it included."""
+    data = codec.encode_lowcmd_with_crc(LowCmd())
+    assert codec.decode_lowcmd_checked(data)[1]
+    for bad in (data[:100], data + b"\x00" * 4, data + data):
+        with pytest.raises(codec.WireError, match="bytes, expected 1004"):
+            codec.decode_lowcmd_checked(bad)
+    state = codec.encode_lowstate_with_crc(LowState())
+    with pytest.raises(codec.WireError, match="expected 2092"):
+        codec.decode_lowstate_checked(state + b"\x00" * 8)
     with pytest.raises(codec.WireError, match="encapsulation"):
         codec.decode_lowcmd(b"\x00\x00" + data[2:])
 

@@ -231,8 +231,8 @@ def encode_lowstate(state: LowState) -> bytes:
 
 
 def _body(data: bytes, layout: Layout, what: str) -> np.ndarray:
-    if len(data) < 4 + layout.size:
-        raise WireError(f"{what}: {len(data)} bytes, expected at least {4 + layout.size}")
+    if len(data) != 4 + layout.size:  # the message has no sequences: one exact size
+        raise WireError(f"{what}: {len(data)} bytes, expected {4 + layout.size}")
     if bytes(data[:2]) not in CDR_ACCEPTED:
         raise WireError(f"{what}: unsupported CDR encapsulation {bytes(data[:2]).hex()} (little-endian XCDR expected)")
     return np.frombuffer(data, dtype=np.uint8, count=layout.size, offset=4)

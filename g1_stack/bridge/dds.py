@@ -89,8 +89,13 @@ class BytesWriter:
     def matched(self) -> int:
         return len(self.writer.get_matched_subscriptions())
 
+    @property
+    def handle(self) -> int:
+        return self.writer.instance_handle & HANDLE_MASK
+
 
 ANY_SAMPLE = SampleState.Any | ViewState.Any | InstanceState.Any
+HANDLE_MASK = (1 << 64) - 1  # instance handles are uint64; cyclonedds-python hands some back as signed
 
 
 class BytesReader:
@@ -108,5 +113,13 @@ class BytesReader:
             raise DdsSetupError(f"take on {self.topic.name} failed (DDS return code {ret})")
         return [data for data, info in ret if info.valid_data]
 
+    def take_with_writers(self, n: int = 64) -> list[tuple[bytes, int]]:
+        """Like ``take``, each sample with its writer's instance handle (``BytesWriter.handle`` of the sender)."""
+        ret = ddspy_take(self.reader._ref, ANY_SAMPLE, n)
+        if isinstance(ret, int):
+            raise DdsSetupError(f"take on {self.topic.name} failed (DDS return code {ret})")
+        return [(data, info.publication_handle & HANDLE_MASK) for data, info in ret if info.valid_data]
+
     def publishers(self) -> int:
+        """Writers matched to this reader: live ones and, until their lease ends, ones whose process died."""
         return len(self.reader.get_matched_publications())

@@ -5,14 +5,22 @@ simulator, the DDS sim server (``--domain 1 --iface lo``) or the real G1 (``--do
 - ``write``: publishes ``rt/lowcmd`` (or ``rt/arm_sdk`` with ``arm_sdk=True``; the caller
   puts the blend weight in ``motor_cmd[29].q``), ``mode_machine`` copied from LowState and
   Unitree's CRC set;
-- ``advance(dt)``: waits on the robot's clock (LowState ``tick``, ms) until ``dt`` has passed;
-  a robot that stops answering raises ``RobotNotAnswering``;
+- ``advance(dt)``: waits until ``dt`` of robot time has passed. Robot time is LowState's ``tick`` (ms; the
+  simulator's own time on the sim server) advanced only by plausible steps: a repeated tick or one before the last
+  (reordered, a reset robot) is not fresh and leaves the clock, a step over ``MAX_TICK_STEP_MS`` (a jump, a wrap)
+  moves it by the host's elapsed time instead, at most that much; each is counted (``clock_faults``). Freshness is
+  judged on the host's monotonic clock: no fresh tick for ``stale_after_s`` raises ``RobotNotAnswering``; more than
+  ``max_clock_faults`` clock faults in a second, a second writer of ``rt/lowstate``, or another writer of the command
+  topic (checked every ``check_every_s``) raise ``RobotFault``;
+- ``start_watchdog``: a thread of its own that sends damping at the measured angles whenever the controller's last
+  write is older than its timeout (a stalled or dead controller thread, or one whose commands are all rejected);
 - against the sim server, ``data`` mirrors the simulator's ground truth (``sim/truth``) in
   a local MjData for metrics only; a real robot has no truth and ``data`` is None.
 """
 
 from __future__ import annotations
 
+import threading
 import time
 
 import mujoco
@@ -31,8 +39,15 @@ from .dds import (ANY_SAMPLE, ARM_SDK_WEIGHT_SLOT, TOPIC_ARM_SDK, TOPIC_LOWCMD, 
                   BytesReader, BytesWriter, participant)
 
 
+MAX_TICK_STEP_MS = 100  # the most one LowState may move the robot's clock
+
+
 class RobotNotAnswering(ConnectionError):
     pass
+
+
+class RobotFault(ConnectionError):
+    """The robot's stream cannot be trusted (its clock, or another publisher or writer on its topics)."""
 
 
 class SceneMismatch(ValueError):
@@ -49,7 +64,7 @@ def no_robot_hint(domain: int, iface: str | None) -> str:
 class DdsRobot:
     def __init__(self, domain: int, iface: str | None, arm_sdk: bool = False, world=None,
                  connect_timeout_s: float = 3.0, stale_after_s: float = 0.5, dry_run: bool = False,
-                 arm_weight_ramp_s: float = 1.0):
+                 arm_weight_ramp_s: float = 1.0, max_clock_faults: int = 50, check_every_s: float = 0.5):
         self.domain, self.iface = domain, iface
         dp = participant(domain, iface)
         self._state_r = BytesReader(dp, TOPIC_LOWSTATE, idl.LowState_)
@@ -57,6 +72,7 @@ class DdsRobot:
         self.dry_run = dry_run
         self.topic = TOPIC_ARM_SDK if arm_sdk else TOPIC_LOWCMD
         self._cmd_w = None if dry_run else BytesWriter(dp, self.topic, idl.LowCmd_)
+        self._cmd_r = BytesReader(dp, self.topic, idl.LowCmd_, depth=1)  # sees the command topic's writers
         self.would_send: dict = {"n": 0}
         self.arm_sdk = arm_sdk
         self.arm_weight_ramp_s = arm_weight_ramp_s
@@ -80,11 +96,22 @@ class DdsRobot:
         self.bad_crc_states = 0
         self.malformed_states = 0
         self.cmds_sent = 0
+        self.clock_faults = {"duplicate": 0, "backwards": 0, "jump": 0}
+        self._recent_faults: list[float] = []  # host times of the clock faults of the last second
+        self._state_writers: dict[int, float] = {}  # rt/lowstate writer handle -> host time of its last sample
+        self._foreign: dict[int, int] = {}  # another writer of the command topic -> checks it was seen in
+        self.max_clock_faults = max_clock_faults
+        self.check_every_s = check_every_s
         self._latest: LowState | None = None
-        self._tick0: int | None = None
-        self._ticks = 0  # unwrapped ms since the first state
-        self._last_tick = 0
+        self._last_tick: int | None = None
+        self._ticks = 0  # robot time since the first state [ms], advanced by plausible tick steps only
         self._last_rx = time.monotonic()
+        self._next_check = 0.0
+        self._lock = threading.Lock()  # the command writer is shared with the watchdog thread
+        self._last_write = time.monotonic()
+        self._wd: threading.Thread | None = None
+        self._wd_stop = threading.Event()
+        self.watchdog_trips = 0
         self._wait_first(connect_timeout_s)
 
     # -- Robot interface ------------------------------------------------------------------
@@ -113,8 +140,38 @@ class DdsRobot:
             cmd.crc = codec.lowcmd_crc(cmd)
             self._record_dry(cmd)
             return
-        self._cmd_w.write(codec.encode_lowcmd_with_crc(cmd))
-        self.cmds_sent += 1
+        with self._lock:
+            self._cmd_w.write(codec.encode_lowcmd_with_crc(cmd))
+            self._last_write = time.monotonic()
+            self.cmds_sent += 1
+
+    def start_watchdog(self, timeout_s: float, damping_kd, slots) -> None:
+        """From now on a thread of its own damps the robot (kp 0, ``damping_kd`` at the measured angles, every 5
+        ms) while the last write is older than ``timeout_s``; the controller's next write takes over again."""
+        if self._cmd_w is None or self._wd is not None:
+            return
+        kd = np.asarray(damping_kd, np.float32)
+
+        def loop():
+            while not self._wd_stop.wait(0.005):
+                with self._lock:
+                    if time.monotonic() - self._last_write <= timeout_s or self._latest is None:
+                        continue
+                    q = self._latest.motor_state.q[slots].astype(np.float32)
+                    cmd = LowCmd.damping(np.where(np.isfinite(q), q, 0.0), kd, slots,
+                                         mode_machine=self._latest.mode_machine)
+                    if self.arm_sdk:
+                        cmd.motor_cmd.q[ARM_SDK_WEIGHT_SLOT] = self.arm_weight
+                    self._cmd_w.write(codec.encode_lowcmd_with_crc(cmd))
+                    self.watchdog_trips += 1
+
+        self._wd = threading.Thread(target=loop, name="g1-stack watchdog", daemon=True)
+        self._wd.start()
+
+    def stop_watchdog(self) -> None:
+        self._wd_stop.set()
+        if self._wd is not None:
+            self._wd.join(timeout=1.0)
 
     def release_arm_sdk(self) -> None:
         """Start fading the arm_sdk weight to 0 (the robot's controller takes the arms back)."""
@@ -135,12 +192,34 @@ class DdsRobot:
         target = self.time_s + dt_s - 1e-6
         while True:
             self._pump()
+            self._check()
             if self.time_s >= target:
                 return
-            if time.monotonic() - self._last_rx > self.stale_after_s:
-                raise RobotNotAnswering(f"rt/lowstate stopped for {self.stale_after_s} s; " +
-                                        no_robot_hint(self.domain, self.iface))
             self._ws.wait(duration(milliseconds=20))
+
+    def _check(self) -> None:
+        now = time.monotonic()
+        if now - self._last_rx > self.stale_after_s:
+            raise RobotNotAnswering(f"rt/lowstate stopped (no fresh tick) for {self.stale_after_s} s; " +
+                                    no_robot_hint(self.domain, self.iface))
+        self._recent_faults = [t for t in self._recent_faults if now - t < 1.0]
+        if len(self._recent_faults) > self.max_clock_faults:
+            raise RobotFault(f"rt/lowstate's clock is not trustworthy: {len(self._recent_faults)} duplicate, "
+                             f"reordered or jumping ticks in 1 s (all so far: {self.clock_faults}); another "
+                             f"publisher, a frozen or a reset robot")
+        self._state_writers = {h: t for h, t in self._state_writers.items() if now - t < 1.0}
+        if len(self._state_writers) > 1:
+            raise RobotFault(f"{len(self._state_writers)} writers publish rt/lowstate: only the robot may (another "
+                             f"sim server or robot on domain {self.domain}?)")
+        if now >= self._next_check:
+            self._next_check = now + self.check_every_s
+            ours = self._cmd_w.handle if self._cmd_w is not None else None
+            for h in {h for _, h in self._cmd_r.take_with_writers(256) if h != ours}:
+                self._foreign[h] = self._foreign.get(h, 0) + 1
+            active = [h for h, n in self._foreign.items() if n >= 2]  # seen in two checks: writing now, not history
+            if active and ours is not None:
+                raise RobotFault(f"another writer on {self.topic} ({len(active)}): two controllers must never drive "
+                                 f"the motors")
 
     def start_xy_yaw(self, default: tuple[float, float, float], wait_s: float = 0.5) -> tuple[float, float, float]:
         """Where the robot is, from its own odometry (``rt/odommodestate``), to start the
@@ -200,7 +279,8 @@ class DdsRobot:
         self._last_rx = time.monotonic()
 
     def _pump(self) -> None:
-        for data in self._state_r.take():
+        for data, writer in self._state_r.take_with_writers():
+            self._state_writers[writer] = time.monotonic()
             try:
                 st, crc_ok = codec.decode_lowstate_checked(data)
             except codec.WireError:
@@ -210,9 +290,17 @@ class DdsRobot:
                 self.bad_crc_states += 1
                 continue
             self.states += 1
+            if self._last_tick is not None:
+                step = (st.tick - self._last_tick) & 0xFFFFFFFF
+                kind = "duplicate" if step == 0 else ("backwards" if step >= 0x80000000 else
+                                                      ("jump" if step > MAX_TICK_STEP_MS else None))
+                if kind is not None:
+                    self.clock_faults[kind] += 1
+                    self._recent_faults.append(time.monotonic())
+                    if kind != "jump":  # a repeated or older tick is not fresh (frozen: RobotNotAnswering)
+                        continue
+                    step = min(int((time.monotonic() - self._last_rx) * 1000), MAX_TICK_STEP_MS)
+                self._ticks += step
             self._last_rx = time.monotonic()
-            if self._tick0 is None:
-                self._tick0 = self._last_tick = st.tick
-            self._ticks += (st.tick - self._last_tick) & 0xFFFFFFFF
             self._last_tick = st.tick
             self._latest = st

@@ -116,6 +116,9 @@ class SafetyLayer:
         self._valid_dq: np.ndarray | None = None
         self._bad = np.zeros(NM, dtype=bool)  # motors whose state is invalid now: held in damping
         self._bad_run = 0
+        start = getattr(robot, "start_watchdog", None)
+        if callable(start):  # a backend with a writer thread of its own damps a stalled controller by itself
+            start(self.cfg.watchdog_s, self.kd_damp, self.slots)
 
     def __getattr__(self, name):  # everything else (data, rejected_cmds, ...) is the wrapped robot's
         if name == "robot":
@@ -214,8 +217,12 @@ class SafetyLayer:
         self.estopped = False
 
     def report(self) -> dict:
-        return {"counts": dict(self.counts), "estopped": self.estopped, "fallen": self.fallen,
-                "faulted": self.faulted, "events": [e.as_dict() for e in self.log]}
+        out = {"counts": dict(self.counts), "estopped": self.estopped, "fallen": self.fallen,
+               "faulted": self.faulted, "events": [e.as_dict() for e in self.log]}
+        for k in ("watchdog_trips", "clock_faults"):  # the backend's own guards, where it has them
+            if hasattr(self.robot, k):
+                out[f"backend_{k}"] = getattr(self.robot, k)
+        return out
 
     # -- internals ---------------------------------------------------------------------------
 
