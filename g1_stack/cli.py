@@ -28,6 +28,17 @@ def _add_robot_args(p, default_backend: str = "sim", default_domain: int = 1, de
 def _cmd_run(a) -> int:
     from .runner import run_one
 
+    if a.robot == "dds":  # a robot: the one guarded live path (preflight, confirmation, damping on every end)
+        if a.no_safety:
+            raise ValueError("--no-safety: refused with --robot dds; the safety layer is always on with a robot")
+        from .bridge.deploy import deploy
+
+        live = argparse.Namespace(scenario=a.scenario, seed=a.seed, out=a.out, set=a.set, domain=a.domain,
+                                  iface=a.iface, arm_sdk=False, takeover=False, gain_ramp_s=None, yes=a.yes, live=True)
+        code = deploy(live, live=True)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)  # as deploy: past cyclonedds' teardown
     m = run_one(a.scenario, a.seed, a.out, a.set, video=a.video, viewer=a.viewer, robot_opts=_robot_opts(a))
     keys = ["success", "fell", "collisions", "min_clearance_m", "hand_pos_error_m", "hand_ori_error_rad",
             "vel_tracking_rms", "yaw_rate_tracking_rms", "distance_m", "max_tilt_rad", "foot_slip_m", "goal_error_m",
@@ -239,7 +250,7 @@ def _cmd_sim_server(a) -> int:
 def _cmd_doctor(a) -> int:
     from .bridge.doctor import doctor
 
-    return doctor(a.domain, a.iface, a.timeout)
+    return doctor(a.domain, a.iface, a.timeout, a.release)
 
 
 def _cmd_deploy(a) -> int:
@@ -264,6 +275,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--video", action="store_true", help="write OUT/video.mp4 and OUT/reach.png")
     r.add_argument("--viewer", action="store_true", help="open MuJoCo's interactive viewer (needs a display)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario field")
+    r.add_argument("--yes", action="store_true", help="with --robot dds: skip the interactive confirmation")
     _add_robot_args(r)
     r.set_defaults(fn=_cmd_run)
 
@@ -348,6 +360,8 @@ def build_parser() -> argparse.ArgumentParser:
     dr.add_argument("--domain", type=int, default=0)
     dr.add_argument("--iface", required=True)
     dr.add_argument("--timeout", type=float, default=3.0)
+    dr.add_argument("--release", action="store_true", help="ask the robot's motion switcher to release its motion "
+                    "control mode first (the robot damps; low-level control is then free)")
     dr.set_defaults(fn=_cmd_doctor)
     de = sub.add_parser("deploy", help="run a scenario's controller on a robot over DDS (dry run by default)")
     de.add_argument("scenario")
@@ -355,7 +369,7 @@ def build_parser() -> argparse.ArgumentParser:
     de.add_argument("--out", default="runs/deploy")
     de.add_argument("--live", action="store_true", help="actually send commands (asks for confirmation)")
     de.add_argument("--yes", action="store_true", help="with --live: skip the interactive confirmation")
-    de.add_argument("--gain-ramp-s", type=float, default=None, help="gain ramp from damping (default 1 s; 0 with --takeover)")
+    de.add_argument("--gain-ramp-s", type=float, default=None, help="gain ramp from damping [s] (default 1)")
     de.add_argument("--arm-sdk", action="store_true",
                     help="command arms and waist only through rt/arm_sdk (weight ramped in and out); legs stay the robot's")
     de.add_argument("--takeover", action="store_true",

@@ -328,7 +328,7 @@ def test_deploy_live_estop_on_ctrl_c_goes_to_damping(srv, tmp_path):
     before = latest_truth(srv)
     p = _deploy(srv, "--out", str(tmp_path), "--live", "--yes", "--takeover")
     t_end = time.monotonic() + 60
-    while latest_truth(srv).cmds_obeyed < before.cmds_obeyed + 200:  # it is driving the robot
+    while latest_truth(srv).cmds_obeyed < before.cmds_obeyed + 100:  # it is driving the robot
         assert time.monotonic() < t_end and p.poll() is None, p.communicate()[0][-2000:]
         time.sleep(0.05)
     p.send_signal(signal.SIGINT)

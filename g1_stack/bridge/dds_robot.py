@@ -173,6 +173,12 @@ class DdsRobot:
         if self._wd is not None:
             self._wd.join(timeout=1.0)
 
+    @property
+    def state_writers(self) -> dict[int, float]:
+        """The writers of rt/lowstate heard from in the last second (handle -> host time of their last sample)."""
+        now = time.monotonic()
+        return {h: t for h, t in self._state_writers.items() if now - t < 1.0}
+
     def release_arm_sdk(self) -> None:
         """Start fading the arm_sdk weight to 0 (the robot's controller takes the arms back)."""
         self._arm_release_t = self.time_s
@@ -296,7 +302,8 @@ class DdsRobot:
                                                       ("jump" if step > MAX_TICK_STEP_MS else None))
                 if kind is not None:
                     self.clock_faults[kind] += 1
-                    self._recent_faults.append(time.monotonic())
+                    if kind != "duplicate":  # a frozen clock is a dead robot: RobotNotAnswering, not a fault count
+                        self._recent_faults.append(time.monotonic())
                     if kind != "jump":  # a repeated or older tick is not fresh (frozen: RobotNotAnswering)
                         continue
                     step = min(int((time.monotonic() - self._last_rx) * 1000), MAX_TICK_STEP_MS)

@@ -1,18 +1,20 @@
-"""``g1-stack deploy SCENARIO --robot dds --domain 0 --iface <nic>``: the scenario's controller
-on a robot over DDS, behind the safety layer.
+"""``g1-stack deploy SCENARIO --domain 0 --iface <nic>`` (and ``g1-stack run --robot dds``): the scenario's controller
+on a robot over DDS, behind the safety layer, in one guarded path.
 
-Dry run by default: subscribes only (no command writer exists), runs the controller on the
-robot's real LowState and prints what it would have sent. ``--live`` asks for confirmation
-(or ``--yes``), then follows this start order:
+Dry run by default: subscribes only (no command writer exists), runs the controller on the robot's real LowState
+and prints what it would have sent. ``--live`` (``run --robot dds`` is always live) follows this order:
 
-1. preflight (``doctor``): interface, domain, CRC, mode_machine, no other publisher, FSM;
-2. damping at the measured angles for ``PRELUDE_S`` (a steady stream first);
-3. the controller starts; the safety layer ramps gains from damping over ``--gain-ramp-s``
-   (default 1 s; with ``--takeover`` from a robot its own controller holds standing, the
-   prelude is skipped and the ramp defaults to 0: the stack's gains replace the robot's at once);
-4. when the scenario ends: gains fade to damping over ``RAMP_OUT_S``, damping held, stop.
+1. preflight (``doctor``): interface, domain, CRC, mode_machine, one LowState publisher, no other command writer, the
+   robot's own motion control released (motion switcher) and its loco FSM known and passive (or ``--takeover``);
+2. confirmation (a typed "yes", or ``--yes``);
+3. damping at the measured angles for ``PRELUDE_S`` (a steady stream first);
+4. the controller runs; the safety layer ramps gains from damping over ``--gain-ramp-s`` (default 1 s, with
+   ``--takeover`` too) and the DDS backend's own watchdog thread damps the robot whenever the controller's writes stop;
+5. however the run ends (done, Ctrl-C, SIGTERM, SIGHUP, the robot not answering, an untrustworthy stream, an
+   exception): damping at the measured angles for ``HOLD_S`` (after a fade from the controller's gains when it ended
+   normally), then on ``rt/arm_sdk`` the blend weight ramped to 0; ``deploy.json`` says how it ended.
 
-Ctrl-C at any time is the e-stop: damping at once, held for ``PRELUDE_S``, exit status 130.
+Exit status: 0 done, 1 preflight / not confirmed / robot fault / exception, 128 + signal for a signal (130 Ctrl-C).
 """
 
 from __future__ import annotations
@@ -20,97 +22,158 @@ from __future__ import annotations
 import json
 import signal
 import sys
+import traceback
 from pathlib import Path
 
+from models.config import to_dict
+
 from ..robot.factory import RobotOptions
-from ..runner import run_one
 from .doctor import run_checks
 from .loco_rpc import FSM_DAMP, FSM_ZERO_TORQUE
 
 PRELUDE_S = 0.3
 RAMP_OUT_S = 1.0
+HOLD_S = 0.5
+SIGNALS = {signal.SIGINT: "sigint", signal.SIGTERM: "sigterm", signal.SIGHUP: "sighup"}
+
+
+class Stopped(BaseException):
+    """A signal asked the run to end (raised in the main thread by the handler)."""
+
+    def __init__(self, signum: int):
+        super().__init__(SIGNALS.get(signum, str(signum)))
+        self.signum = signum
 
 
 def _confirm(a) -> bool:
-    if a.yes:
+    if getattr(a, "yes", False):
         return True
     if not sys.stdin.isatty():
-        print("deploy --live: needs confirmation; run it in a terminal or add --yes", file=sys.stderr)
+        print("live: needs confirmation; run it in a terminal or add --yes", file=sys.stderr)
         return False
-    ans = input(f"LIVE: send rt/lowcmd to the robot on domain {a.domain}, interface {a.iface}. "
+    ans = input(f"LIVE: send commands to the robot on domain {a.domain}, interface {a.iface}. "
                 f"Robot on a gantry or in a clear area, e-stop at hand? Type 'yes': ")
     return ans.strip() == "yes"
 
 
-def deploy(a) -> int:
+def _ownership(a, info: dict) -> str | None:
+    """Why the robot is not ours to command (None: it is)."""
+    if a.arm_sdk:
+        return None  # arm_sdk blends with the robot's own controller by design
+    mode = info.get("motion_mode")
+    if mode and not a.takeover:
+        return (f"the robot's motion control mode {mode!r} is active (motion switcher); release it first "
+                f"(`g1-stack doctor --release`), or add --takeover (gantry or sim only)")
+    fsm = info.get("fsm")
+    if fsm is None and info.get("motion_mode") is None and not a.takeover:
+        return ("the robot's loco FSM is unknown (its service did not answer) and the motion switcher says nothing: "
+                "nothing shows its own controller is passive; add --takeover to go ahead anyway (gantry or sim only)")
+    if fsm not in (None, FSM_DAMP, FSM_ZERO_TORQUE) and not a.takeover:
+        return (f"the robot's own controller is active (FSM {fsm}); rt/lowcmd would override it at once. Put the robot "
+                f"in damping / debug mode first, or add --takeover (gantry or sim only)")
+    return None
+
+
+def deploy(a, live: bool | None = None) -> int:
+    """The guarded path; ``live`` overrides ``a.live`` (``run --robot dds`` is live)."""
+    live = bool(a.live) if live is None else live
     if not a.iface:
         raise ValueError("deploy needs --iface: the NIC wired to the robot (lo for the sim server)")
+    out = Path(a.out)
+    report: dict = {"live": live, "ended_by": None, "exit_code": None}
     checks, info = run_checks(a.domain, a.iface)
     checks.print()
-    if checks.failed:
-        print("deploy: preflight failed; nothing was sent", file=sys.stderr)
-        return 1
-    fsm = info.get("fsm")
-    if a.live and not a.arm_sdk and fsm not in (None, FSM_DAMP, FSM_ZERO_TORQUE) and not a.takeover:
-        print(f"deploy: the robot's own controller is active (FSM {fsm}); rt/lowcmd would override it at once. "
-              f"Put the robot in damping / debug mode first, or add --takeover (gantry or sim only)", file=sys.stderr)
-        return 1
-    if a.live and not _confirm(a):
-        print("deploy: not confirmed; nothing was sent")
-        return 1
-    out = Path(a.out)
-    holder: dict = {}
+    report["preflight"] = info
+    why = "preflight failed" if checks.failed else (_ownership(a, info) if live else None)
+    if why is None and live and not _confirm(a):
+        why = "not confirmed"
+    if why is not None:
+        print(f"deploy: {why}; nothing was sent", file=sys.stderr)
+        return _write(out, {**report, "ended_by": why, "exit_code": 1}, None)
+    return _run(a, live, out, report)
 
-    takeover = a.live and (a.arm_sdk or fsm not in (None, FSM_DAMP, FSM_ZERO_TORQUE))
-    ramp = a.gain_ramp_s if a.gain_ramp_s is not None else (0.0 if takeover else 1.0)
+
+def _run(a, live: bool, out: Path, report: dict) -> int:
+    from ..runner import run_one
+    from ..scenario import load_scenario
+    from .dds_robot import RobotFault, RobotNotAnswering
+
+    holder: dict = {}
+    ramp = a.gain_ramp_s if a.gain_ramp_s is not None else 1.0
 
     def on_create(robot):
         holder["robot"] = robot
-        if a.live and not takeover:  # from damping: a steady damping stream first, then the gain ramp
+        if live and not a.takeover:  # from damping: a steady damping stream first, then the gain ramp
             robot.hold_damping(PRELUDE_S)
 
-    def estop(signum, frame):
-        r = holder.get("robot")
-        if r is not None:
-            r.estop("Ctrl-C")
-        raise KeyboardInterrupt
+    def stop(signum, frame):
+        raise Stopped(signum)
 
-    opts = RobotOptions(backend="dds", domain=a.domain, iface=a.iface, safety=True, dry_run=not a.live,
+    opts = RobotOptions(backend="dds", domain=a.domain, iface=a.iface, safety=True, dry_run=not live,
                         arm_sdk=a.arm_sdk, on_create=on_create)
     overrides = list(a.set) + [f"safety.gain_ramp_s={ramp}"]
-    old = signal.signal(signal.SIGINT, estop)
-    code = 0
-    metrics = None
+    report["safety_config"] = to_dict(load_scenario(a.scenario, overrides).safety)
+    old = {s: signal.signal(s, stop) for s in SIGNALS}
+    metrics, code, ended = None, 0, "completed"
     try:
         metrics = run_one(a.scenario, a.seed, str(out), overrides, robot_opts=opts)
-        if a.live:
-            holder["robot"].ramp_out(RAMP_OUT_S)
-            holder["robot"].hold_damping(PRELUDE_S)
-    except KeyboardInterrupt:
-        r = holder.get("robot")
-        if r is not None:
-            r.hold_damping(PRELUDE_S)
-        print("deploy: E-STOP (Ctrl-C): damping sent", file=sys.stderr)
-        code = 130
+    except Stopped as e:
+        code, ended = 128 + e.signum, str(e)
+    except RobotNotAnswering as e:
+        code, ended = 1, f"robot_not_answering: {e}"
+    except RobotFault as e:
+        code, ended = 1, f"robot_fault: {e}"
+    except Exception as e:  # noqa: BLE001 - every ending damps the robot and writes deploy.json
+        code, ended = 1, f"error: {type(e).__name__}: {e}"
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "error.txt").write_text(traceback.format_exc())
     finally:
-        signal.signal(signal.SIGINT, old)
-    r = holder.get("robot")
-    loop = r.timer.summary() if r is not None else None
-    warn = r.timer.warning() if r is not None else None
-    if warn:
-        print(f"deploy: WARNING {warn}", file=sys.stderr)
-    report = {"live": bool(a.live), "preflight": info, "estop": code == 130, "control_loop": loop,
-              "safety": r.report() if r is not None else None,
-              "would_send": r.would_send if r is not None and not a.live else None,
-              "cmds_sent": r.cmds_sent if r is not None else 0,
-              "metrics": {k: metrics[k] for k in ("success", "hand_pos_error_m", "ground_truth", "real_time_factor")
-                          if k in metrics} if metrics else None}
+        for s in SIGNALS:  # the exit path runs to its end: a second signal does not cut the damping short
+            signal.signal(s, signal.SIG_IGN)
+        try:
+            _leave(holder.get("robot"), live, normal=code == 0)
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+    if code:
+        print(f"deploy: ended by {ended}: damping sent" if live else f"deploy: ended by {ended}", file=sys.stderr)
+    report.update({"ended_by": ended, "exit_code": code, "estop": code == 130})
+    return _write(out, report, holder.get("robot"), metrics)
+
+
+def _leave(r, live: bool, normal: bool) -> None:
+    """Leave the robot damped: fade from the controller's gains when it ended normally, damping held, the arm_sdk
+    weight released; every step is tried even when one fails (the robot may be gone)."""
+    if r is None or not live:
+        return
+    steps = ([lambda: r.ramp_out(RAMP_OUT_S)] if normal else []) + [lambda: r.hold_damping(HOLD_S)]
+    if getattr(r.robot, "arm_sdk", False):
+        steps.append(lambda: r.release_arm_sdk(r.robot.arm_weight_ramp_s))
+    for step in steps:
+        try:
+            step()
+        except Exception as e:  # noqa: BLE001 - the robot not answering must not skip the rest
+            print(f"deploy: while leaving the robot damped: {type(e).__name__}: {e}", file=sys.stderr)
+    stop = getattr(r.robot, "stop_watchdog", None)
+    if callable(stop):
+        stop()
+
+
+def _write(out: Path, report: dict, r, metrics: dict | None = None) -> int:
+    if r is not None:
+        warn = r.timer.warning()
+        if warn:
+            print(f"deploy: WARNING {warn}", file=sys.stderr)
+        report.update({"control_loop": r.timer.summary(), "safety": r.report(), "cmds_sent": r.cmds_sent,
+                       "would_send": r.would_send if not report["live"] else None})
+    report["metrics"] = ({k: metrics[k] for k in ("success", "hand_pos_error_m", "ground_truth", "real_time_factor")
+                          if k in metrics} if metrics else None)
     out.mkdir(parents=True, exist_ok=True)
     (out / "deploy.json").write_text(json.dumps(report, indent=2))
-    if not a.live and r is not None:
+    if not report["live"] and r is not None:
         w = r.would_send
         print(f"DRY RUN: nothing was sent. It would have sent {w['n']} LowCmd on {r.topic} "
               f"({w.get('enabled_motors', 0)} motors enabled, max |kp| {w.get('max_abs_kp')}, "
               f"max |tau| {w.get('max_abs_tau')} N m). Re-run with --live to send.")
     print(f"wrote {out / 'deploy.json'}")
-    return code
+    return report["exit_code"] or 0

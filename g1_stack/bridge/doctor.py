@@ -10,7 +10,7 @@ from models.g1 import constants as C
 
 from . import idl
 from .dds import TOPIC_ARM_SDK, TOPIC_LOWCMD, BytesReader, DdsSetupError, interfaces, participant
-from .loco_rpc import OK, LocoClient
+from .loco_rpc import OK, LocoClient, MotionSwitcherClient
 
 IFF_UP, IFF_LOOPBACK, IFF_MULTICAST = 0x1, 0x8, 0x1000
 FSM_NAMES = {0: "zero torque", 1: "damp", 2: "squat", 3: "sit", 4: "stand up", 200: "start (legacy)",
@@ -46,7 +46,8 @@ def _flags(iface: str) -> int:
         return 0
 
 
-def run_checks(domain: int, iface: str, timeout_s: float = 3.0) -> tuple[Check, dict]:
+def run_checks(domain: int, iface: str, timeout_s: float = 3.0, release: bool = False) -> tuple[Check, dict]:
+    """The preflight checks; ``release``: ask the robot's motion switcher to release its mode first."""
     c = Check()
     info: dict = {}
     if iface not in interfaces():
@@ -91,6 +92,11 @@ def run_checks(domain: int, iface: str, timeout_s: float = 3.0) -> tuple[Check, 
                          f"or a lossy link; check the cable and CPU load")
     else:
         c.ok("domain", f"rt/lowstate at {rate:.0f} Hz on domain {domain}")
+    writers = len(robot.state_writers)
+    info["lowstate_writers"] = writers
+    if writers > 1:
+        c.fail("domain", f"{writers} writers publish rt/lowstate on domain {domain}: only the robot may (another sim "
+                         f"server or robot on this domain?); the stack would read both")
     if robot.bad_crc_states:
         c.fail("crc", f"{robot.bad_crc_states} LowState messages with a wrong CRC: another publisher with a different "
                       f"message layout is on this domain")
@@ -113,6 +119,20 @@ def run_checks(domain: int, iface: str, timeout_s: float = 3.0) -> tuple[Check, 
                                  f"Unitree's examples), two command streams fight over the motors")
         else:
             c.ok("publishers", f"nobody else publishes {name}")
+    ms = MotionSwitcherClient(dp, timeout_s=1.0)
+    if release:
+        info["release_code"] = ms.release_mode()
+        time.sleep(0.2)
+    code, mode = ms.check_mode()
+    info["motion_mode"] = mode
+    if code != OK:
+        c.warn("motion switcher", f"service 'motion_switcher' did not answer (code {code}): which motion control "
+                                  f"mode owns the robot is unknown")
+    elif mode:
+        c.warn("motion switcher", f"the robot's motion control mode {mode!r} owns the motors: low-level control "
+                                  f"needs it released (`g1-stack doctor --release`, or debug mode on the remote)")
+    else:
+        c.ok("motion switcher", "no motion control mode active: low-level control is free")
     loco = LocoClient(dp, timeout_s=1.0)
     loco.wait_for_service(1.5)
     code, fsm = loco.get_fsm_id()
@@ -125,8 +145,8 @@ def run_checks(domain: int, iface: str, timeout_s: float = 3.0) -> tuple[Check, 
     return c, info
 
 
-def doctor(domain: int, iface: str, timeout_s: float = 3.0) -> int:
-    c, info = run_checks(domain, iface, timeout_s)
+def doctor(domain: int, iface: str, timeout_s: float = 3.0, release: bool = False) -> int:
+    c, info = run_checks(domain, iface, timeout_s, release)
     c.print()
     print(("FAILED: fix the checks above before deploying" if c.failed else "all checks passed") +
           f"  {info}")

@@ -28,6 +28,10 @@ API_VERSION = 1  # RPC_API_ID_INTERNAL_API_VERSION
 GET_FSM_ID, GET_FSM_MODE, SET_FSM_ID, SET_VELOCITY = 7001, 7002, 7101, 7105
 FSM_ZERO_TORQUE, FSM_DAMP, FSM_STAND_UP, FSM_START = 0, 1, 4, 500
 OK, ERR_TIMEOUT, ERR_NOT_IMPL, ERR_PARAMETER = 0, 3104, 3203, 3204
+# Unitree's motion switcher (service ``motion_switcher``): which motion control mode owns the robot ("" = none: debug
+# mode, low-level control is free); ReleaseMode gives the motors up
+MOTION_SWITCHER_SERVICE, MOTION_SWITCHER_API_VERSION = "motion_switcher", "1.0.0.1"
+MS_CHECK_MODE, MS_SELECT_MODE, MS_RELEASE_MODE = 1001, 1002, 1003
 ERR_CLIENT_SEND, ERR_UNKNOWN = 3102, 3001
 
 
@@ -90,6 +94,21 @@ class LocoClient:
 
     def start(self) -> int:
         return self.set_fsm_id(FSM_START)
+
+
+class MotionSwitcherClient:
+    """Unitree's motion switcher: ``check_mode()`` -> (code, mode name or None; "" when released),
+    ``release_mode()`` -> code."""
+
+    def __init__(self, dp, timeout_s: float = 1.0):
+        self.rpc = LocoClient(dp, MOTION_SWITCHER_SERVICE, timeout_s)
+
+    def check_mode(self) -> tuple[int, str | None]:
+        code, data = self.rpc.call(MS_CHECK_MODE)
+        return code, (json.loads(data).get("name") if code == OK and data else None)
+
+    def release_mode(self) -> int:
+        return self.rpc.call(MS_RELEASE_MODE)[0]
 
 
 class VelocityStreamer:

@@ -40,8 +40,9 @@ from . import codec, idl
 from .dds import (ARM_SDK_WEIGHT_SLOT, TOPIC_ARM_SDK, TOPIC_LOWCMD, TOPIC_LOWSTATE, TOPIC_ODOM, TOPIC_SIM_TRUTH,
                   BytesReader, BytesWriter, participant)
 from .loco_rpc import (ERR_NOT_IMPL, ERR_PARAMETER, FSM_DAMP, FSM_START, FSM_STAND_UP, FSM_ZERO_TORQUE,
-                       GET_FSM_ID, GET_FSM_MODE, LOCO_API_VERSION, LOCO_SERVICE, OK, SET_FSM_ID, SET_VELOCITY,
-                       RpcServer)
+                       GET_FSM_ID, GET_FSM_MODE, LOCO_API_VERSION, LOCO_SERVICE, MOTION_SWITCHER_API_VERSION,
+                       MOTION_SWITCHER_SERVICE, MS_CHECK_MODE, MS_RELEASE_MODE, MS_SELECT_MODE, OK, SET_FSM_ID,
+                       SET_VELOCITY, RpcServer)
 from .timing import LoopTimer, Pacer
 
 MOTORS = np.arange(C.NUM_MOTORS)
@@ -208,6 +209,7 @@ class SimServer:
         self.loco = LocoService(stand, start_xy_yaw, self.cfg.start_fsm, walker)
         self.rpc = RpcServer(dp, LOCO_SERVICE, lambda a, p: self.loco.handle(a, p, self.robot.time_s),
                              LOCO_API_VERSION)
+        self.ms_rpc = RpcServer(dp, MOTION_SWITCHER_SERVICE, self._motion_switcher, MOTION_SWITCHER_API_VERSION)
         # simulator-only service (no such thing on a robot): reset the episode without a restart
         self.sim_rpc = RpcServer(dp, SIM_SERVICE, self._sim_handle, "sim-1")
         self._start_xy_yaw = start_xy_yaw
@@ -221,6 +223,22 @@ class SimServer:
         self._damped_by_watchdog = False
         self._state = self.robot.read()
         stand.reset(self._state, start_xy_yaw)  # anchor the odometry at the start pose
+
+    def _motion_switcher(self, api_id: int, p: dict) -> tuple[int, object]:
+        """Unitree's motion switcher, truthfully: mode "ai" while the robot's own controller (FSM 4 or 500) owns the
+        motors, "" once released or taken over by a low-level client; ReleaseMode damps (FSM 1)."""
+        if api_id == MS_CHECK_MODE:
+            own = self.loco.fsm in (FSM_STAND_UP, FSM_START) and self._lowcmd is None
+            return OK, {"form": "0", "name": "ai" if own else ""}
+        if api_id == MS_RELEASE_MODE:
+            self.loco.fsm = FSM_DAMP
+            return OK, {}
+        if api_id == MS_SELECT_MODE:
+            if p.get("name") not in ("ai", "normal"):
+                return ERR_PARAMETER, {"error": f"mode {p.get('name')!r}: the sim has 'ai' (its walker)"}
+            self._lowcmd, self.loco.fsm = None, FSM_START
+            return OK, {}
+        return ERR_NOT_IMPL, {"error": f"motion switcher: api {api_id} unknown"}
 
     def _sim_handle(self, api_id: int, p: dict) -> tuple[int, object]:
         if api_id != SIM_RESET:
@@ -264,6 +282,8 @@ class SimServer:
                 self._lowcmd, self._lowcmd_t = cmd, t
                 self.n.lowcmd_ok += 1
                 self._damped_by_watchdog = False
+                if self.loco.fsm in (FSM_STAND_UP, FSM_START):  # a low-level client took the motors: the robot's
+                    self.loco.fsm = FSM_DAMP  # own controller has let go, and damping is what follows the client
         for data in self._arm_r.take():
             # Unitree's arm_sdk examples leave mode_machine at 0: only the CRC is checked here
             cmd = self._valid(data, check_mode_machine=False)
@@ -318,7 +338,7 @@ class SimServer:
 
     def _serve_rpc(self) -> None:
         """RPC never stops the physics: a request that breaks the handler is counted and logged."""
-        for srv in (self.rpc, self.sim_rpc):
+        for srv in (self.rpc, self.ms_rpc, self.sim_rpc):
             try:
                 srv.poll()
             except Exception as e:  # noqa: BLE001 - the loop must go on; the error is reported

@@ -23,6 +23,8 @@ class RobotOptions:
     def __post_init__(self):
         if self.backend not in BACKENDS:
             raise ValueError(f"--robot {self.backend!r}: allowed {', '.join(BACKENDS)}")
+        if self.backend != "sim" and not self.safety:
+            raise ValueError("--no-safety: the simulator only; a robot over DDS always runs behind the safety layer")
 
 
 def make_robot(world, opts: RobotOptions | None = None, safety: SafetyConfig | None = None, sim_sensors=None):

@@ -213,6 +213,16 @@ class SafetyLayer:
             self.robot.advance(dt_s)
         self._send_damping("estop_damping", count=False)
 
+    def release_arm_sdk(self, seconds: float, dt_s: float = 0.002) -> None:
+        """``rt/arm_sdk``: damping while the blend weight fades to 0 over ``seconds`` (the robot's own controller
+        takes the arms back), then the weight stays 0."""
+        self.robot.release_arm_sdk()
+        t_end = self.time_s + seconds
+        while self.time_s < t_end:
+            self.read()
+            self._send_damping("estop_damping", count=False)
+            self.robot.advance(dt_s)
+
     def clear_estop(self) -> None:
         self.estopped = False
 

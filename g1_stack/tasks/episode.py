@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from models.config import to_dict
 from models.g1.messages import LowCmd, LowState
 
 from ..robot.factory import RobotOptions, make_robot
@@ -220,6 +221,7 @@ class Episode:
             "torque_clamp_steps": getattr(self.backend, "clamp_steps", 0),
             "robot_backend": self.robot_opts.backend,
             "safety": self.robot.report() if hasattr(self.robot, "report") else None,
+            "safety_config": to_dict(self.scn.safety),
             "collision_events": [e.as_dict() for e in self.contacts.events[:20]],
             "ground_truth": self.truth_data() is not None,  # False: errors are the controller's own estimates (a real robot)
         }
