@@ -317,3 +317,93 @@ def test_run_on_a_robot_needs_confirmation_and_never_runs_without_the_safety_lay
     assert p.returncode == 2 and "--no-safety: refused with --robot dds" in p.stderr
     p = subprocess.run(base, capture_output=True, text=True, env=env, timeout=90, stdin=subprocess.DEVNULL)
     assert p.returncode == 1 and not fake.wire.got, p.stdout[-2000:] + p.stderr[-2000:]
+
+
+def test_another_writer_on_the_command_topic_is_a_robot_fault(fake):
+    raw, safe = _stack(fake)
+    other = BytesWriter(fake.dp, "rt/lowcmd", idl.LowCmd_)
+    stop = threading.Event()
+
+    def publish():
+        while not stop.wait(0.01):
+            other.write(codec.encode_lowcmd_with_crc(_hold()))
+
+    th = threading.Thread(target=publish, daemon=True)
+    try:
+        _drive(safe, 0.1)
+        th.start()
+        with pytest.raises(RobotFault, match="another writer on rt/lowcmd"):
+            _drive(safe, 3.0)
+    finally:
+        stop.set()
+        th.join()
+        raw.stop_watchdog()
+
+
+def test_doctor_fails_on_a_second_lowstate_publisher(fake):
+    from g1_stack.bridge.doctor import run_checks
+
+    other = BytesWriter(fake.dp, TOPIC_LOWSTATE, idl.LowState_)
+    stop = threading.Event()
+
+    def publish():
+        while not stop.wait(0.002):
+            other.write(codec.encode_lowstate_with_crc(fake.state()))
+
+    th = threading.Thread(target=publish, daemon=True)
+    th.start()
+    try:
+        checks, info = run_checks(fake.domain, "lo", timeout_s=2.0)
+    finally:
+        stop.set()
+        th.join()
+    assert checks.failed and info["lowstate_writers"] == 2
+    assert any(r[0] == "FAIL" and "writers publish rt/lowstate" in r[2] for r in checks.rows)
+
+
+def test_deploy_on_arm_sdk_ended_by_ctrl_c_damps_the_arms_then_releases_the_weight(fake, tmp_path):
+    """deploy --live --arm-sdk, Ctrl-C while it drives the arms: damping goes out at once, then the blend weight
+    (slot 29) fades to 0 so that the robot's own controller takes the arms back; it is 0 on the last command."""
+    import json
+
+    arm = WireListener(fake.dp, "rt/arm_sdk")
+    p = _deploy(fake.domain, tmp_path, "--arm-sdk")
+    try:
+        t_end = time.monotonic() + 90
+        while sum(1 for _, c, _ in arm.got if c.motor_cmd.q[29] > 0.5) < 50:
+            assert time.monotonic() < t_end and p.poll() is None, p.communicate()[0][-3000:]
+            time.sleep(0.05)
+        t_sig = time.monotonic()
+        p.send_signal(signal.SIGINT)
+        out = p.communicate(timeout=60)[0]
+    finally:
+        if p.poll() is None:
+            p.kill()
+        time.sleep(0.1)
+        arm.close()
+    assert p.returncode == 130, out[-3000:]
+    after = arm.since(t_sig)
+    damp = [c for _, c, _ in after if c.motor_cmd.kp[:29].max() == 0.0]
+    assert damp and after[0][0] - t_sig <= 0.12
+    weights = [c.motor_cmd.q[29] for _, c, _ in after]
+    assert weights[-1] == 0.0 and max(weights) > 0.5, weights[-10:]
+    assert json.loads((tmp_path / "deploy.json").read_text())["ended_by"] == "sigint"
+
+
+def test_deploy_whose_robot_stops_answering_ends_cleanly_and_says_so(fake, tmp_path):
+    import json
+
+    p = _deploy(fake.domain, tmp_path, "--takeover")
+    try:
+        t_end = time.monotonic() + 90
+        while sum(1 for _, c, _ in fake.wire.got if c.motor_cmd.kp[:29].max() > 0) < 100:
+            assert time.monotonic() < t_end and p.poll() is None, p.communicate()[0][-3000:]
+            time.sleep(0.05)
+        fake.paused = True  # the robot goes silent
+        out = p.communicate(timeout=60)[0]
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 1, out[-3000:]
+    rep = json.loads((tmp_path / "deploy.json").read_text())
+    assert rep["ended_by"].startswith("robot_not_answering")

@@ -11,7 +11,7 @@ simulator, the DDS sim server (``--domain 1 --iface lo``) or the real G1 (``--do
   moves it by the host's elapsed time instead, at most that much; each is counted (``clock_faults``). Freshness is
   judged on the host's monotonic clock: no fresh tick for ``stale_after_s`` raises ``RobotNotAnswering``; more than
   ``max_clock_faults`` clock faults in a second, a second writer of ``rt/lowstate``, or another writer of the command
-  topic (checked every ``check_every_s``) raise ``RobotFault``;
+  topic seen writing raise ``RobotFault``;
 - ``start_watchdog``: a thread of its own that sends damping at the measured angles whenever the controller's last
   write is older than its timeout (a stalled or dead controller thread, or one whose commands are all rejected);
 - against the sim server, ``data`` mirrors the simulator's ground truth (``sim/truth``) in
@@ -64,7 +64,7 @@ def no_robot_hint(domain: int, iface: str | None) -> str:
 class DdsRobot:
     def __init__(self, domain: int, iface: str | None, arm_sdk: bool = False, world=None,
                  connect_timeout_s: float = 3.0, stale_after_s: float = 0.5, dry_run: bool = False,
-                 arm_weight_ramp_s: float = 1.0, max_clock_faults: int = 50, check_every_s: float = 0.5):
+                 arm_weight_ramp_s: float = 1.0, max_clock_faults: int = 50):
         self.domain, self.iface = domain, iface
         dp = participant(domain, iface)
         self._state_r = BytesReader(dp, TOPIC_LOWSTATE, idl.LowState_)
@@ -72,7 +72,7 @@ class DdsRobot:
         self.dry_run = dry_run
         self.topic = TOPIC_ARM_SDK if arm_sdk else TOPIC_LOWCMD
         self._cmd_w = None if dry_run else BytesWriter(dp, self.topic, idl.LowCmd_)
-        self._cmd_r = BytesReader(dp, self.topic, idl.LowCmd_, depth=1)  # sees the command topic's writers
+        self._cmd_r = BytesReader(dp, self.topic, idl.LowCmd_, depth=64)  # sees the command topic's writers
         self.would_send: dict = {"n": 0}
         self.arm_sdk = arm_sdk
         self.arm_weight_ramp_s = arm_weight_ramp_s
@@ -99,14 +99,12 @@ class DdsRobot:
         self.clock_faults = {"duplicate": 0, "backwards": 0, "jump": 0}
         self._recent_faults: list[float] = []  # host times of the clock faults of the last second
         self._state_writers: dict[int, float] = {}  # rt/lowstate writer handle -> host time of its last sample
-        self._foreign: dict[int, int] = {}  # another writer of the command topic -> checks it was seen in
+        self._foreign: dict[int, int] = {}  # another writer of the command topic -> samples of it seen
         self.max_clock_faults = max_clock_faults
-        self.check_every_s = check_every_s
         self._latest: LowState | None = None
         self._last_tick: int | None = None
         self._ticks = 0  # robot time since the first state [ms], advanced by plausible tick steps only
         self._last_rx = time.monotonic()
-        self._next_check = 0.0
         self._lock = threading.Lock()  # the command writer is shared with the watchdog thread
         self._last_write = time.monotonic()
         self._wd: threading.Thread | None = None
@@ -217,15 +215,14 @@ class DdsRobot:
         if len(self._state_writers) > 1:
             raise RobotFault(f"{len(self._state_writers)} writers publish rt/lowstate: only the robot may (another "
                              f"sim server or robot on domain {self.domain}?)")
-        if now >= self._next_check:
-            self._next_check = now + self.check_every_s
-            ours = self._cmd_w.handle if self._cmd_w is not None else None
-            for h in {h for _, h in self._cmd_r.take_with_writers(256) if h != ours}:
+        ours = self._cmd_w.handle if self._cmd_w is not None else None
+        for _, h in self._cmd_r.take_with_writers(64):
+            if h != ours:
                 self._foreign[h] = self._foreign.get(h, 0) + 1
-            active = [h for h, n in self._foreign.items() if n >= 2]  # seen in two checks: writing now, not history
-            if active and ours is not None:
-                raise RobotFault(f"another writer on {self.topic} ({len(active)}): two controllers must never drive "
-                                 f"the motors")
+        active = [h for h, n in self._foreign.items() if n >= 2]  # two samples: a writer at work, not a stray one
+        if active and ours is not None:
+            raise RobotFault(f"another writer on {self.topic} ({len(active)}): two controllers must never drive the "
+                             f"motors")
 
     def start_xy_yaw(self, default: tuple[float, float, float], wait_s: float = 0.5) -> tuple[float, float, float]:
         """Where the robot is, from its own odometry (``rt/odommodestate``), to start the

@@ -217,10 +217,12 @@ class SafetyLayer:
         """``rt/arm_sdk``: damping while the blend weight fades to 0 over ``seconds`` (the robot's own controller
         takes the arms back), then the weight stays 0."""
         self.robot.release_arm_sdk()
-        t_end = self.time_s + seconds
+        t_end = self.time_s + seconds + 0.1
         while self.time_s < t_end:
             self.read()
-            self._send_damping("estop_damping", count=False)
+            self._send_damping("estop_damping", count=False)  # carries the fading weight (the backend sets it)
+            if getattr(self.robot, "arm_weight", 0.0) <= 0.0:
+                break  # the last command went out at weight 0
             self.robot.advance(dt_s)
 
     def clear_estop(self) -> None:
