@@ -27,6 +27,12 @@ from models.g1.messages import MOTOR_MODE_ENABLED, LowCmd, LowState
 
 from .bridge_helpers import WireListener, private_domain
 
+class _NullRobot:
+    """Enough of a robot to build a safety layer for its caps."""
+
+    time_s = 0.0
+
+
 STAND_Q = np.array([C.STAND_JOINT_POS.get(j.name, 0.0) for j in C.JOINTS], np.float32)
 
 
@@ -79,9 +85,13 @@ _DOMAINS = iter(range(private_domain() % 100 + 120, 233))
 
 @pytest.fixture
 def fake():
+    """The fake robot; after the test, whatever it received is checked against the wire guarantees (the default
+    safety config's caps)."""
     robot = FakeRobot(next(_DOMAINS))
     yield robot
     robot.close()
+    caps = SafetyLayer(_NullRobot(), SafetyConfig())
+    robot.wire.assert_safe(caps.kp_cap, caps.kd_cap)
 
 
 def _hold(q=STAND_Q) -> LowCmd:
@@ -288,13 +298,9 @@ def test_deploy_ended_by_a_signal_leaves_the_robot_damped_and_says_so(fake, tmp_
     rep = json.loads((tmp_path / "deploy.json").read_text())
     assert rep["ended_by"] == {signal.SIGTERM: "sigterm", signal.SIGHUP: "sighup"}[sig] and rep["exit_code"] == code
     assert rep["safety_config"]["watchdog_s"] == 0.1
-    safe = SafetyLayer.__new__(SafetyLayer)  # the caps, from the same config as the deploy's
-    SafetyLayer.__init__(safe, _NullRobot(), SafetyConfig())
-    assert fake.wire.assert_safe(safe.kp_cap, safe.kd_cap) > 200
+    assert len(fake.wire.got) > 200  # the fixture checks every one of them
 
 
-class _NullRobot:
-    time_s = 0.0
 
 
 def test_deploy_refuses_a_robot_whose_own_controller_is_not_known_to_be_passive(fake, tmp_path):
@@ -387,6 +393,8 @@ def test_deploy_on_arm_sdk_ended_by_ctrl_c_damps_the_arms_then_releases_the_weig
     assert damp and after[0][0] - t_sig <= 0.12
     weights = [c.motor_cmd.q[29] for _, c, _ in after]
     assert weights[-1] == 0.0 and max(weights) > 0.5, weights[-10:]
+    caps = SafetyLayer(_NullRobot(), SafetyConfig())
+    assert arm.assert_safe(caps.kp_cap, caps.kd_cap) > 50
     assert json.loads((tmp_path / "deploy.json").read_text())["ended_by"] == "sigint"
 
 

@@ -210,3 +210,20 @@ def test_disabled_motors_and_the_spare_slots_go_out_empty_and_gains_are_capped_p
     assert out.kp[20] == pytest.approx(50.0) and out.kp[0] == pytest.approx(500.0)
     assert safe.counts["gain_clipped"] == 1
     _wire_ok(rec.sent[-1], safe)
+
+
+def test_a_motor_reporting_over_its_temperature_is_held_in_damping(world):
+    rec, safe = make(world, gain_ramp_s=0.0, max_motor_temperature_c=90.0)
+    real_read = rec.robot.read
+
+    def hot():
+        st = real_read()
+        st.motor_state.temperature[4] = (95, 60)
+        return st
+
+    rec.read = hot
+    q0 = safe.read().motor_state.q[:29].copy()
+    safe.write(hold_cmd(q0))
+    out = rec.sent[-1].motor_cmd
+    assert out.kp[4] == 0.0 and out.kd[4] > 0 and out.kp[5] == C.default_kp()[5]
+    assert safe.counts["state_invalid"] == 1

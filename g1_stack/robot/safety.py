@@ -17,8 +17,9 @@ Every LowCmd the stack writes passes through ``SafetyLayer.write``; what reaches
   (no write for ``watchdog_s`` of robot time: checked in ``advance``), on e-stop (latched
   until ``clear_estop``), and on a fall (IMU tilt over ``fall_tilt_rad``, latched).
 
-The state is checked before the controller sees it: a non-finite or out-of-range joint angle or velocity is
-replaced by its last valid value (counted, ``state_invalid``), that motor is held in damping while it stays bad, and
+The state is checked before the controller sees it: a non-finite or out-of-range joint angle or velocity, or a motor
+hotter than ``max_motor_temperature_c``, is replaced by its last valid value (counted, ``state_invalid``), that motor
+is held in damping while it stays bad, and
 ``max_bad_states`` invalid states in a row latch damping (``state_fault``). What leaves the layer is checked last:
 every field finite, every gain within its cap (``output_check``; a failing command is replaced by damping).
 
@@ -58,6 +59,7 @@ class SafetyConfig:
     kd_full_torque_speed_rad_s: Positive = 1.0  # per-joint kd cap: the torque limit at this velocity error
     q_state_margin_rad: NonNegative = 0.2  # a measured angle this far outside the joint's range is invalid
     max_bad_states: Annotated[int, Range(lo=1)] = 25  # invalid states in a row (50 ms at 500 Hz) latch damping
+    max_motor_temperature_c: Positive = 100.0  # a motor reporting more (either sensor) is held in damping
 
 
 @dataclass
@@ -254,7 +256,7 @@ class SafetyLayer:
         ms, s = st.motor_state, self.slots
         q, dq = ms.q[s], ms.dq[s]
         bad = ~(np.isfinite(q) & np.isfinite(dq) & (q >= self.q_state_lo) & (q <= self.q_state_hi)
-                & (np.abs(dq) <= self.dq_state_max))
+                & (np.abs(dq) <= self.dq_state_max) & (ms.temperature[s].max(axis=1) <= self.cfg.max_motor_temperature_c))
         if not bad.any():
             self._valid_q, self._valid_dq = q.copy(), dq.copy()
             self._bad[:] = False
@@ -262,7 +264,7 @@ class SafetyLayer:
             return st
         self._bad = bad
         self._bad_run += 1
-        self._note("state_invalid", f"invalid angle or velocity on motors {np.flatnonzero(bad).tolist()[:6]}")
+        self._note("state_invalid", f"invalid angle, velocity or temperature on motors {np.flatnonzero(bad).tolist()[:6]}")
         if self._bad_run >= self.cfg.max_bad_states and not self.faulted:
             self.faulted = True
             self._note("state_fault", f"{self._bad_run} invalid states in a row: damping, latched")
