@@ -71,11 +71,6 @@ Positive = Annotated[float, Range(lo=0.0, lo_open=True)]
 Fraction = Annotated[float, Range(0.0, 1.0)]
 
 
-def off_at_zero(meaning: str):
-    """A number >= 0 whose 0 means ``meaning`` (e.g. "off")."""
-    return Annotated[float, Range(lo=0.0, zero=meaning)]
-
-
 def _type_name(tp) -> str:
     return getattr(tp, "__name__", str(tp)).replace("typing.", "")
 

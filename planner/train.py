@@ -4,7 +4,6 @@ normalisation statistics stored in the checkpoint, a progress bar and a loss-cur
 from __future__ import annotations
 
 import copy
-import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path

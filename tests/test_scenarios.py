@@ -231,8 +231,6 @@ def test_every_scenario_file_validates_against_the_generated_schema_and_bad_ones
     """``g1-stack schema`` describes the files the loader accepts: each shipped scenario validates against it (an
     independent validator, jsonschema), and a misspelt field, a value out of its choices or range, and a section of
     another task are refused by both."""
-    import json
-
     import jsonschema
     import yaml
 

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from g1_stack.scenario import DepthCameraConfig, PregraspConfig
+from g1_stack.scenario import DepthCameraConfig
 from g1_stack.sim.camera import HeadCamera
 from g1_stack.sim.scene import TableParams, generate_scene
 from g1_stack.sim.world import build_world

@@ -3,18 +3,14 @@ sequences."""
 
 from pathlib import Path
 
-import mujoco
 import numpy as np
 import pytest
 
-from control.locomotion import dcm
 from control.locomotion import gait as G
 from control.locomotion.commands import CommandLimiter, CommandLimits, PathFollower, PathFollowerConfig
-from control.locomotion.swing import swing_point
-from models.config import ConfigError
-from models.g1 import constants as C
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+
 
 
 def test_command_limiter_respects_velocity_acceleration_and_jerk_limits():

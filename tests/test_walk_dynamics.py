@@ -2,20 +2,16 @@
 footsteps' ZMP against its closed form and against moving a foothold, the DCM error in the stance sole's frame."""
 
 import dataclasses
-from pathlib import Path
 
-import mujoco
 import numpy as np
 import pytest
 
 from control.locomotion import dcm
 from control.locomotion import gait as G
-from control.locomotion.commands import CommandLimiter, CommandLimits, PathFollower, PathFollowerConfig
 from control.locomotion.swing import swing_point
-from models.config import ConfigError
-from models.g1 import constants as C
 
 from tests.test_walk_gait import _walk_schedule
+
 
 
 def test_lipm_closed_form_matches_integration():

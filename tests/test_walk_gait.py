@@ -1,20 +1,11 @@
 """Walking, the gait: footsteps realise the command, timing at speed, stopping squares the feet, the ZMP reference
 stays on the support."""
 
-from pathlib import Path
-
-import mujoco
 import numpy as np
 import pytest
 
-from control.locomotion import dcm
 from control.locomotion import gait as G
-from control.locomotion.commands import CommandLimiter, CommandLimits, PathFollower, PathFollowerConfig
-from control.locomotion.swing import swing_point
-from models.config import ConfigError
-from models.g1 import constants as C
 
-SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
 
 def _walk_schedule(cmd, n_phases=40):

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig, RuckigError
 
-from models.config import Annotated, NonNegative, Positive, Range, off_at_zero
+from models.config import Annotated, NonNegative, Positive, Range
 
 from .gait import rot, wrap
 
@@ -39,7 +39,7 @@ class CommandLimits:
     max_jerk: tuple[Positive, Positive, Positive] = (4.0, 4.0, 4.0)
     # speeding up forward past fast_vx_m_s, vx changes by at most fast_max_acc_x_m_s2 (the jerk limit anticipated, so
     # the lower limit holds from that speed on); slowing down keeps max_acc: 0.7 m/s from standing needs it [m/s]
-    fast_vx_m_s: off_at_zero("off") = 0.45
+    fast_vx_m_s: Annotated[float, Range(lo=0.0, zero="off")] = 0.45
     fast_max_acc_x_m_s2: Positive = 0.3
 
 
@@ -234,7 +234,7 @@ class PoseApproachConfig:
     yaw_tolerance_rad: Positive = 0.05
     # heading off by more than this: turn in place first (0: turn and translate together); the walker drifts
     # sideways when slow lateral steps and turning are mixed
-    turn_first_rad: off_at_zero("turn and translate together") = 0.0
+    turn_first_rad: Annotated[float, Range(lo=0.0, zero="turn and translate together")] = 0.0
 
 
 class PoseApproach:

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from models.config import Positive, off_at_zero
+from models.config import Annotated, Positive, Range
 from models.g1.joint_table import JointTable
 from models.g1.messages import LowState
 
@@ -30,7 +30,7 @@ class EstimatorConfig:
     imu: ImuFusionConfig = field(default_factory=ImuFusionConfig)
     # the base velocity gated by the accelerometer: its prediction pulled toward the kinematics by at most this
     # acceleration [m/s^2]; a rocking stance sole reads as 1-3 m/s spikes of kinematic velocity after pushes
-    vel_slew_m_s2: off_at_zero("off: the kinematic velocity") = 10.0
+    vel_slew_m_s2: Annotated[float, Range(lo=0.0, zero="off: the kinematic velocity")] = 10.0
     com_vel_filter_hz: Positive = 20.0  # first-order low-pass on the measured CoM velocity
 
 

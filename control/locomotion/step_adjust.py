@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.config import ConfigError, Fraction, NonNegative, Positive, off_at_zero
+from models.config import Annotated, ConfigError, Fraction, NonNegative, Positive, Range
 
 from . import gait as G
 
@@ -21,33 +21,34 @@ class StepAdjustConfig:
     foothold, past the per-axis deadband) / s, s the reference DCM's shift per metre of foothold, so the reference
     takes that share of the error (``StepAdjuster.adjust``)."""
 
-    k: off_at_zero("off") = 0.3
+    k: Annotated[float, Range(lo=0.0, zero="off")] = 0.3
     # the gain on errors behind the stance sole's forward axis (a shorter or backward step) and the most such a step
     # moves back [m] (0: k and max_m)
-    k_back: off_at_zero("k") = 0.6
+    k_back: Annotated[float, Range(lo=0.0, zero="k")] = 0.6
     # ... from the end of the gait's fast-walking speeds on (``gait.fast_speed_m_s``), faded to linearly (0: k)
-    k_back_fast: off_at_zero("k") = 0.6
-    max_back_m: off_at_zero("max_m") = 0.25
+    k_back_fast: Annotated[float, Range(lo=0.0, zero="k")] = 0.6
+    max_back_m: Annotated[float, Range(lo=0.0, zero="max_m")] = 0.25
     # the gain on errors across the stance sole (0: k): the ankle holds +-1.5 cm across against +-7 cm along, so the
     # share the step leaves to it sideways stays in the DCM for several steps
-    k_across: off_at_zero("k") = 0.5
+    k_across: Annotated[float, Range(lo=0.0, zero="k")] = 0.5
     deadband_m: tuple[float, float] = (0.06, 0.04)  # along and across the stance sole
     from_frac: Fraction = 0.15  # fraction of the swing before which the target is not moved
     until_frac: Fraction = 0.6  # fraction of the swing after which the target freezes
     max_m: NonNegative = 0.12
     # the adjusted target moves at most this fast [m/s]: without it the target can jump back and forth within a
     # swing where the error crosses the deadband
-    rate_m_s: off_at_zero("at once") = 0.0
+    rate_m_s: Annotated[float, Range(lo=0.0, zero="at once")] = 0.0
     # an adjusted landing at most this far from the stance sole along it (or the nominal distance, if longer) [m]
-    max_reach_m: off_at_zero("no limit") = 0.31
-    max_reach_across_m: off_at_zero("max_reach_m") = 0.40  # ... and across it: a lateral push needs a wider step
+    max_reach_m: Annotated[float, Range(lo=0.0, zero="no limit")] = 0.31
+    # ... and across it: a lateral push needs a wider step
+    max_reach_across_m: Annotated[float, Range(lo=0.0, zero="max_reach_m")] = 0.40
     # step timing: where the landing cannot go as far as the error asks (clipped to max_m or the reach, or into the
     # stance leg), the swing lands sooner: an error growing as exp(omega t) needs ln(asked / allowed) / omega less
     # time to fit the step. Time-warped (its progress kept, the rest run faster), never lengthened; at least
     # min_swing_s long and min_swing_left_s after the decision; only while the commanded planar speed is at most
     # timing_max_speed_m_s (0: any speed)
     timing: bool = True
-    timing_max_speed_m_s: off_at_zero("any speed") = 0.35
+    timing_max_speed_m_s: Annotated[float, Range(lo=0.0, zero="any speed")] = 0.35
     min_swing_s: Positive = 0.22
     min_swing_left_s: Positive = 0.06
     timing_deficit_m: NonNegative = 0.01  # the landing this much short of what is asked before it comes sooner

@@ -8,7 +8,6 @@ noisy machine; absolute times vary from run to run.
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 
 import mujoco
