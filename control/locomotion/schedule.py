@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.config import Positive
+from models.config import ConfigError, Positive
 
 from . import gait as G
 
@@ -25,7 +25,6 @@ class CaptureConfig:
 
     def validate(self, path: str) -> None:
         if not all(x >= 0 for x in self.dcm_m):
-            from models.config import ConfigError
             raise ConfigError(f"{path}.dcm_m: must be two numbers >= 0 (along, across; [0, 0]: off), got "
                               f"{list(self.dcm_m)}")
 
