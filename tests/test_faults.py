@@ -149,6 +149,23 @@ def test_a_stalled_or_dead_controller_thread_is_damped_by_the_backends_own_watch
         raw.stop_watchdog()
 
 
+def test_the_watchdog_leaves_the_robot_alone_until_the_controller_first_writes(fake):
+    """Before the stack's first command the robot is held by whatever held it (its own controller, the damping
+    prelude): the watchdog sends nothing while the controller is still being built, then guards from then on."""
+    raw, safe = _stack(fake)
+    try:
+        time.sleep(0.4)  # building the controller: no command yet
+        assert len(fake.wire.since(0.0)) == 0 and raw.watchdog_trips == 0
+        _drive(safe, 0.1)
+        t_stop = time.monotonic()
+        time.sleep(0.3)
+        t_damp = fake.wire.first_damping_after(t_stop)
+        assert t_damp is not None and t_damp - t_stop <= 0.1 + 0.02
+        _wire_safe(fake, safe)
+    finally:
+        raw.stop_watchdog()
+
+
 def test_a_thousand_rejected_commands_in_a_row_end_in_damping_and_never_reach_the_wire(fake):
     raw, safe = _stack(fake)
     try:

@@ -106,7 +106,7 @@ class DdsRobot:
         self._ticks = 0  # robot time since the first state [ms], advanced by plausible tick steps only
         self._last_rx = time.monotonic()
         self._lock = threading.Lock()  # the command writer is shared with the watchdog thread
-        self._last_write = time.monotonic()
+        self._last_write: float | None = None  # host time of the last write; the watchdog arms at the first
         self._wd: threading.Thread | None = None
         self._wd_stop = threading.Event()
         self.watchdog_trips = 0
@@ -144,8 +144,10 @@ class DdsRobot:
             self.cmds_sent += 1
 
     def start_watchdog(self, timeout_s: float, damping_kd, slots) -> None:
-        """From now on a thread of its own damps the robot (kp 0, ``damping_kd`` at the measured angles, every 5
-        ms) while the last write is older than ``timeout_s``; the controller's next write takes over again."""
+        """From the first write on, a thread of its own damps the robot (kp 0, ``damping_kd`` at the measured
+        angles, every 5 ms) while the last write is older than ``timeout_s``; the controller's next write takes over
+        again. Before the first write the robot is not ours: whatever held it (its own controller, the damping
+        prelude) still does."""
         if self._cmd_w is None or self._wd is not None:
             return
         kd = np.asarray(damping_kd, np.float32)
@@ -153,7 +155,8 @@ class DdsRobot:
         def loop():
             while not self._wd_stop.wait(0.005):
                 with self._lock:
-                    if time.monotonic() - self._last_write <= timeout_s or self._latest is None:
+                    last = self._last_write
+                    if last is None or time.monotonic() - last <= timeout_s or self._latest is None:
                         continue
                     q = self._latest.motor_state.q[slots].astype(np.float32)
                     cmd = LowCmd.damping(np.where(np.isfinite(q), q, 0.0), kd, slots,

@@ -131,7 +131,7 @@ def _run(a, live: bool, out: Path, report: dict) -> int:
         for s in SIGNALS:  # the exit path runs to its end: a second signal does not cut the damping short
             signal.signal(s, signal.SIG_IGN)
         try:
-            _leave(holder.get("robot"), live, normal=code == 0)
+            _leave(holder.get("robot"), live, None if code == 0 else ended)
         finally:
             for s, h in old.items():
                 signal.signal(s, h)
@@ -141,12 +141,14 @@ def _run(a, live: bool, out: Path, report: dict) -> int:
     return _write(out, report, holder.get("robot"), metrics)
 
 
-def _leave(r, live: bool, normal: bool) -> None:
-    """Leave the robot damped: fade from the controller's gains when it ended normally, damping held, the arm_sdk
-    weight released; every step is tried even when one fails (the robot may be gone)."""
+def _leave(r, live: bool, abort: str | None) -> None:
+    """Leave the robot damped: fade from the controller's gains when it ended normally, an e-stop latched when
+    ``abort`` says why it did not, damping held, the arm_sdk weight released; every step is tried even when one
+    fails (the robot may be gone)."""
     if r is None or not live:
         return
-    steps = ([lambda: r.ramp_out(RAMP_OUT_S)] if normal else []) + [lambda: r.hold_damping(HOLD_S)]
+    first = (lambda: r.estop(abort)) if abort else (lambda: r.ramp_out(RAMP_OUT_S))
+    steps = [first, lambda: r.hold_damping(HOLD_S)]
     if getattr(r.robot, "arm_sdk", False):
         steps.append(lambda: r.release_arm_sdk(r.robot.arm_weight_ramp_s))
     for step in steps:
