@@ -29,6 +29,7 @@ Each intervention is counted by kind in ``counts`` and logged (first ``max_log``
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,6 +63,9 @@ class SafetyConfig:
     max_motor_temperature_c: Positive = 100.0  # a motor reporting more (either sensor) is held in damping
 
 
+_FIELDS = ("q", "dq", "tau", "kp", "kd")
+
+
 @dataclass
 class Intervention:
     t_s: float
@@ -73,12 +77,12 @@ class Intervention:
 
 
 def _tilt_rad(quat_wxyz: np.ndarray) -> float:
-    w, x, y, z = (float(v) for v in quat_wxyz)
+    w, x, y, z = quat_wxyz.tolist()
     n = w * w + x * x + y * y + z * z
-    if not np.isfinite(n) or n < 1e-9:
+    if not math.isfinite(n) or n < 1e-9:
         return float("nan")
     zz = 1.0 - 2.0 * (x * x + y * y) / n  # body z axis . world z
-    return float(np.arccos(np.clip(zz, -1.0, 1.0)))
+    return math.acos(min(1.0, max(-1.0, zz)))
 
 
 class SafetyLayer:
@@ -88,6 +92,9 @@ class SafetyLayer:
         self.robot = robot
         self.cfg = config or SafetyConfig()
         self.slots = np.arange(NM) if motor_slots is None else np.asarray(motor_slots)
+        sl = self.slots
+        contiguous = len(sl) and np.array_equal(sl, np.arange(sl[0], sl[0] + len(sl)))
+        self._ix = slice(int(sl[0]), int(sl[0]) + len(sl)) if contiguous else sl  # views on the 500 Hz path
         j = C.JOINTS
         m = self.cfg.q_margin_rad
         self.q_lo = np.array([j[i].q_min_rad + m for i in range(NM)], dtype=np.float32)
@@ -101,7 +108,10 @@ class SafetyLayer:
         self.q_state_lo = np.array([j[i].q_min_rad for i in range(NM)]) - cfg.q_state_margin_rad
         self.q_state_hi = np.array([j[i].q_max_rad for i in range(NM)]) + cfg.q_state_margin_rad
         self.dq_state_max = 3.0 * self.dq_max  # a measured speed beyond this is a sensor fault, not motion
-        self._rest = np.setdiff1d(np.arange(C.NUM_MOTOR_SLOTS), self.slots)  # slots passed through as they are
+        self._rest = np.setdiff1d(np.arange(C.NUM_MOTOR_SLOTS), self.slots)  # slots that must go out empty
+        if len(self._rest) and np.array_equal(self._rest, np.arange(self._rest[0], C.NUM_MOTOR_SLOTS)):
+            self._rest = slice(int(self._rest[0]), C.NUM_MOTOR_SLOTS)
+        self._temp_max = np.int16(min(cfg.max_motor_temperature_c, np.iinfo(np.int16).max))
         self.counts = dict.fromkeys(KINDS, 0)
         self.log: list[Intervention] = []
         self.estopped = False
@@ -248,20 +258,23 @@ class SafetyLayer:
     def _measured_q(self) -> np.ndarray:
         if self._state is None:
             self._state = self._checked(self.robot.read())
-        return self._state.motor_state.q[self.slots].astype(np.float32)
+        return self._state.motor_state.q[self._ix].astype(np.float32)
 
     def _checked(self, st: LowState) -> LowState:
         """``st``, or a copy with each invalid joint angle / velocity replaced by its last valid value (0 before
         any); invalid motors are noted in ``_bad`` (held in damping), a run of them latches the fault."""
-        ms, s = st.motor_state, self.slots
+        ms, s = st.motor_state, self._ix
         q, dq = ms.q[s], ms.dq[s]
-        bad = ~(np.isfinite(q) & np.isfinite(dq) & (q >= self.q_state_lo) & (q <= self.q_state_hi)
-                & (np.abs(dq) <= self.dq_state_max) & (ms.temperature[s].max(axis=1) <= self.cfg.max_motor_temperature_c))
-        if not bad.any():
+        # NaN and inf fail every comparison: the range checks are the finiteness checks too
+        ok = (q >= self.q_state_lo) & (q <= self.q_state_hi) & (np.abs(dq) <= self.dq_state_max)
+        ok &= (ms.temperature[s] <= self._temp_max).all(axis=1)
+        if ok.all():
             self._valid_q, self._valid_dq = q.copy(), dq.copy()
-            self._bad[:] = False
-            self._bad_run = 0
+            if self._bad_run:
+                self._bad[:] = False
+                self._bad_run = 0
             return st
+        bad = ~ok
         self._bad = bad
         self._bad_run += 1
         self._note("state_invalid", f"invalid angle, velocity or temperature on motors {np.flatnonzero(bad).tolist()[:6]}")
@@ -269,21 +282,19 @@ class SafetyLayer:
             self.faulted = True
             self._note("state_fault", f"{self._bad_run} invalid states in a row: damping, latched")
         fixed = copy.deepcopy(st)
-        vq = self._valid_q if self._valid_q is not None else np.zeros(len(s), np.float32)
-        vdq = self._valid_dq if self._valid_dq is not None else np.zeros(len(s), np.float32)
+        vq = self._valid_q if self._valid_q is not None else np.zeros(len(self.slots), np.float32)
+        vdq = self._valid_dq if self._valid_dq is not None else np.zeros(len(self.slots), np.float32)
         fixed.motor_state.q[s] = np.where(bad, vq, q)
         fixed.motor_state.dq[s] = np.where(bad, vdq, dq)
         return fixed
 
     def _output_ok(self, cmd: LowCmd) -> bool:
         """Every field of every slot finite, gains within their caps, nothing beyond the G1's motors."""
-        m, s = cmd.motor_cmd, self.slots
-        fields = np.stack([m.q, m.dq, m.tau, m.kp, m.kd])
-        if not np.isfinite(fields).all():
-            return False
-        if (m.kp[s] > self.kp_cap + 1e-3).any() or (m.kd[s] > self.kd_cap + 1e-3).any():
-            return False
-        return not (len(self._rest) and np.any(fields[:, self._rest]))
+        m, s = cmd.motor_cmd, self._ix
+        for f in (m.q, m.dq, m.tau, m.kp, m.kd):
+            if not np.isfinite(f).all() or f[self._rest].any():
+                return False
+        return not ((m.kp[s] > self.kp_cap + 1e-3).any() or (m.kd[s] > self.kd_cap + 1e-3).any())
 
     def _send_damping(self, kind: str, count: bool, detail: str = "") -> None:
         if count:
@@ -294,54 +305,58 @@ class SafetyLayer:
         self._last_q = q
 
     def _sanitize(self, cmd: LowCmd, t: float) -> LowCmd | None:
-        s = self.slots
+        s = self._ix
         m = cmd.motor_cmd
         en = m.mode[s] == MOTOR_MODE_ENABLED
-        vals = {f: getattr(m, f)[s] for f in ("q", "dq", "tau", "kp", "kd")}
-        finite = np.isfinite(np.stack(list(vals.values()))[:, en])  # one check on the 500 Hz path ...
-        bad = [] if finite.all() else [f for f, ok in zip(vals, finite) if not ok.all()]  # ... names if it fails
-        if bad:
+        every = bool(en.all())  # the usual case: no masking on the 500 Hz path
+        vals = np.stack((m.q[s], m.dq[s], m.tau[s], m.kp[s], m.kd[s]))
+        used = vals if every else vals[:, en]
+        if not np.isfinite(used).all():
+            bad = [f for f, row in zip(_FIELDS, used) if not np.isfinite(row).all()]
             self._note("rejected_nonfinite", f"non-finite {', '.join(bad)} on motors "
-                       f"{np.flatnonzero(en & ~np.all([np.isfinite(vals[f]) for f in bad], axis=0)).tolist()[:6]}")
+                       f"{np.flatnonzero(en & ~np.isfinite(vals).all(axis=0)).tolist()[:6]}")
             return None
-        if (np.minimum(vals["kp"], vals["kd"])[en] < 0).any():
+        if (used[3:] < 0).any():
             self._note("rejected_negative_gain", "negative kp/kd")
             return None
+        q_in, dq_in, tau_in, kp_in, kd_in = vals
         out = LowCmd(mode_pr=cmd.mode_pr, mode_machine=cmd.mode_machine)
         o = out.motor_cmd
-        o.mode[s] = np.where(en, MOTOR_MODE_ENABLED, 0)
-        q = np.where(en, vals["q"], self._measured_q())
-        qc = np.clip(q, self.q_lo, self.q_hi)
-        if np.any(qc != q):
+        o.mode[s] = en  # MOTOR_MODE_ENABLED (1) where enabled, 0 elsewhere
+        q = q_in if every else np.where(en, q_in, self._measured_q())
+        qc = np.minimum(np.maximum(q, self.q_lo), self.q_hi)
+        if (qc != q).any():
             self._note("q_clipped", f"targets outside joint limits on motors {np.flatnonzero(qc != q).tolist()[:6]}")
         prev = self._last_q if self._last_q is not None else self._measured_q()
         dt = max(t - self._last_sent_t, 0.002) if self._last_sent_t is not None else 0.002
         step = self.cfg.max_target_rate_rad_s * dt
-        qr = np.clip(qc, prev - step, prev + step)
-        if np.any(qr != qc):
+        qr = np.minimum(np.maximum(qc, prev - step), prev + step)
+        if (qr != qc).any():
             self._note("rate_limited", f"targets jump more than {step:.3f} rad on motors "
                        f"{np.flatnonzero(qr != qc).tolist()[:6]}")
-        dq = np.clip(vals["dq"], -self.dq_max, self.dq_max)
-        if np.any(dq != vals["dq"]):
+        dq = np.minimum(np.maximum(dq_in, -self.dq_max), self.dq_max)
+        if (dq != dq_in).any():
             self._note("dq_clipped", "target velocity over the velocity limit")
-        tau = np.clip(vals["tau"], -self.tau_max, self.tau_max)
-        if np.any(tau != vals["tau"]):
+        tau = np.minimum(np.maximum(tau_in, -self.tau_max), self.tau_max)
+        if (tau != tau_in).any():
             self._note("tau_clipped", "feed-forward torque over the torque limit")
-        kp = np.minimum(vals["kp"], self.kp_cap)
-        kd = np.minimum(vals["kd"], self.kd_cap)
-        if np.any(kp != vals["kp"]) or np.any(kd != vals["kd"]):
-            over = np.flatnonzero((kp != vals["kp"]) | (kd != vals["kd"])).tolist()[:6]
+        kp = np.minimum(kp_in, self.kp_cap)
+        kd = np.minimum(kd_in, self.kd_cap)
+        if (kp != kp_in).any() or (kd != kd_in).any():
+            over = np.flatnonzero((kp != kp_in) | (kd != kd_in)).tolist()[:6]
             self._note("gain_clipped", f"gains over the joints' caps on motors {over}")
         if self._ramp_t0 is None:
             self._ramp_t0 = t
-        ramp = float(np.clip((t - self._ramp_t0) / self.cfg.gain_ramp_s, 0.0, 1.0)) if self.cfg.gain_ramp_s > 0 else 1.0
+        ramp = min(1.0, max(0.0, (t - self._ramp_t0) / self.cfg.gain_ramp_s)) if self.cfg.gain_ramp_s > 0 else 1.0
         if ramp < 1.0:
             self.counts["gain_ramp"] += 1
             kp, kd = kp * ramp, np.maximum(kd * ramp, np.where(en, self.kd_damp * (1 - ramp), 0))
-        if self._bad.any():  # a motor whose state is invalid: damping, at its last valid angle
+        if self._bad_run:  # a motor whose state is invalid: damping, at its last valid angle
             kp, kd, tau = np.where(self._bad, 0.0, kp), np.where(self._bad, self.kd_damp, kd), np.where(self._bad, 0.0, tau)
-        # a disabled motor goes out as zeros (its driver applies no torque; nothing the stack asked reaches it)
-        o.q[s], o.dq[s], o.tau[s] = np.where(en, qr, 0.0), np.where(en, dq, 0.0), np.where(en, tau, 0.0)
-        o.kp[s], o.kd[s] = np.where(en, kp, 0.0), np.where(en, kd, 0.0)
+        if every:
+            o.q[s], o.dq[s], o.tau[s], o.kp[s], o.kd[s] = qr, dq, tau, kp, kd
+        else:  # a disabled motor goes out as zeros (its driver applies no torque; nothing the stack asked reaches it)
+            o.q[s], o.dq[s], o.tau[s] = np.where(en, qr, 0.0), np.where(en, dq, 0.0), np.where(en, tau, 0.0)
+            o.kp[s], o.kd[s] = np.where(en, kp, 0.0), np.where(en, kd, 0.0)
         self._last_q = qr.astype(np.float32)
         return out  # the slots beyond the G1's 29 motors stay zero (the DDS backend puts arm_sdk's weight in 29)
