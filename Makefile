@@ -5,12 +5,13 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: test demo install clean
+.PHONY: test demo install clean wheel-check
 
-$(STAMP): pyproject.toml
+# the exact versions of constraints.txt within pyproject.toml's ranges: every make reproduces the measured results
+$(STAMP): pyproject.toml constraints.txt
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[dev]'
+	$(BIN)/pip install --quiet -c constraints.txt -e '.[planner,ray,dev]'
 	@touch $(STAMP)
 
 install: $(STAMP)
@@ -22,8 +23,12 @@ test: $(STAMP)
 # vision pre-grasp reach; writes runs/demo/seed_0/{video.mp4,nav.png,reach.png,metrics.json}
 # and runs/demo/report.md
 demo: $(STAMP)
-	$(BIN)/g1-stack validate scenarios/walk_then_reach.yaml --seeds 0:1 --out runs/demo --video --jobs 1
+	$(BIN)/g1-stack validate scenarios/walk_then_reach.yaml --seeds 0:1 --out runs/demo --force --video --jobs 1
 	$(BIN)/g1-stack report runs/demo
+
+# the built wheel in a fresh venv on each Python (3.10, 3.11, 3.12 from pyenv), pregrasp_table seed 0 from it
+wheel-check: $(STAMP)
+	G1_WHEEL_CHECK_OUT=$(CURDIR)/runs/wheel-check $(BIN)/python -m pytest -q -m wheel tests/test_wheel.py
 
 clean:
 	rm -rf runs

@@ -3,12 +3,57 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+def _info(text: str) -> None:
+    """What a command did ("wrote ..."): on stderr, so stdout carries only the result."""
+    print(text, file=sys.stderr)
+
+
+def _add_json_arg(p, what: str) -> None:
+    p.add_argument("--json", action="store_true",
+                   help=f"print {what} as one JSON document on stdout; everything else goes to stderr")
+
+
+def _add_scale_args(p) -> None:
+    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: the cores this may use)")
+    p.add_argument("--backend", default="local", choices=("local", "ray"),
+                   help="local: a process pool; ray: Ray tasks on the cluster RAY_ADDRESS names, else a local one "
+                   "(pip install 'g1-stack[ray]'; --out on a file system every node sees)")
+    p.add_argument("--shard", default="", metavar="I/N",
+                   help="run only every N-th seed from the I-th (0 <= I < N), e.g. for job arrays; merge the parts")
+    p.add_argument("--resume", action="store_true", help="keep an earlier run's finished seeds in --out, run the rest")
+    p.add_argument("--force", action="store_true", help="delete an earlier run's results in --out first")
+
+
+@contextlib.contextmanager
+def _stdout_for(args):
+    """``args.emit(doc, text)``: with ``--json`` the one JSON document ``doc`` goes to stdout and everything else
+    printed meanwhile (by Python or by C libraries, in this process or its workers) to stderr; else ``text``."""
+    if not getattr(args, "json", False):
+        yield lambda doc, text: print(text)
+        return
+    sys.stdout.flush()
+    saved = os.dup(1)
+    os.dup2(2, 1)
+    try:
+        yield lambda doc, text: os.write(saved, (json.dumps(doc, indent=2, default=str) + "\n").encode())
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def _add_device_arg(p) -> None:
+    p.add_argument("--device", default="auto", help="torch device: auto (a GPU when torch sees one, else the CPU), "
+                   "cpu, cuda, cuda:N")
 
 
 def _robot_opts(a):
@@ -25,6 +70,11 @@ def _add_robot_args(p, default_backend: str = "sim", default_domain: int = 1, de
     p.add_argument("--no-safety", action="store_true", help="bypass the safety layer (debugging only)")
 
 
+RUN_KEYS = ("success", "fell", "collisions", "min_clearance_m", "hand_pos_error_m", "hand_ori_error_rad",
+            "vel_tracking_rms", "yaw_rate_tracking_rms", "distance_m", "max_tilt_rad", "foot_slip_m", "goal_error_m",
+            "real_time_factor", "wall_time_s", "ik_reason")
+
+
 def _cmd_run(a) -> int:
     from .runner import run_one
 
@@ -39,28 +89,66 @@ def _cmd_run(a) -> int:
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)  # as deploy: past cyclonedds' teardown
-    m = run_one(a.scenario, a.seed, a.out, a.set, video=a.video, viewer=a.viewer, robot_opts=_robot_opts(a))
-    keys = ["success", "fell", "collisions", "min_clearance_m", "hand_pos_error_m", "hand_ori_error_rad",
-            "vel_tracking_rms", "yaw_rate_tracking_rms", "distance_m", "max_tilt_rad", "foot_slip_m", "goal_error_m",
-            "real_time_factor", "wall_time_s", "ik_reason"]
-    print(json.dumps({k: m[k] for k in keys if k in m}, indent=2))
-    print(f"wrote {Path(a.out) / 'metrics.json'}" + (f" and {Path(a.out) / 'video.mp4'}" if a.video else ""))
-    return 0
+    m = run_one(a.scenario, a.seed, a.out, a.set, video=a.video, viewer=a.viewer, robot_opts=_robot_opts(a),
+                log=a.log)
+    a.emit(m, json.dumps({k: m[k] for k in RUN_KEYS if k in m}, indent=2))
+    _info(f"wrote {Path(a.out) / 'metrics.json'}" + (f" and {Path(a.out) / 'video.mp4'}" if a.video else ""))
+    return 0 if m.get("success") else 1
+
+
+def _validate_code(s: dict, fail_under: float | None) -> int:
+    """1 when a seed raised, or the success rate is below ``fail_under`` (without it: when any seed failed)."""
+    if s["errors"]:
+        return 1
+    if fail_under is None:
+        return 0 if not s["failed_seeds"] else 1
+    return 0 if s["success_rate"] >= fail_under else 1
 
 
 def _cmd_validate(a) -> int:
-    from .runner import format_summary, parse_seeds, validate
+    from .runner import format_summary, parse_seeds, parse_shard, validate
 
-    s = validate(a.scenario, parse_seeds(a.seeds), Path(a.out), a.set, a.jobs, a.video)
-    print(format_summary(s))
-    print(f"wrote {Path(a.out) / 'summary.json'}")
-    return 1 if s["errors"] else 0
+    if a.fail_under is not None and not 0.0 <= a.fail_under <= 1.0:
+        raise ValueError(f"--fail-under {a.fail_under}: a success rate in [0, 1]")
+    if a.resume and a.force:
+        raise ValueError("--resume and --force: choose one (finish the earlier run, or delete it)")
+    s = validate(a.scenario, parse_seeds(a.seeds), Path(a.out), a.set, a.jobs, a.video, resume=a.resume,
+                 force=a.force, backend=a.backend, shard=parse_shard(a.shard), log=a.log)
+    a.emit(s, format_summary(s))
+    _info(f"wrote {Path(a.out) / 'summary.json'}")
+    code = _validate_code(s, a.fail_under)
+    if code and not s["errors"]:
+        _info(f"validate: success rate {s['success_rate']:.3f} is below "
+              + (f"--fail-under {a.fail_under}" if a.fail_under is not None else "1 (every seed; --fail-under RATE)"))
+    return code
+
+
+def _cmd_replay(a) -> int:
+    from .replay import render_video, view
+
+    if not (a.video or a.viewer):
+        raise ValueError("replay: say what to make: --video [PATH] and/or --viewer")
+    if a.video:
+        path = render_video(Path(a.run), Path(a.video) if a.video != "-" else None)
+        _info(f"wrote {path}")
+    if a.viewer:
+        view(Path(a.run), a.speed)
+    return 0
+
+
+def _cmd_merge(a) -> int:
+    from .runner import format_summary, merge
+
+    s = merge([Path(d) for d in a.dirs], Path(a.out), a.force)
+    a.emit(s, format_summary(s))
+    _info(f"wrote {Path(a.out) / 'summary.json'}")
+    return 0
 
 
 def _cmd_sweep(a) -> int:
     from .runner import parse_seeds, sweep
 
-    rows = sweep(a.scenario, a.set, parse_seeds(a.seeds), Path(a.out), a.base, a.jobs)
+    rows = sweep(a.scenario, a.set, parse_seeds(a.seeds), Path(a.out), a.base, a.jobs, a.resume, a.force)
     keys = list(rows[0].keys())
     show = [k for k in keys if k in ("success_rate", "hand_pos_error_m_mean", "min_clearance_m_mean",
                                       "real_time_factor_mean") or "." in k]
@@ -131,12 +219,14 @@ def _cmd_planner_data(a) -> int:
     from planner.data import DEFAULT_SUBSETS, SUBSETS
     from planner.simdata.generate import generate
 
+    from .runner import default_jobs
+
     tasks = a.tasks.split(",") if a.tasks else list(DEFAULT_SUBSETS)
     bad = [t for t in tasks if t not in SUBSETS]
     if bad:
         raise ValueError(f"--tasks {bad}: allowed {', '.join(SUBSETS)}")
     m = generate(Path(a.out), {t: range(a.first_seed, a.first_seed + a.scenes) for t in tasks},
-                 {t: a.views for t in tasks}, workers=a.jobs)
+                 {t: a.views for t in tasks}, workers=a.jobs or default_jobs())
     print(json.dumps(m, indent=2))
     return 0
 
@@ -152,7 +242,7 @@ def _cmd_planner_train(a) -> int:
         raise ValueError(f"--ablate {bad[0]!r}: allowed {', '.join(allowed)}")
     model = PlannerConfig(**{x: False for x in a.ablate})
     meta = train(Path(a.data), Path(a.out), TrainConfig(steps=a.steps, batch=a.batch, lr=a.lr, model=model,
-                                                                 threads=a.threads),
+                                                                 threads=a.threads, device=a.device),
                  Path(a.init) if a.init else None, tuple(a.tasks.split(",")) if a.tasks else None)
     print(json.dumps(meta, indent=2))
     print(f"wrote {a.out} and {Path(a.out).with_suffix('.losses.png')}")
@@ -169,8 +259,8 @@ def _cmd_planner_eval(a) -> int:
     ck = Path(a.checkpoint) if a.checkpoint else DEFAULT_CHECKPOINT
     abl = dict(x.split("=", 1) for x in a.ablation) if a.ablation else None
     s = evaluate(ck, parse_seeds(a.seeds), Path(a.out), a.views, not a.no_baselines,
-                 {k: Path(v) for k, v in abl.items()} if abl else None)
-    b = bench_subprocess(ck)
+                 {k: Path(v) for k, v in abl.items()} if abl else None, a.device)
+    b = bench_subprocess(ck, device=a.device)
     s["plan_hz"], s["peak_rss_mb"] = b["plan_hz"], b["peak_rss_mb"]  # the planner alone, 2 threads
     (Path(a.out) / "summary.json").write_text(json.dumps(s, indent=2))
     keys = ("explore", "goal_nav", "ref_goal", "pregrasp", "plan_hz", "peak_rss_mb")
@@ -183,7 +273,7 @@ def _cmd_planner_bench(a) -> int:
     from planner.bench import bench_subprocess
     from planner.policy import DEFAULT_CHECKPOINT
 
-    res = bench_subprocess(Path(a.checkpoint) if a.checkpoint else DEFAULT_CHECKPOINT, n=a.n)
+    res = bench_subprocess(Path(a.checkpoint) if a.checkpoint else DEFAULT_CHECKPOINT, n=a.n, device=a.device)
     Path(a.out).mkdir(parents=True, exist_ok=True)
     (Path(a.out) / "planner_bench.json").write_text(json.dumps(res, indent=2))
     print(json.dumps(res, indent=2))
@@ -194,8 +284,8 @@ def _cmd_report(a) -> int:
     from .report import report
 
     path = report([Path(d) for d in a.dirs], Path(a.out) if a.out else None)
-    print(path.read_text().split("\n\n![errors]")[0])
-    print(f"wrote {path}")
+    a.emit(json.loads(path.with_name("report.json").read_text()), path.read_text().split("\n\n![errors]")[0])
+    _info(f"wrote {path}")
     return 0
 
 
@@ -274,8 +364,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True)
     r.add_argument("--video", action="store_true", help="write OUT/video.mp4 and OUT/reach.png")
     r.add_argument("--viewer", action="store_true", help="open MuJoCo's interactive viewer (needs a display)")
+    r.add_argument("--log", action="store_true", help="write OUT/runlog.npz: the run at the control rate, for replay")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario field")
     r.add_argument("--yes", action="store_true", help="with --robot dds: skip the interactive confirmation")
+    _add_json_arg(r, "all the run's metrics")
     _add_robot_args(r)
     r.set_defaults(fn=_cmd_run)
 
@@ -284,13 +376,33 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--seeds", required=True, help="A:B (A included, B excluded), N, or a,b,c")
     v.add_argument("--out", required=True)
     v.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    v.add_argument("--jobs", type=int, default=None, help="worker processes (default: min(cores, 2))")
+    _add_scale_args(v)
     v.add_argument("--video", action="store_true", help="a video.mp4 (and plots) per seed")
+    v.add_argument("--log", action="store_true", help="a runlog.npz per seed (g1-stack replay)")
+    v.add_argument("--fail-under", type=float, default=None, metavar="RATE",
+                   help="exit 1 when the success rate is below RATE (default: when any seed fails)")
+    _add_json_arg(v, "the summary")
     v.set_defaults(fn=_cmd_validate)
+
+    rl = sub.add_parser("replay", help="a logged run (run --log) again: a video after the fact, or the viewer")
+    rl.add_argument("run", help="a run folder with runlog.npz and metrics.json")
+    rl.add_argument("--video", nargs="?", const="-", default=None, metavar="PATH",
+                    help="render the run's video (default RUN/replay.mp4): the live --video's camera and markers")
+    rl.add_argument("--viewer", action="store_true", help="play it in MuJoCo's interactive viewer (needs a display)")
+    rl.add_argument("--speed", type=float, default=1.0, help="viewer playback speed (x real time)")
+    rl.set_defaults(fn=_cmd_replay)
+
+    mg = sub.add_parser("merge", help="combine validate outputs (shards) into one folder and one summary.json")
+    mg.add_argument("dirs", nargs="+", help="validate output folders of the same scenario and overrides")
+    mg.add_argument("--out", required=True)
+    mg.add_argument("--force", action="store_true", help="delete results already in --out first")
+    _add_json_arg(mg, "the merged summary")
+    mg.set_defaults(fn=_cmd_merge)
 
     rp = sub.add_parser("report", help="Markdown report of validate outputs (several dirs: one table)")
     rp.add_argument("dirs", nargs="+", help="validate output directories (e.g. the planner and its baselines)")
     rp.add_argument("--out", default="", help="where report.md goes (default: the first directory)")
+    _add_json_arg(rp, "the table's rows (report.json)")
     rp.set_defaults(fn=_cmd_report)
 
     c = sub.add_parser("compare", help="are two sets of runs the same? every metric and trace, timings left out")
@@ -329,7 +441,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--base", action="append", default=[], metavar="KEY=VALUE", help="fixed overrides")
     s.add_argument("--seeds", required=True)
     s.add_argument("--out", required=True)
-    s.add_argument("--jobs", type=int, default=None)
+    s.add_argument("--jobs", type=int, default=None, help="worker processes (default: the cores)")
+    s.add_argument("--resume", action="store_true", help="keep the settings' finished seeds, run the rest")
+    s.add_argument("--force", action="store_true", help="delete earlier results in --out first")
     s.set_defaults(fn=_cmd_sweep)
 
     b = sub.add_parser("bench", help="timings and real-time factors: the stack (default) or the DDS bridge")
@@ -400,7 +514,7 @@ def build_parser() -> argparse.ArgumentParser:
     pd.add_argument("--first-seed", type=int, default=0)
     pd.add_argument("--tasks", default="", help="comma list of subsets (explore, goal_nav, goal_table, pregrasp, "
                     "pregrasp_far); default: explore, goal_nav, goal_table, pregrasp")
-    pd.add_argument("--jobs", type=int, default=2)
+    pd.add_argument("--jobs", type=int, default=None, help="worker processes (default: the cores)")
     pd.set_defaults(fn=_cmd_planner_data)
     pt = psub.add_parser("train", help="train (or fine-tune with --init) a planner checkpoint")
     pt.add_argument("--data", default="data/planner")
@@ -414,6 +528,7 @@ def build_parser() -> argparse.ArgumentParser:
     pt.add_argument("--tasks", default="", help="train on these tasks only (comma list)")
     pt.add_argument("--ablate", action="append", default=[], help="switch a component off (repeatable): "
                     "spatial_film, depth_scale_conditioning, attention, learned_scale_weights")
+    _add_device_arg(pt)
     pt.set_defaults(fn=_cmd_planner_train)
     pe = psub.add_parser("eval", help="held-out evaluation; writes OUT/summary.json")
     pe.add_argument("--checkpoint", default="")
@@ -422,11 +537,13 @@ def build_parser() -> argparse.ArgumentParser:
     pe.add_argument("--views", type=int, default=2, help="views per scene and task")
     pe.add_argument("--no-baselines", action="store_true")
     pe.add_argument("--ablation", action="append", default=[], metavar="NAME=CHECKPOINT")
+    _add_device_arg(pe)
     pe.set_defaults(fn=_cmd_planner_eval)
     pb = psub.add_parser("bench", help="plans per second with 2 threads and peak memory")
     pb.add_argument("--checkpoint", default="")
     pb.add_argument("--n", type=int, default=50)
     pb.add_argument("--out", default="runs/planner_bench")
+    _add_device_arg(pb)
     pb.set_defaults(fn=_cmd_planner_bench)
     return p
 
@@ -435,11 +552,18 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from models.config import ConfigError
 
-    try:
-        return args.fn(args)
-    except (ConfigError, ValueError, FileNotFoundError, ConnectionError) as e:
-        print(f"g1-stack {args.cmd}: error: {e}", file=sys.stderr)
-        return 2
+    with _stdout_for(args) as emit:
+        args.emit = emit
+        try:
+            return args.fn(args)
+        except (ConfigError, ValueError, FileNotFoundError, ConnectionError) as e:
+            print(f"g1-stack {args.cmd}: error: {e}", file=sys.stderr)
+            return 2
+        except ModuleNotFoundError as e:
+            if e.name not in ("torch", "ray"):
+                raise
+            print(f"g1-stack {args.cmd}: error: {e}", file=sys.stderr)
+            return 2
 
 
 if __name__ == "__main__":

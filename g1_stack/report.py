@@ -16,19 +16,55 @@ from pathlib import Path
 
 import numpy as np
 
+from . import atomic
+from .run_folders import read_json, seed_dirs
+
 ERROR_KEYS = ("goal_error_m", "hand_pos_error_m")
 
 
-def _rows(d: Path) -> list[dict]:
-    rows = []
-    for f in sorted(d.glob("seed_*/metrics.json"), key=lambda p: int(p.parent.name.split("_")[1])):
-        rows.append(json.loads(f.read_text()))
-    if not rows:
+def _seed_row(folder: Path, seed: int) -> dict:
+    """The seed's metrics.json; a seed that raised (its error.txt, or a metrics.json older than its error.txt) or
+    never ran is a failed row saying so."""
+    m, err = folder / "metrics.json", folder / "error.txt"
+    if m.is_file() and not (err.is_file() and err.stat().st_mtime > m.stat().st_mtime):
+        row = json.loads(m.read_text())
+        row.setdefault("seed", seed)
+        return row
+    if err.is_file():
+        last = (err.read_text().strip().splitlines() or ["raised"])[-1]
+        return {"seed": seed, "success": False, "error": last}
+    return {"seed": seed, "success": False, "error": "not run (no metrics.json)"}
+
+
+def load_rows(d: Path) -> tuple[list[dict], list[str]]:
+    """(a row for every seed of the run in ``d``, notes on what was left out). The run's seeds are those its
+    summary.json names; seed folders it does not name (left by an earlier run into the same folder) are not
+    counted. A folder without a summary (``g1-stack run`` outputs) counts every seed folder."""
+    d = Path(d)
+    summary = read_json(d / "summary.json")
+    dirs = seed_dirs(d)
+    if summary is not None and "seed_list" in summary:
+        seeds = list(summary["seed_list"])
+        stale = sorted(set(dirs) - set(seeds))
+    else:
+        seeds, stale = sorted(dirs), []
+    if not seeds:
         raise FileNotFoundError(f"{d}: no seed_*/metrics.json (run `g1-stack validate SCENARIO --seeds A:B --out {d}`)")
-    return rows
+    notes = []
+    if stale:
+        notes.append(f"seed folders not part of this run, not counted: {stale}")
+    if summary is not None and summary.get("complete") is False:
+        notes.append("the run has not finished: seeds without a result count as failed")
+    return [_seed_row(d / f"seed_{s}", s) for s in seeds], notes
+
+
+def _rows(d: Path) -> list[dict]:
+    return load_rows(d)[0]
 
 
 def _why(m: dict) -> str:
+    if m.get("error"):
+        return f"raised: {m['error']}"
     if m.get("fell"):
         return "fell"
     if m.get("collisions"):
@@ -43,11 +79,12 @@ def _why(m: dict) -> str:
 
 def table_row(name: str, rows: list[dict]) -> dict:
     n = len(rows)
-    err_key = next((k for k in ERROR_KEYS if rows[0].get(k) is not None), None)
+    err_key = next((k for k in ERROR_KEYS if any(r.get(k) is not None for r in rows)), None)
     errs = np.array([r[err_key] for r in rows if r.get(err_key) is not None]) if err_key else np.zeros(0)
     clear = np.array([r["min_clearance_m"] for r in rows if r.get("min_clearance_m") is not None])
     return {
-        "name": name, "scenario": rows[0].get("scenario", ""), "n": n,
+        "name": name, "scenario": next((r["scenario"] for r in rows if r.get("scenario")), ""), "n": n,
+        "raised": sum("error" in r for r in rows),
         "success_rate": sum(bool(r.get("success")) for r in rows) / n,
         "collision_free_rate": sum(r.get("collisions", 0) == 0 for r in rows) / n,
         "fall_rate": sum(bool(r.get("fell")) for r in rows) / n,
@@ -69,7 +106,8 @@ def _labels(dirs: list[Path]) -> list[str]:
 def report(dirs: list[Path], out: Path | None = None) -> Path:
     out = out or dirs[0]
     out.mkdir(parents=True, exist_ok=True)
-    data = [(d, _rows(d)) for d in dirs]
+    loaded = [load_rows(d) for d in dirs]
+    data = [(d, rows) for d, (rows, _) in zip(dirs, loaded)]
     labels = _labels(dirs)
     rows = [table_row(name, r) for name, (d, r) in zip(labels, data)]
     lines = ["# Validation report", "",
@@ -86,11 +124,13 @@ def report(dirs: list[Path], out: Path | None = None) -> Path:
                      f"{t['collision_free_rate']:.2f} | {t['fall_rate']:.2f} | {sc} | {cl} | {er} |")
     _hist(data, labels, out / "errors.png")
     lines += ["", "![errors](errors.png)", ""]
-    for name, (d, r) in zip(labels, data):
+    for (name, (d, r)), (_, notes) in zip(zip(labels, data), loaded):
         lines += [f"## {name}", ""]
         failed = [m for m in r if not m.get("success")]
         lines.append(f"Failed seeds ({len(failed)}): " + (", ".join(f"{m['seed']} ({_why(m)})" for m in failed) or "none"))
         lines.append("")
+        for note in notes:
+            lines += [f"Note: {note}", ""]
         for m in r[:10]:
             for img in ("nav.png", "reach.png", "video.mp4"):
                 p = d / f"seed_{m['seed']}" / img
@@ -98,8 +138,8 @@ def report(dirs: list[Path], out: Path | None = None) -> Path:
                     lines.append(f"- seed {m['seed']}: [{img}]({p.relative_to(out) if p.is_relative_to(out) else p})")
         lines.append("")
     path = out / "report.md"
-    path.write_text("\n".join(lines))
-    (out / "report.json").write_text(json.dumps(rows, indent=2))
+    atomic.write_text(path, "\n".join(lines))
+    atomic.write_json(out / "report.json", rows)
     return path
 
 
@@ -112,7 +152,7 @@ def _hist(data, labels: list[str], path: Path) -> None:
     fig, ax = plt.subplots(figsize=(6, 3.5))
     drawn = False
     for name, (d, rows) in zip(labels, data):
-        key = next((k for k in ERROR_KEYS if rows and rows[0].get(k) is not None), None)
+        key = next((k for k in ERROR_KEYS if any(r.get(k) is not None for r in rows)), None)
         if key is None:
             continue
         e = [r[key] for r in rows if r.get(key) is not None]

@@ -77,7 +77,7 @@ def run_results(spec_path: Path, runs_dir: Path, out_md: Path, jobs: int | None 
         out = Path(runs_dir) / row.key
         seeds = parse_seeds(row.seeds)
         if (only is None or row.key in only) and (rerun or not _fresh(out, row, seeds)):
-            validate(row.scenario, seeds, out, row.set, jobs)
+            validate(row.scenario, seeds, out, row.set, jobs, force=True)  # stale or --rerun: start again
         if not (out / "summary.json").is_file():
             continue
         metrics = _rows(out)

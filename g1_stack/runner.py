@@ -7,13 +7,19 @@ import itertools
 import json
 import multiprocessing as mp
 import os
+import shutil
 import traceback
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-from .scenario import load_scenario
+from models.config import to_dict
+
+from . import atomic
+from .provenance import provenance
+from .run_folders import RESULT_FILES, read_json, seed_dirs
+from .scenario import find_scenario, load_scenario
 from .tasks import TASK_RUNNERS
 
 SUMMARY_SKIP = {"seed", "final_qpos", "target_hand_pos_world_m", "target_hand_rot_world"}
@@ -35,48 +41,97 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def run_one(scenario_path: str, seed: int, out_dir: str | None, overrides: list[str] | None = None,
-            video: bool = False, viewer: bool = False, robot_opts=None) -> dict:
+            video: bool = False, viewer: bool = False, robot_opts=None, log: bool = False) -> dict:
+    """One seed; ``log``: also write the full-rate run log (``runlog.npz``, for ``g1-stack replay``)."""
     scn = load_scenario(scenario_path, overrides)
     return TASK_RUNNERS[scn.task](scn, seed, Path(out_dir) if out_dir else None, video=video, viewer=viewer,
-                                  robot_opts=robot_opts)
+                                  robot_opts=robot_opts, log=log)
 
 
 def _run_star(args):
-    """One job; an exception in it becomes that seed's row (``success`` false, ``error`` the exception, its traceback
-    in the run folder's ``error.txt``), so one seed that raises does not lose the other seeds' summary."""
-    _, seed, out_dir = args[:3]
+    """One job; an exception in it becomes that seed's row (``success`` false, ``error`` the exception; the row is its
+    ``metrics.json``, the traceback its ``error.txt``), so one seed that raises does not lose the others' summary.
+    A metrics.json or error.txt left in the folder from an earlier run is removed first: it never outlives this one."""
+    scenario_path, seed, out_dir = args[:3]
+    if out_dir:
+        for name in ("metrics.json", "error.txt"):
+            (Path(out_dir) / name).unlink(missing_ok=True)
     try:
         return run_one(*args)
     except Exception as e:  # noqa: BLE001 - reported per seed, counted in the summary
-        if out_dir:
-            Path(out_dir).mkdir(parents=True, exist_ok=True)
-            (Path(out_dir) / "error.txt").write_text(traceback.format_exc())
         first = (str(e).strip().splitlines() or [""])[0]
-        return {"seed": seed, "success": False, "error": f"{type(e).__name__}: {first}"}
+        row = {"seed": seed, "success": False, "error": f"{type(e).__name__}: {first}"}
+        if out_dir:
+            atomic.write_text(Path(out_dir) / "error.txt", traceback.format_exc())
+            atomic.write_json(Path(out_dir) / "metrics.json",
+                              {**row, "provenance": {**provenance(), "scenario_file": str(scenario_path)}})
+        return row
 
 
-def map_jobs(fn, jobs: list, workers: int, desc: str) -> list:
-    """``[fn(job) for job in jobs]`` on ``workers`` processes (spawned; in line for 1), in order, with a progress
-    bar."""
+def default_jobs() -> int:
+    """Worker processes by default: the cores this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def map_jobs(fn, jobs: list, workers: int, desc: str, on_result=None, backend: str = "local") -> list:
+    """``[fn(job) for job in jobs]``, in order, with a progress bar: on ``workers`` spawned processes (in line for 1),
+    or as Ray tasks (``backend="ray"``: the cluster named by ``RAY_ADDRESS``, else a local one). ``on_result(i, r)``
+    is called in this process as each job finishes."""
     from concurrent.futures import as_completed
 
     from tqdm import tqdm
 
     results: list = [None] * len(jobs)
-    if workers <= 1:
+
+    def done(i, r):
+        results[i] = r
+        if on_result is not None:
+            on_result(i, r)
+
+    if backend == "ray":
+        _map_ray(fn, jobs, desc, done)
+    elif workers <= 1:
         for i, job in enumerate(tqdm(jobs, desc=desc, unit="run")):
-            results[i] = fn(job)
-        return results
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        futs = {pool.submit(fn, job): i for i, job in enumerate(jobs)}
-        for fut in tqdm(as_completed(futs), total=len(futs), desc=desc, unit="run"):
-            results[futs[fut]] = fut.result()
+            done(i, fn(job))
+    else:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+            futs = {pool.submit(fn, job): i for i, job in enumerate(jobs)}
+            for fut in tqdm(as_completed(futs), total=len(futs), desc=desc, unit="run"):
+                done(futs[fut], fut.result())
     return results
 
 
-def run_many(jobs: list[tuple], workers: int, desc: str) -> list[dict]:
+def _map_ray(fn, jobs: list, desc: str, done) -> None:
+    try:
+        import ray
+    except ImportError:
+        raise ValueError("--backend ray: Ray is not installed (pip install 'g1-stack[ray]')") from None
+    from tqdm import tqdm
+
+    started = not ray.is_initialized()
+    if started:
+        ray.init(include_dashboard=False, log_to_driver=False, configure_logging=False)
+    try:
+        task = ray.remote(fn)
+        refs = {task.remote(job): i for i, job in enumerate(jobs)}
+        pending = list(refs)
+        with tqdm(total=len(jobs), desc=desc, unit="run") as bar:
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=1)
+                for ref in ready:
+                    done(refs[ref], ray.get(ref))
+                    bar.update(1)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def run_many(jobs: list[tuple], workers: int, desc: str, on_result=None, backend: str = "local") -> list[dict]:
     """Run (scenario, seed, out_dir, overrides, video) jobs; a job that raises becomes its seed's row."""
-    return map_jobs(_run_star, jobs, workers, desc)
+    return map_jobs(_run_star, jobs, workers, desc, on_result, backend)
 
 
 def summarize(rows: list[dict]) -> dict:
@@ -109,18 +164,127 @@ def format_summary(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def parse_shard(text: str | None) -> tuple[int, int] | None:
+    """'i/n' (0 <= i < n) -> (i, n): this job runs every n-th seed starting at the i-th."""
+    if not text:
+        return None
+    try:
+        i, n = (int(x) for x in text.split("/"))
+    except ValueError:
+        raise ValueError(f"--shard {text!r}: expected i/n, e.g. 0/4 (shards 0 to n-1 of n)") from None
+    if n < 1 or not 0 <= i < n:
+        raise ValueError(f"--shard {text!r}: i must be in 0..n-1 and n at least 1")
+    return i, n
+
+
+def _prepare_out(out_dir: Path, scn, seeds: list[int], resume: bool, force: bool) -> dict[int, dict]:
+    """Refuse an ``out_dir`` that holds an earlier run's results unless told what to do with them: ``force``
+    deletes them (the seed folders and the summary files, nothing else), ``resume`` keeps the finished seeds of the
+    same resolved scenario (returned by seed) and reruns the rest."""
+    old_seeds = seed_dirs(out_dir)
+    old_files = [f for f in RESULT_FILES if (out_dir / f).exists()]
+    if not old_seeds and not old_files:
+        return {}
+    if force:
+        for d in old_seeds.values():
+            shutil.rmtree(d)
+        for f in old_files:
+            (out_dir / f).unlink()
+        return {}
+    if not resume:
+        shown = ", ".join([f"seed_{k}" for k in sorted(old_seeds)[:3]] + old_files[:2])
+        raise ValueError(f"--out {out_dir}: holds an earlier run's results ({shown}, ...); --resume finishes that run "
+                         "(the same scenario and overrides), --force deletes them first")
+    old = read_json(out_dir / "summary.json")
+    want = to_dict(scn)
+    if old is None or old.get("provenance", {}).get("scenario") != want:
+        raise ValueError(f"--resume {out_dir}: its summary.json is missing or was made from another scenario or other "
+                         "--set overrides; --force deletes it and starts again")
+    done = {}
+    for seed in seeds:
+        m = read_json(out_dir / f"seed_{seed}" / "metrics.json")
+        if m is not None and "error" not in m and m.get("provenance", {}).get("scenario") == want:
+            done[seed] = m
+    return done
+
+
 def validate(scenario_path: str, seeds: list[int], out_dir: Path, overrides: list[str] | None = None,
-             workers: int | None = None, video: bool = False) -> dict:
-    load_scenario(scenario_path, overrides)  # fail fast on a bad file before spawning workers
+             workers: int | None = None, video: bool = False, resume: bool = False, force: bool = False,
+             backend: str = "local", shard: tuple[int, int] | None = None, log: bool = False) -> dict:
+    """Run ``seeds`` (this shard's part of them) into ``out_dir/seed_<N>/``; ``summary.json`` is rewritten as each
+    seed finishes (``complete`` false until the last) and says which seeds belong to the run."""
+    scn = load_scenario(scenario_path, overrides)  # fail fast on a bad file before spawning workers
+    if shard is not None:
+        n_all, seeds = len(seeds), seeds[shard[0]::shard[1]]
+        if not seeds:
+            raise ValueError(f"--shard {shard[0]}/{shard[1]}: none of the {n_all} seeds falls in this shard")
+    out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    workers = workers or min(os.cpu_count() or 1, 2)
-    jobs = [(scenario_path, s, str(out_dir / f"seed_{s}"), overrides, video) for s in seeds]
-    rows = run_many(jobs, workers, f"validate {Path(scenario_path).stem}")
-    summary = summarize(rows)
-    summary["scenario"] = str(scenario_path)
-    summary["seeds"] = [seeds[0], seeds[-1] + 1] if seeds == list(range(seeds[0], seeds[-1] + 1)) else seeds
-    summary["overrides"] = overrides or []
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    rows = _prepare_out(out_dir, scn, seeds, resume, force)
+    head = {"scenario": str(scenario_path),
+            "seeds": [seeds[0], seeds[-1] + 1] if seeds == list(range(seeds[0], seeds[-1] + 1)) else seeds,
+            "seed_list": seeds, "shard": list(shard) if shard else None, "overrides": overrides or [],
+            "resumed_seeds": sorted(rows), "provenance": provenance(scn)}
+
+    def write(complete: bool) -> dict:
+        summary = summarize([rows[s] for s in seeds if s in rows])
+        summary.update(head, complete=complete, n_planned=len(seeds))
+        atomic.write_json(out_dir / "summary.json", summary)
+        return summary
+
+    write(False)
+    todo = [s for s in seeds if s not in rows]
+    # absolute paths: a worker (a Ray task on another node) may run in another folder
+    path = str(find_scenario(scenario_path).resolve())
+    jobs = [(path, s, str((out_dir / f"seed_{s}").resolve()), overrides, video, False, None, log) for s in todo]
+
+    def on_result(i, row):
+        rows[todo[i]] = row
+        write(False)
+
+    run_many(jobs, workers or default_jobs(), f"validate {Path(scenario_path).stem}", on_result, backend)
+    return write(True)
+
+
+def merge(dirs: list[Path], out_dir: Path, force: bool = False) -> dict:
+    """Combine validate outputs of one scenario (shards, or runs of other seeds) into ``out_dir``: the seed folders
+    copied, one ``summary.json`` over all of them, as one validate of the union of seeds would have written it."""
+    heads = []
+    for d in dirs:
+        s = read_json(Path(d) / "summary.json")
+        if s is None:
+            raise FileNotFoundError(f"{d}: no summary.json (a validate output folder?)")
+        if not s.get("complete"):
+            raise ValueError(f"{d}: its run did not finish (summary.json complete: false); finish it with --resume")
+        heads.append(s)
+    scn = [h.get("provenance", {}).get("scenario") for h in heads]
+    if any(x != scn[0] for x in scn):
+        raise ValueError("merge: the folders were run from different scenarios or overrides")
+    seeds = sorted(s for h in heads for s in h["seed_list"])
+    if len(set(seeds)) != len(seeds):
+        raise ValueError("merge: a seed appears in more than one folder")
+    out_dir = Path(out_dir)
+    if out_dir.exists() and (seed_dirs(out_dir) or (out_dir / "summary.json").exists()):
+        if not force:
+            raise ValueError(f"--out {out_dir}: holds results already; --force deletes them first")
+        for d in seed_dirs(out_dir).values():
+            shutil.rmtree(d)
+    rows = {}
+    for d, h in zip(dirs, heads):
+        for s in h["seed_list"]:
+            src = Path(d) / f"seed_{s}"
+            rows[s] = read_json(src / "metrics.json") or {"seed": s, "success": False,
+                                                           "error": "no metrics.json in its folder"}
+            if src.is_dir():
+                shutil.copytree(src, out_dir / f"seed_{s}")
+    summary = summarize([rows[s] for s in seeds])
+    summary.update({"scenario": heads[0]["scenario"],
+                    "seeds": [seeds[0], seeds[-1] + 1] if seeds == list(range(seeds[0], seeds[-1] + 1)) else seeds,
+                    "seed_list": seeds, "shard": None, "overrides": heads[0]["overrides"], "resumed_seeds": [],
+                    "merged_from": [str(d) for d in dirs], "provenance": provenance(None),
+                    "complete": True, "n_planned": len(seeds)})
+    summary["provenance"]["scenario"] = scn[0]
+    atomic.write_json(out_dir / "summary.json", summary)
     return summary
 
 
@@ -144,7 +308,7 @@ def split_values(text: str) -> list:
 
 
 def sweep(scenario_path: str, grid: list[str], seeds: list[int], out_dir: Path, base_overrides: list[str] | None = None,
-          workers: int | None = None) -> list[dict]:
+          workers: int | None = None, resume: bool = False, force: bool = False) -> list[dict]:
     """Cartesian product of ``key=v1,v2,...`` settings; one validate per setting."""
     axes = []
     for g in grid:
@@ -157,7 +321,7 @@ def sweep(scenario_path: str, grid: list[str], seeds: list[int], out_dir: Path, 
     for combo in itertools.product(*[[(k, v) for v in vs] for k, vs in axes]):
         overrides = list(base_overrides or []) + [f"{k}={json.dumps(v)}" for k, v in combo]
         tag = "__".join(f"{k}={v}" for k, v in combo).replace("/", "_").replace(" ", "")
-        summ = validate(scenario_path, seeds, out_dir / tag, overrides, workers)
+        summ = validate(scenario_path, seeds, out_dir / tag, overrides, workers, resume=resume, force=force)
         row = {k: v for k, v in combo}
         row["success_rate"] = summ["success_rate"]
         for m, v in summ.items():
@@ -165,7 +329,7 @@ def sweep(scenario_path: str, grid: list[str], seeds: list[int], out_dir: Path, 
                 row[f"{m}_mean"] = v["mean"]
         rows.append(row)
     keys = list(rows[0].keys())
-    with open(out_dir / "sweep.csv", "w", newline="") as f:
+    with atomic.replacing(out_dir / "sweep.csv") as tmp, open(tmp, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys)
         w.writeheader()
         w.writerows(rows)

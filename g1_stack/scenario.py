@@ -387,11 +387,34 @@ def scenario_from_dict(raw: dict, path: str = ""):
     return from_dict(cls, raw, path)
 
 
-def load_scenario(path: str | Path, overrides: list[str] | None = None):
-    """Read and validate a scenario file; ``overrides`` are ``key=value`` strings (``--set``)."""
+def shipped_scenarios() -> Path:
+    """The scenario files that come with the stack: ``g1_stack/scenarios`` in an installed wheel, ``scenarios/`` in
+    a source checkout."""
+    here = Path(__file__).resolve().parent
+    for d in (here / "scenarios", here.parent / "scenarios"):
+        if d.is_dir():
+            return d
+    return here.parent / "scenarios"
+
+
+def find_scenario(path: str | Path) -> Path:
+    """``path`` if it is a file; else a shipped scenario of that name (``walk_random``, ``walk_random.yaml`` or
+    ``scenarios/walk_random.yaml``, so the README's commands work from an installed wheel too)."""
     path = Path(path)
-    if not path.is_file():
-        raise ScenarioError(f"{path}: no such scenario file")
+    if path.is_file():
+        return path
+    if path.parent in (Path("."), Path("scenarios")):
+        shipped = shipped_scenarios() / (path.name if path.suffix else f"{path.name}.yaml")
+        if shipped.is_file():
+            return shipped
+    names = ", ".join(sorted(p.stem for p in shipped_scenarios().glob("*.yaml")))
+    raise ScenarioError(f"{path}: no such scenario file (shipped scenarios, by name: {names})")
+
+
+def load_scenario(path: str | Path, overrides: list[str] | None = None):
+    """Read and validate a scenario file (or a shipped one by name); ``overrides`` are ``key=value`` strings
+    (``--set``)."""
+    path = find_scenario(path)
     try:
         raw = yaml.safe_load(path.read_text())
     except yaml.YAMLError as e:
@@ -404,6 +427,7 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None):
     except ConfigError as e:
         raise ScenarioError(f"{path}: {str(e).lstrip('.')}") from None
     sc.name = sc.name or path.stem
+    sc.source, sc.overrides = str(path), list(overrides or [])  # for the results' provenance
     return sc
 
 

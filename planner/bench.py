@@ -24,10 +24,11 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def bench(checkpoint: Path, n: int = 50, threads: int = 2, n_samples: int = 8, steps: int = 10) -> dict:
+def bench(checkpoint: Path, n: int = 50, threads: int = 2, n_samples: int = 8, steps: int = 10,
+          device: str = "cpu") -> dict:
     from .policy import DiffusionPlanner
 
-    planner = DiffusionPlanner(checkpoint, threads=threads)
+    planner = DiffusionPlanner(checkpoint, threads=threads, device=device)
     rng = np.random.default_rng(0)
     K = np.array([[57.73, 0, 31.5], [0, 57.73, 31.5], [0, 0, 1]])
     T = np.eye(4)
@@ -44,7 +45,7 @@ def bench(checkpoint: Path, n: int = 50, threads: int = 2, n_samples: int = 8, s
     return {"plan_hz": float(1.0 / np.mean(ts)), "plan_ms_median": float(np.median(ts) * 1e3),
             "plan_ms_p99": float(np.percentile(ts, 99) * 1e3), "threads": threads, "samples": n_samples,
             "sampler": f"ddim {steps} steps", "peak_rss_mb": peak_rss_mb(),
-            "checkpoint": str(checkpoint)}
+            "checkpoint": str(checkpoint), "device": str(planner.device)}
 
 
 def bench_subprocess(checkpoint: Path, **kw) -> dict:

@@ -157,7 +157,7 @@ class PlannerNet(nn.Module):
 
     def context(self, task, scale, A):
         e_s = self.e_scale(scale) if self.cfg.depth_scale_conditioning else torch.zeros_like(self.e_scale(scale))
-        a = self.enc_attn(A) if A is not None else torch.zeros(task.shape[0], self.cfg.cond_dim - 48)
+        a = self.enc_attn(A) if A is not None else torch.zeros(task.shape[0], self.cfg.cond_dim - 48, device=task.device)
         return torch.cat([self.e_task(task), e_s, a], 1)
 
     def encode(self, rgb, task, scale, A, attn_logits=None):

@@ -11,11 +11,17 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import torch
+
+try:
+    import torch
+except ModuleNotFoundError as e:  # the planner extra: the walker and the reach run without it
+    raise ModuleNotFoundError("the planner needs torch: pip install 'g1-stack[planner]' (on a Jetson, NVIDIA's "
+                              "torch build)", name="torch") from e
 import torch.nn.functional as F
 
 from . import K_WAYPOINTS, TASK_SCALE, TASKS
 from .checkpoint import load_checkpoint
+from .device import resolve_device
 from .diffusion import Schedule
 from .geometry import Path3D, lift
 
@@ -42,10 +48,13 @@ class Plan:
 
 
 class DiffusionPlanner:
-    def __init__(self, checkpoint: Path | str = DEFAULT_CHECKPOINT, threads: int = 2):
+    def __init__(self, checkpoint: Path | str = DEFAULT_CHECKPOINT, threads: int = 2, device: str = "cpu"):
+        """``device``: cpu, cuda, cuda:N or auto (a GPU when there is one); see ``planner.device``."""
         torch.set_num_threads(threads)
+        self.device = resolve_device(device)
         self.net, self.norm, self.ck = load_checkpoint(Path(checkpoint))
-        self.sched = Schedule(self.net.cfg.diffusion_steps)
+        self.net.to(self.device)
+        self.sched = Schedule(self.net.cfg.diffusion_steps, device=self.device)
 
     @torch.no_grad()
     def plan(self, rgb: np.ndarray, task: str, attention: np.ndarray | None = None, n_samples: int = 8,
@@ -55,10 +64,11 @@ class DiffusionPlanner:
             raise ValueError(f"task {task!r}: allowed {', '.join(TASKS)}")
         if rgb.shape != (64, 64, 3) or rgb.dtype != np.uint8:
             raise ValueError(f"rgb must be a (64, 64, 3) uint8 image, got {rgb.shape} {rgb.dtype}")
-        x = torch.from_numpy(rgb).float().permute(2, 0, 1)[None] / 255.0
-        ti = torch.tensor([TASKS.index(task)])
-        si = torch.tensor([TASK_SCALE[task]])
-        A = None if attention is None else torch.from_numpy(np.asarray(attention, np.float32))[None, None]
+        dev = self.device
+        x = torch.from_numpy(rgb).float().permute(2, 0, 1)[None].to(dev) / 255.0
+        ti = torch.tensor([TASKS.index(task)], device=dev)
+        si = torch.tensor([TASK_SCALE[task]], device=dev)
+        A = None if attention is None else torch.from_numpy(np.asarray(attention, np.float32))[None, None].to(dev)
         enc = self.net.encode(x, ti, si, A)
         S = n_samples
         encS = {k: (v.expand(S, *v.shape[1:]) if torch.is_tensor(v) else v) for k, v in enc.items()}
@@ -69,15 +79,16 @@ class DiffusionPlanner:
         g = torch.Generator().manual_seed(seed)
         shape = (S, K_WAYPOINTS + 2, 2)
         xs = self.sched.ddim(eps_fn, shape, steps, g) if sampler == "ddim" else self.sched.ddpm(eps_fn, shape, g)
+        xs = xs.cpu()
         px = self.norm.pixels(xs)  # (S, K + 2, 2)
-        trav = torch.sigmoid(enc["trav_logits"])[0, 0].numpy()
+        trav = torch.sigmoid(enc["trav_logits"])[0, 0].cpu().numpy()
         scores = self._score(px.numpy(), trav, task)
         best = int(np.argmax(scores))
         depth_n = self.net.depth({k: v[:1] if torch.is_tensor(v) else v for k, v in encS.items()},
-                                 xs[best:best + 1, :K_WAYPOINTS])[0].numpy()
+                                 xs[best:best + 1, :K_WAYPOINTS].to(dev))[0].cpu().numpy()
         depth_m = self.norm.depth_m(depth_n, TASK_SCALE[task])
         p = px[best].numpy()
-        A_used = enc["A"][0, 0].numpy() if enc["A"] is not None else np.zeros((64, 64), np.float32)
+        A_used = enc["A"][0, 0].cpu().numpy() if enc["A"] is not None else np.zeros((64, 64), np.float32)
         return Plan(task, p[:K_WAYPOINTS], p[K_WAYPOINTS], p[K_WAYPOINTS + 1], depth_m, float(scores[best]),
                     px.numpy(), scores, A_used, trav)
 
@@ -107,7 +118,7 @@ class DiffusionPlanner:
         is not floor). The result is normalised to its maximum and sharpened.
         """
         def feats(img):
-            x = torch.from_numpy(np.ascontiguousarray(img)).float().permute(2, 0, 1)[None] / 255.0
+            x = torch.from_numpy(np.ascontiguousarray(img)).float().permute(2, 0, 1)[None].to(self.device) / 255.0
             x = F.interpolate(x, size=(64, 64), mode="bilinear", align_corners=False)
             chroma = x / (x.sum(1, keepdim=True) + 1e-3)
             learned = F.normalize(self.net.enc[0](x), dim=1)
@@ -121,8 +132,10 @@ class DiffusionPlanner:
         colour = torch.exp(-((cs - c_ref) ** 2).sum(1) / 0.004) * torch.exp(-((xs.mean(1) - b_ref) ** 2) / 0.15)
         learned = (ls * l_ref).sum(1).clamp(min=0)
         score = colour * (0.5 + 0.5 * learned)
-        ti = torch.tensor([TASKS.index("goal_nav")])
-        enc = self.net.encode(xs, ti, torch.tensor([TASK_SCALE["goal_nav"]]), torch.zeros(1, 1, 64, 64))
+        dev = self.device
+        ti = torch.tensor([TASKS.index("goal_nav")], device=dev)
+        enc = self.net.encode(xs, ti, torch.tensor([TASK_SCALE["goal_nav"]], device=dev),
+                              torch.zeros(1, 1, 64, 64, device=dev))
         score = score * (1.0 - torch.sigmoid(enc["trav_logits"])[:, 0])
         score = score / score.max().clamp(min=1e-6)
-        return torch.clamp((score[0] - 0.3) / 0.4, 0.0, 1.0).numpy().astype(np.float32)
+        return torch.clamp((score[0] - 0.3) / 0.4, 0.0, 1.0).cpu().numpy().astype(np.float32)

@@ -15,6 +15,7 @@ import torch.nn.functional as F
 from . import TASKS
 from .checkpoint import Normaliser, load_checkpoint, save_checkpoint
 from .data import GIVEN_ATTENTION_SUBSETS, load_dir
+from .device import resolve_device
 from .diffusion import Schedule
 from .model import PlannerConfig, PlannerNet
 
@@ -31,6 +32,7 @@ class TrainConfig:
     teacher_forcing: float = 0.5  # fraction of batches conditioned on ground-truth attention
     seed: int = 0
     threads: int = 2
+    device: str = "cpu"  # cpu, cuda, cuda:N, auto (planner.device)
     model: PlannerConfig = field(default_factory=PlannerConfig)
 
 
@@ -56,14 +58,14 @@ def losses(net: PlannerNet, sched: Schedule, b: dict, use_gt_attn: bool) -> dict
     (``attn_given``: goal_nav views of any object, as a reference image names it) are always
     conditioned on their true attention and left out of the attention predictor's loss; the
     others are conditioned on the true attention (``use_gt_attn``) or on the predicted one."""
-    given = b.get("attn_given", torch.zeros(len(b["task"]), dtype=torch.bool))
+    given = b.get("attn_given", torch.zeros(len(b["task"]), dtype=torch.bool, device=b["task"].device))
     A, logits = b["attn"], None
     if not use_gt_attn:
         logits = net.attn_pred(b["rgb"], b["task"])  # once: encode reuses it for the attention loss
         A = torch.where(given[:, None, None, None], b["attn"], torch.sigmoid(logits))
     enc = net.encode(b["rgb"], b["task"], b["scale"], A, attn_logits=logits)
     x0 = b["traj"]
-    t = torch.randint(0, sched.steps, (x0.shape[0],))
+    t = torch.randint(0, sched.steps, (x0.shape[0],), device=x0.device)
     eps = torch.randn_like(x0)
     pred = net.denoiser(sched.add_noise(x0, t, eps), t, enc["cond"])
     out = {"diff": F.mse_loss(pred, eps)}
@@ -94,8 +96,10 @@ def train(data_dir: Path, out_path: Path, cfg: TrainConfig, init_checkpoint: Pat
         init_meta = ck0.get("meta")
     else:
         net = PlannerNet(cfg.model)
+    dev = resolve_device(cfg.device)
+    net.to(dev)
     ema = copy.deepcopy(net).requires_grad_(False)
-    sched = Schedule(net.cfg.diffusion_steps)
+    sched = Schedule(net.cfg.diffusion_steps, device=dev)
     opt = torch.optim.AdamW([p for p in net.parameters() if p.requires_grad], lr=cfg.lr, weight_decay=1e-4)
     warm = max(1, cfg.steps // 20)
     lr_sched = torch.optim.lr_scheduler.LambdaLR(  # linear warm-up, then cosine decay
@@ -105,7 +109,7 @@ def train(data_dir: Path, out_path: Path, cfg: TrainConfig, init_checkpoint: Pat
     bar = tqdm(range(cfg.steps), desc="train planner", unit="step")
     for step in bar:
         idx = rng.integers(0, n, cfg.batch)
-        b = to_tensors(d, idx, norm)
+        b = {k: v.to(dev) for k, v in to_tensors(d, idx, norm).items()}
         ls = losses(net, sched, b, use_gt_attn=rng.uniform() < cfg.teacher_forcing)
         opt.zero_grad()
         ls["total"].backward()
@@ -120,13 +124,13 @@ def train(data_dir: Path, out_path: Path, cfg: TrainConfig, init_checkpoint: Pat
             bar.set_postfix(loss=f"{float(ls['total'].detach()):.3f}")
     train_s = time.time() - t0
     meta = {"train_steps": cfg.steps, "batch": cfg.batch, "samples": n, "train_time_s": round(train_s, 1),
-            "tasks": list(tasks or TASKS), "data_dir": str(data_dir),
+            "tasks": list(tasks or TASKS), "data_dir": str(data_dir), "device": str(dev),
             "subsets": {k: int(v) for k, v in zip(*np.unique(d["subset"], return_counts=True))} if "subset" in d else None}
     if init_meta:  # fine-tuned: the lineage and the totals
         meta["continued_from"] = init_meta
         meta["total_train_steps"] = int(init_meta.get("total_train_steps", init_meta["train_steps"])) + cfg.steps
         meta["total_train_time_s"] = round(float(init_meta.get("total_train_time_s", init_meta["train_time_s"])) + train_s, 1)
-    save_checkpoint(out_path, ema, meta, history, norm)
+    save_checkpoint(out_path, ema.cpu(), meta, history, norm)
     _plot_losses(history, out_path.with_suffix(".losses.png"))
     return meta
 

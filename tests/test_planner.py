@@ -187,6 +187,22 @@ def test_shipped_checkpoint_loads_and_plans(explore_samples):
         planner.plan(s.rgb, "fly")
 
 
+def test_device_choice_is_checked_and_auto_takes_what_torch_sees():
+    """``--device``: auto is CUDA exactly when torch sees a GPU; a GPU asked for by name on a machine without one,
+    or a name that is no device, is an error naming the choices; the planner's tensors live on the chosen device."""
+    from planner.device import resolve_device
+
+    assert resolve_device("auto").type == ("cuda" if torch.cuda.is_available() else "cpu")
+    with pytest.raises(ValueError, match="allowed auto, cpu, cuda"):
+        resolve_device("gpu")
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match="no CUDA device"):
+            resolve_device("cuda:0")
+    planner = DiffusionPlanner(device="auto")
+    assert {p.device.type for p in planner.net.parameters()} == {planner.device.type}
+    assert planner.sched.abar.device.type == planner.device.type
+
+
 @pytest.mark.slow
 def test_reference_image_attention_finds_the_target_in_most_scenes():
     """Over 8 scenes, the map matched from a reference image (the target seen once from another

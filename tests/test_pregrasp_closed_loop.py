@@ -35,14 +35,16 @@ def test_reach_succeeds_and_metrics_recompute_with_pinocchio(tmp_path):
     assert err <= 0.02
 
 
-def test_unreachable_target_is_reported_not_silent(tmp_path):
-    """A table far out of reach: the run ends without success and says why."""
+def test_unreachable_target_is_reported_not_silent(tmp_path, capfd):
+    """A table far out of reach: the run ends without success and says why, exits 1, and with --json its stdout is
+    one JSON document (the metrics, as metrics.json has them)."""
     out = tmp_path / "far"
-    rc = main(["run", "scenarios/pregrasp_table.yaml", "--seed", "2", "--out", str(out),
+    rc = main(["run", "scenarios/pregrasp_table.yaml", "--seed", "2", "--out", str(out), "--json",
                "--set", "scene.params.table_distance_m=[0.9, 0.9]", "--set", "reach.max_duration_s=3.0",
                "--set", "ik.max_iters=150"])
-    assert rc == 0
+    assert rc == 1
     m = json.loads((out / "metrics.json").read_text())
+    assert json.loads(capfd.readouterr().out) == m
     assert not m["success"] and not m["ik_reachable"]
     assert m["ik_reason"] in ("stalled", "max_iters", "com_outside_support")
     assert not m["fell"]

@@ -96,7 +96,7 @@ BAD = [
     ("task: pregrasp\nsafety: {max_kp: .nan}\n", "safety.max_kp: must be >= 0, got nan"),
     ("task: pregrasp\nsafety: {watchdog_s: .inf}\n", "safety.watchdog_s: must be > 0, got inf"),
     ("task: pregrasp\nsafety: {damping_kd: -1}\n", "safety.damping_kd: must be >= 0, got -1.0"),
-    ("task: pregrasp\nik: {solver: cvxopt}\n", "ik.solver: 'cvxopt' is not allowed; allowed: daqp, osqp"),
+    ("task: pregrasp\nik: {solver: cvxopt}\n", "ik.solver: 'cvxopt' is not allowed; allowed: daqp"),
     ("- just\n- a list\n", "a scenario file is a mapping"),
     ("task: [unclosed\n", "not valid YAML"),
 ]

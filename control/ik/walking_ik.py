@@ -41,7 +41,7 @@ class WalkingIkConfig:
     angmom_arms_only: bool = False
     leg_posture_cost: NonNegative = 0.01  # a weak pull toward the standing legs (knee bend)
     damping: NonNegative = 1e-6
-    solver: Literal["daqp", "osqp"] = "daqp"
+    solver: Literal["daqp"] = "daqp"  # the QP solver mink calls; the one installed and tested
 
 
 class VerticalMomentumTask(mink.Task):

@@ -35,7 +35,7 @@ SELF_COLLISION_BODIES = ("pelvis", "torso_link", "left_hip_roll_link", "right_hi
 class IkConfig:
     """Tunable through ``--set ik.<field>=value``. Costs are QP weights (unitless)."""
 
-    solver: Literal["daqp", "osqp"] = "daqp"  # the QP solver (qpsolvers) mink calls
+    solver: Literal["daqp"] = "daqp"  # the QP solver (qpsolvers) mink calls; the one installed and tested
     dt_s: Positive = 0.02  # one iteration = this much path time
     max_iters: Annotated[int, Range(lo=1)] = 600
     freeze_other_arm: bool = True  # the free arm holds its posture (hard constraint)

@@ -19,7 +19,6 @@ Exit status: 0 done, 1 preflight / not confirmed / robot fault / exception, 128 
 
 from __future__ import annotations
 
-import json
 import signal
 import sys
 import traceback
@@ -27,6 +26,8 @@ from pathlib import Path
 
 from models.config import to_dict
 
+from .. import atomic
+from ..provenance import provenance
 from ..robot.factory import RobotOptions
 from .doctor import run_checks
 from .loco_rpc import FSM_DAMP, FSM_ZERO_TORQUE
@@ -80,7 +81,7 @@ def deploy(a, live: bool | None = None) -> int:
     if not a.iface:
         raise ValueError("deploy needs --iface: the NIC wired to the robot (lo for the sim server)")
     out = Path(a.out)
-    report: dict = {"live": live, "ended_by": None, "exit_code": None}
+    report: dict = {"live": live, "ended_by": None, "exit_code": None, "provenance": provenance()}
     checks, info = run_checks(a.domain, a.iface)
     checks.print()
     report["preflight"] = info
@@ -112,7 +113,9 @@ def _run(a, live: bool, out: Path, report: dict) -> int:
     opts = RobotOptions(backend="dds", domain=a.domain, iface=a.iface, safety=True, dry_run=not live,
                         arm_sdk=a.arm_sdk, on_create=on_create)
     overrides = list(a.set) + [f"safety.gain_ramp_s={ramp}"]
-    report["safety_config"] = to_dict(load_scenario(a.scenario, overrides).safety)
+    scn = load_scenario(a.scenario, overrides)
+    report["safety_config"] = to_dict(scn.safety)
+    report["provenance"] = provenance(scn, report["provenance"]["started_utc"])
     old = {s: signal.signal(s, stop) for s in SIGNALS}
     metrics, code, ended = None, 0, "completed"
     try:
@@ -125,8 +128,7 @@ def _run(a, live: bool, out: Path, report: dict) -> int:
         code, ended = 1, f"robot_fault: {e}"
     except Exception as e:  # noqa: BLE001 - every ending damps the robot and writes deploy.json
         code, ended = 1, f"error: {type(e).__name__}: {e}"
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "error.txt").write_text(traceback.format_exc())
+        atomic.write_text(out / "error.txt", traceback.format_exc())
     finally:
         for s in SIGNALS:  # the exit path runs to its end: a second signal does not cut the damping short
             signal.signal(s, signal.SIG_IGN)
@@ -170,8 +172,7 @@ def _write(out: Path, report: dict, r, metrics: dict | None = None) -> int:
                        "would_send": r.would_send if not report["live"] else None})
     report["metrics"] = ({k: metrics[k] for k in ("success", "hand_pos_error_m", "ground_truth", "real_time_factor")
                           if k in metrics} if metrics else None)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "deploy.json").write_text(json.dumps(report, indent=2))
+    atomic.write_json(out / "deploy.json", report)
     if not report["live"] and r is not None:
         w = r.would_send
         print(f"DRY RUN: nothing was sent. It would have sent {w['n']} LowCmd on {r.topic} "

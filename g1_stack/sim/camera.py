@@ -56,6 +56,7 @@ class HeadCamera:
         if not draw_robot_meshes:
             self.option.geomgroup[2] = 0
         self.camera = C.HEAD_CAMERA
+        self.on_frame = None  # called with every RGB image rendered (the run log)
         self.intrinsics = intrinsics(model, self.camera, width, height)
         scn = self.renderer.scene
         for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION, mujoco.mjtRndFlag.mjRND_SKYBOX):
@@ -70,7 +71,10 @@ class HeadCamera:
     def rgb(self, data: mujoco.MjData) -> np.ndarray:
         """(H, W, 3) uint8."""
         self._update(data)
-        return self.renderer.render().copy()
+        img = self.renderer.render().copy()
+        if self.on_frame is not None:
+            self.on_frame(img)
+        return img
 
     def depth(self, data: mujoco.MjData) -> np.ndarray:
         """(H, W) float32 metric depth along the optical axis [m]."""

@@ -41,7 +41,6 @@ class SimTruth:
     def __init__(self, world: World, source):
         self.world = world
         self._source = source
-        self._pelvis = world.model.body(C.BASE_BODY).id
 
     @property
     def data(self) -> mujoco.MjData:
@@ -65,10 +64,6 @@ class SimTruth:
 
     def base_xy_yaw(self) -> tuple[float, float, float]:
         return (float(self.data.qpos[0]), float(self.data.qpos[1]), self.yaw())
-
-    def pelvis_pos(self) -> np.ndarray:
-        """(3,) the pelvis body's position [m] (the video camera's look-at point)."""
-        return self.data.xpos[self._pelvis]
 
     def base_velocity_heading(self) -> list[float]:
         """[vx, vy] in the heading frame [m/s] and the yaw rate [rad/s]."""

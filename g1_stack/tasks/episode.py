@@ -17,7 +17,6 @@ a simulator) is for their metrics.
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from pathlib import Path
 
@@ -26,8 +25,11 @@ import numpy as np
 from models.config import to_dict
 from models.g1.messages import LowCmd, LowState
 
+from .. import atomic
+from ..provenance import now_utc, provenance
 from ..robot.factory import RobotOptions, make_robot
 from ..sim.monitors import ClearanceMonitor, ContactMonitor
+from ..sim.runlog import RunLog
 from ..sim.scene import Scene, generate_scene
 from ..sim.truth import SimTruth
 from ..sim.world import World, build_world
@@ -63,8 +65,10 @@ class Episode:
     start pose toward a goal), else it is generated from the scenario and seed."""
 
     def __init__(self, scn, seed: int, out_dir: Path | None = None, video: bool = False, viewer: bool = False,
-                 robot_opts: RobotOptions | None = None, scene: Scene | None = None, video_offset_m=(0.0, 0.0, 0.0)):
+                 robot_opts: RobotOptions | None = None, scene: Scene | None = None, video_offset_m=(0.0, 0.0, 0.0),
+                 log: bool = False):
         self.wall0 = time.perf_counter()
+        self.started_utc = now_utc()
         self.scn, self.seed = scn, seed
         self.out_dir = Path(out_dir) if out_dir is not None else None
         self.video, self.viewer_wanted = video, viewer
@@ -73,6 +77,7 @@ class Episode:
         sensors = scn.sim.sensors
         self.sim_sensors = dataclasses.replace(sensors, seed=sensors.seed + seed)  # each run its own sensor noise
         self.video_offset = np.asarray(video_offset_m, float)
+        self.runlog = RunLog(self.video_offset) if log and self.out_dir is not None else None
         self.dt = scn.sim.control_dt_s
         self.pushes: list = []
         self._cameras: list = []
@@ -90,7 +95,7 @@ class Episode:
         self.recorder = None
         if self.video and self.out_dir is not None:
             from ..sim.video import VideoRecorder
-            self.recorder = VideoRecorder(self.world.model, self.out_dir / "video.mp4")
+            self.recorder = VideoRecorder(self.world.model, self.out_dir / "video.mp4", offset_m=self.video_offset)
         self.view = _open_viewer(self.world.model, self.truth_data()) if self.viewer_wanted else None
         self.k = 0
         self.loop_wall = 0.0
@@ -135,6 +140,8 @@ class Episode:
         """A head camera on this world (closed with the episode); ``size_px``: a square image of that size."""
         from ..sim.camera import HeadCamera
         cam = HeadCamera(self.world.model) if size_px is None else HeadCamera(self.world.model, size_px, size_px)
+        if self.runlog is not None:
+            cam.on_frame = lambda rgb, log=self.runlog: log.frame(self.time_s, cam.camera, rgb)
         self._cameras.append(cam)
         return cam
 
@@ -185,6 +192,8 @@ class Episode:
             self.robot.write(cmd)
             self.robot.advance(self.dt)
             data = self.truth_data()
+            if self.runlog is not None:
+                self.runlog.tick(self.robot.time_s, state, cmd, data)
             if data is not None:
                 self.contacts.update(data)
             if self.k % n_metrics == 0:
@@ -193,7 +202,7 @@ class Episode:
                 phase.sample(self, t)
             self.loop_wall += time.perf_counter() - tl
             if self.recorder is not None and data is not None:
-                self.recorder.maybe_capture(data, self.truth.pelvis_pos() + self.video_offset)
+                self.recorder.maybe_capture(data)
             if self.view is not None:
                 self.view.sync()
             self.k += 1
@@ -205,6 +214,15 @@ class Episode:
                 status = end
                 break
         return status
+
+    def mark(self, name: str, pos, rgba=(0.1, 0.9, 0.2, 0.8), radius_m: float = 0.02) -> None:
+        """Mark a point (a target, a goal) in the video (and the run log, for replays); nothing else sees it."""
+        if pos is None:
+            return
+        if self.recorder is not None:
+            self.recorder.mark(name, pos, rgba, radius_m)
+        if self.runlog is not None:
+            self.runlog.marker(name, pos, rgba, radius_m)
 
     # -- metrics ------------------------------------------------------------------------
 
@@ -227,15 +245,18 @@ class Episode:
         }
 
     def write(self, metrics: dict, arrays: dict | None = None, trace_npy: np.ndarray | None = None) -> None:
-        """``metrics.json`` and the trace (``trace.npz`` of ``arrays``, or ``trace.npy``) in the run folder."""
+        """``metrics.json`` (with its provenance) and the trace (``trace.npz`` of ``arrays``, or ``trace.npy``) in the
+        run folder, each written whole (the trace first: a folder with a metrics.json is a finished run)."""
         if self.out_dir is None:
             return
-        self.out_dir.mkdir(parents=True, exist_ok=True)
-        (self.out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
         if arrays is not None:
-            np.savez(self.out_dir / "trace.npz", **arrays)
+            atomic.savez(self.out_dir / "trace.npz", **arrays)
+        if self.runlog is not None:
+            self.runlog.save(self.out_dir / "runlog.npz", arrays)
         if trace_npy is not None:
-            np.save(self.out_dir / "trace.npy", trace_npy)
+            atomic.save_npy(self.out_dir / "trace.npy", trace_npy)
+        metrics["provenance"] = provenance(self.scn, self.started_utc)
+        atomic.write_json(self.out_dir / "metrics.json", metrics)
 
 
 def _open_viewer(model, data):

@@ -23,7 +23,7 @@ from ..scenario import NavScenario
 from ..sim.scene import generate_scene
 from .episode import Episode
 from .phases import Navigate, VisionNavigator, Walker
-from .plots import plot_navigation
+from .plots import plot_navigation, run_title
 
 
 class PathLog:
@@ -117,7 +117,7 @@ def _sim_only(scn, robot_opts) -> None:
 
 
 def run_navigate(scn: NavScenario, seed: int, out_dir: Path | None = None, video: bool = False, viewer: bool = False,
-                 robot_opts: RobotOptions | None = None) -> dict:
+                 robot_opts: RobotOptions | None = None, log: bool = False) -> dict:
     _sim_only(scn, robot_opts)
     nav = scn.nav
     scene = generate_scene(scn.scene.kind, scn.scene.params_obj, seed)
@@ -127,13 +127,15 @@ def run_navigate(scn: NavScenario, seed: int, out_dir: Path | None = None, video
         goal_item, reference = _pick_reference_goal(scene, seed)
     else:
         goal_item = face_a_table(scene, seed) if goal_directed else None
-    with Episode(scn, seed, out_dir, video, viewer, robot_opts, scene=scene) as ep:
+    with Episode(scn, seed, out_dir, video, viewer, robot_opts, scene=scene, log=log) as ep:
         from planner.policy import DiffusionPlanner
         # one torch thread: beside the controller (numpy/BLAS, pinocchio) two threads starve each other on 2 cores
         planner = DiffusionPlanner(threads=1) if nav.planner != "straight" else None
         cam = ep.camera()
         start = ep.start_pose()
         goal_true = goal_point(scene, goal_item, start[:2]) if goal_directed else None
+        if goal_true is not None:
+            ep.mark("goal", [goal_true[0], goal_true[1], 0.02], (1.0, 0.1, 0.1, 0.8), 0.05)
         depth_cam = ep.camera(nav.depth.size_px) if goal_directed and nav.goal_refine == "depth" else None
         navigator = VisionNavigator(scn, "goal_nav" if goal_directed else "explore", planner, cam,
                                     ep.plan_world.model, ep.world.joints, seed,
@@ -150,7 +152,8 @@ def run_navigate(scn: NavScenario, seed: int, out_dir: Path | None = None, video
             if reference is not None:
                 frames.insert(0, (reference, None, None, "reference image (shown once)"))
             plot_navigation(scene, np.array(log.xy), np.array(navigator.log_plan), goal_true, frames[:4],
-                            Path(out_dir) / "nav.png", np.array(navigator.goal_measured))
+                            Path(out_dir) / "nav.png", np.array(navigator.goal_measured),
+                            scn.nav.success_m if goal_directed else None, run_title(m))
     return m
 
 

@@ -21,7 +21,7 @@ from ..scenario import PregraspScenario
 from ..sim.truth import scene_pregrasp_target
 from .episode import Episode
 from .phases import Reach
-from .plots import plot_reach
+from .plots import plot_reach, run_title
 
 
 class StandingReach(Reach):
@@ -73,9 +73,9 @@ def _look(planner, camera, ep: Episode, ctrl, scn):
 
 
 def run_pregrasp(scn: PregraspScenario, seed: int, out_dir: Path | None = None, video: bool = False,
-                 viewer: bool = False, robot_opts: RobotOptions | None = None) -> dict:
+                 viewer: bool = False, robot_opts: RobotOptions | None = None, log: bool = False) -> dict:
     """One closed-loop pre-grasp episode. Returns the metrics dict (also written to out_dir)."""
-    with Episode(scn, seed, out_dir, video, viewer, robot_opts, video_offset_m=(0.15, 0.0, -0.15)) as ep:
+    with Episode(scn, seed, out_dir, video, viewer, robot_opts, video_offset_m=(0.15, 0.0, -0.15), log=log) as ep:
         planner = camera = None
         if scn.pregrasp.target == "vision":
             from planner.policy import DiffusionPlanner
@@ -86,7 +86,8 @@ def run_pregrasp(scn: PregraspScenario, seed: int, out_dir: Path | None = None, 
         m = _metrics(ep, reach)
         ep.write(m, trace_npy=np.array(reach.trace))
         if video and out_dir is not None:
-            plot_reach(np.array(reach.trace), reach.target, Path(out_dir) / "reach.png", scn.success.pos_tol_m)
+            plot_reach(np.array(reach.trace), reach.target, Path(out_dir) / "reach.png", scn.success.pos_tol_m,
+                       run_title(m))
     return m
 
 

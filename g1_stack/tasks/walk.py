@@ -50,13 +50,13 @@ def walk_schedule(scn: WalkScenario, seed: int):
 
 
 def run_walk(scn: WalkScenario, seed: int, out_dir: Path | None = None, video: bool = False, viewer: bool = False,
-             robot_opts: RobotOptions | None = None) -> dict:
+             robot_opts: RobotOptions | None = None, log: bool = False) -> dict:
     """The velocity commands (or the seed's random sequence) and pushes; success: no fall and tracking within
     ``WALK_VEL_LIMIT`` / ``WALK_YAW_RATE_LIMIT``."""
     _sim_only(scn, robot_opts)
     wp = scn.walk
     scn, schedule, t_end = walk_schedule(scn, seed)
-    with Episode(scn, seed, out_dir, video, viewer, robot_opts) as ep:
+    with Episode(scn, seed, out_dir, video, viewer, robot_opts, log=log) as ep:
         ep.pushes = list(scn.pushes)
         walk = Walk(Walker(ep, scn.walking, scn.command_limits), wp.stand_before_s, schedule=schedule)
         ep.run([walk], t_end)
@@ -76,10 +76,10 @@ def run_walk(scn: WalkScenario, seed: int, out_dir: Path | None = None, video: b
 
 
 def run_follow_path(scn: FollowPathScenario, seed: int, out_dir: Path | None = None, video: bool = False,
-                    viewer: bool = False, robot_opts: RobotOptions | None = None) -> dict:
+                    viewer: bool = False, robot_opts: RobotOptions | None = None, log: bool = False) -> dict:
     """The waypoints from the start pose; success: no fall, no collision, the goal within ``path.goal_tolerance_m``."""
     _sim_only(scn, robot_opts)
-    with Episode(scn, seed, out_dir, video, viewer, robot_opts) as ep:
+    with Episode(scn, seed, out_dir, video, viewer, robot_opts, log=log) as ep:
         start = ep.start_pose()
         pts = np.vstack([np.array(start[:2], float)[None], np.array(scn.path.waypoints, float)])
         follower = PathFollower(pts, scn.follower, scn.path.final_heading_rad)

@@ -34,7 +34,7 @@ from .episode import Episode
 from .navigate import PathLog, goal_point
 from .phases import Approach, Navigate, Reach, VisionNavigator, Walker
 from .phases.approach import stance_for
-from .plots import plot_navigation, plot_reach
+from .plots import plot_navigation, plot_reach, run_title
 
 
 class ReachFromStance(Reach):
@@ -66,18 +66,19 @@ class ReachFromStance(Reach):
 
 
 def run_walk_then_reach(scn: WalkThenReachScenario, seed: int, out_dir: Path | None = None, video: bool = False,
-                        viewer: bool = False, robot_opts: RobotOptions | None = None) -> dict:
+                        viewer: bool = False, robot_opts: RobotOptions | None = None, log: bool = False) -> dict:
     if robot_opts is not None and robot_opts.backend != "sim":
         raise ValueError(f"task {scn.task}: runs on the in-process simulator (it renders the head camera)")
     if scn.scene.kind != "table":
         raise ValueError(f"task walk_then_reach: scene.kind must be 'table' (a table with the target object), "
                          f"got {scn.scene.kind!r}")
-    with Episode(scn, seed, out_dir, video, viewer, robot_opts, video_offset_m=(0.1, 0.0, -0.1)) as ep:
+    with Episode(scn, seed, out_dir, video, viewer, robot_opts, video_offset_m=(0.1, 0.0, -0.1), log=log) as ep:
         from planner.policy import DiffusionPlanner
         planner = DiffusionPlanner(threads=1)  # one thread beside the controller
         cam = ep.camera()
         depth_cam = ep.camera(scn.pregrasp.depth.size_px) if scn.pregrasp.refine == "depth" else None
         goal_true = goal_point(ep.scene, ep.scene.item("table0"), ep.start_pose()[:2])
+        ep.mark("goal", [goal_true[0], goal_true[1], 0.02], (1.0, 0.1, 0.1, 0.8), 0.05)
         walker = Walker(ep, scn.walking, scn.command_limits)
         navigator = VisionNavigator(scn, "goal_nav", planner, cam, ep.plan_world.model, ep.world.joints, seed)
         nav = Navigate(walker, navigator, scn.nav, end_after_s=None, handover_after_s=scn.approach.settle_s,
@@ -154,9 +155,11 @@ def _write(ep: Episode, m: dict, navigator, approach: Approach, reach: ReachFrom
     if ep.out_dir is None:
         return
     frames = (navigator.frames[:2] + approach.frames + reach.frames)[:5]
-    plot_navigation(ep.scene, np.array(log.xy), np.array(navigator.log_plan), goal_true, frames, ep.out_dir / "nav.png")
+    plot_navigation(ep.scene, np.array(log.xy), np.array(navigator.log_plan), goal_true, frames, ep.out_dir / "nav.png",
+                    title=run_title(m))
     if reach.target is not None and reach.trace:
-        plot_reach(np.array(reach.trace), reach.truth_target, ep.out_dir / "reach.png", ep.scn.success.pos_tol_m)
+        plot_reach(np.array(reach.trace), reach.truth_target, ep.out_dir / "reach.png", ep.scn.success.pos_tol_m,
+                   run_title(m))
 
 
 def _relative_error(p_cmd, p_true, base_at_switch) -> float:

@@ -63,10 +63,10 @@ def _common(plan, s, K, pts) -> dict:
 
 
 def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, with_baselines: bool = True,
-             ablation_checkpoints: dict[str, Path] | None = None) -> dict:
+             ablation_checkpoints: dict[str, Path] | None = None, device: str = "cpu") -> dict:
     from tqdm import tqdm
 
-    planner = DiffusionPlanner(checkpoint)
+    planner = DiffusionPlanner(checkpoint, device=device)
     rows: dict[str, list[dict]] = {"explore": [], "goal_nav": [], "goal_nav_any_object": [], "ref_goal": [],
                                    "pregrasp": [], "pregrasp_far": []}
     base_rows: dict[str, dict[str, list[dict]]] = {"straight_line": {k: [] for k in rows},

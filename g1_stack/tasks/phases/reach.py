@@ -62,6 +62,8 @@ class Reach(Phase):
         self.ctrl.reset(state, self.start_pose(ep, state))
         self.clearance = ep.clearance()
         self.target, self.truth_target = self.targets(ep, t)
+        if self.truth_target is not None:
+            ep.mark("pre-grasp target", self.truth_target.p_world)  # green: where the palm should end
         if not ep.sim_clock:  # a real-time robot keeps getting commands while the IK plans in a thread
             self._pool = ThreadPoolExecutor(max_workers=1)
             self._switch = sys.getswitchinterval()
@@ -73,6 +75,8 @@ class Reach(Phase):
                 self.look(ep, t)
                 self._looked = True
             tg = self.target
+            if tg is not None:
+                ep.mark("commanded target", tg.p_world, (1.0, 0.55, 0.0, 0.8), 0.015)  # orange: the controller's
             if ep.sim_clock:  # simulated time waits for the planner: plan in line, deterministic
                 self.ik = self.ctrl.plan_reach(tg.p_world, tg.R_world, tg.hand, t)
             elif self._planning is None:
