@@ -16,8 +16,11 @@ $(STAMP): pyproject.toml constraints.txt
 
 install: $(STAMP)
 
+# two phases: everything but the DDS tests on a worker per core, then the DDS tests alone (they keep real time over
+# loopback and time what reaches the wire, so they get the machine to themselves)
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto -m "not serial and not wheel"
+	$(BIN)/python -m pytest -q -m serial
 
 # the headline scenario end to end: walk 2-4 m to a table where the planner points, then the
 # vision pre-grasp reach; writes runs/demo/seed_0/{video.mp4,nav.png,reach.png,metrics.json}
@@ -26,7 +29,7 @@ demo: $(STAMP)
 	$(BIN)/g1-stack validate scenarios/walk_then_reach.yaml --seeds 0:1 --out runs/demo --force --video --jobs 1
 	$(BIN)/g1-stack report runs/demo
 
-# the built wheel in a fresh venv on each Python (3.10, 3.11, 3.12 from pyenv), pregrasp_table seed 0 from it
+# the built wheel in a fresh venv on each supported Python (3.11, 3.12 from pyenv), pregrasp_table seed 0 from it
 wheel-check: $(STAMP)
 	G1_WHEEL_CHECK_OUT=$(CURDIR)/runs/wheel-check $(BIN)/python -m pytest -q -m wheel tests/test_wheel.py
 

@@ -29,6 +29,8 @@ from models.g1 import constants as C
 
 from .bridge_helpers import WireListener, private_domain, start_server, unitree_crc, wait_for_truth
 
+pytestmark = pytest.mark.serial  # real time over loopback: run alone (make test's second phase)
+
 
 LEFT_SHOULDER_ROLL = 16  # outward is +: away from the body and the table
 SCENARIO = "scenarios/pregrasp_table.yaml"

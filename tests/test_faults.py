@@ -27,6 +27,8 @@ from models.g1.messages import MOTOR_MODE_ENABLED, LowCmd, LowState
 
 from .bridge_helpers import WireListener, private_domain
 
+pytestmark = pytest.mark.serial  # real time over loopback: run alone (make test's second phase)
+
 class _NullRobot:
     """Enough of a robot to build a safety layer for its caps."""
 
