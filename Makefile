@@ -11,7 +11,7 @@ export MUJOCO_GL ?= egl
 $(STAMP): pyproject.toml constraints.txt
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -c constraints.txt -e '.[planner,ray,dev]'
+	$(BIN)/pip install --quiet -c constraints.txt -e '.[planner,ray,rerun,dev]'
 	@touch $(STAMP)
 
 install: $(STAMP)

@@ -124,10 +124,12 @@ def _cmd_validate(a) -> int:
 
 
 def _cmd_replay(a) -> int:
-    from .replay import render_video, view
+    from .replay import export_rerun, render_video, view
 
-    if not (a.video or a.viewer):
-        raise ValueError("replay: say what to make: --video [PATH] and/or --viewer")
+    if not (a.video or a.viewer or a.rerun):
+        raise ValueError("replay: say what to make: --video [PATH], --rerun [PATH] and/or --viewer")
+    if a.rerun:
+        _info(f"wrote {export_rerun(Path(a.run), Path(a.rerun) if a.rerun != '-' else None)}")
     if a.video:
         path = render_video(Path(a.run), Path(a.video) if a.video != "-" else None)
         _info(f"wrote {path}")
@@ -388,6 +390,9 @@ def build_parser() -> argparse.ArgumentParser:
     rl.add_argument("run", help="a run folder with runlog.npz and metrics.json")
     rl.add_argument("--video", nargs="?", const="-", default=None, metavar="PATH",
                     help="render the run's video (default RUN/replay.mp4): the live --video's camera and markers")
+    rl.add_argument("--rerun", nargs="?", const="-", default=None, metavar="PATH",
+                    help="write a rerun.io recording (default RUN/replay.rrd; needs g1-stack[rerun]): robot, camera, "
+                    "plans, markers")
     rl.add_argument("--viewer", action="store_true", help="play it in MuJoCo's interactive viewer (needs a display)")
     rl.add_argument("--speed", type=float, default=1.0, help="viewer playback speed (x real time)")
     rl.set_defaults(fn=_cmd_replay)

@@ -93,3 +93,53 @@ def view(run_dir: Path, speed: float = 1.0) -> None:
             ahead = (t[k] - t[0]) / speed - (time.perf_counter() - wall0)
             if ahead > 0:
                 time.sleep(ahead)
+
+
+def export_rerun(run_dir: Path, out: Path | None = None, fps: float = 25.0) -> Path:
+    """A rerun.io recording (``.rrd``, open it with ``rerun FILE``) of the run: the robot's bodies and links in 3D at
+    ``fps``, the base's path, the head camera's frames, the planner's goals and the video's markers, on one
+    ``robot_time`` timeline. Needs ``pip install 'g1-stack[rerun]'``."""
+    import mujoco
+
+    try:
+        import rerun as rr
+    except ImportError:
+        raise ValueError("--rerun: rerun-sdk is not installed (pip install 'g1-stack[rerun]')") from None
+
+    scn, seed, log, metrics = load_run(run_dir)
+    model = replay_world(scn, seed).model
+    out = Path(out) if out else Path(run_dir) / "replay.rrd"
+    rec = rr.RecordingStream("g1-stack", recording_id=f"{metrics.get('scenario')}-seed{seed}")
+    rr.save(str(out), recording=rec)
+    data = mujoco.MjData(model)
+    parents = model.body_parentid
+    links = [(b, int(parents[b])) for b in range(1, model.nbody) if parents[b] != 0]
+    t = log["t_s"]
+    rr.log("world/base_path", rr.LineStrips3D([log["qpos"][:, 0:3]]), static=True, recording=rec)
+    next_t = 0.0
+    for k in range(len(t)):  # the video's frame times: one pose each
+        if t[k] + 1e-9 < next_t:
+            continue
+        next_t += 1.0 / fps
+        rr.set_time("robot_time", duration=float(t[k]), recording=rec)
+        data.qpos[:] = log["qpos"][k]
+        mujoco.mj_kinematics(model, data)
+        rr.log("world/robot/bodies", rr.Points3D(data.xpos[1:], radii=0.02), recording=rec)
+        rr.log("world/robot/links", rr.LineStrips3D([[data.xpos[a], data.xpos[b]] for a, b in links]), recording=rec)
+    for ft, rgb in zip(log.get("frame_t_s", []), log.get("frame_rgb", [])):
+        rr.set_time("robot_time", duration=float(ft), recording=rec)
+        rr.log("camera/rgb", rr.Image(rgb), recording=rec)
+    plans = log.get("trace_plans")
+    if plans is not None and plans.ndim == 2 and plans.shape[1] >= 3:  # (t, goal x, goal y, ...) per plan
+        for row in plans:
+            rr.set_time("robot_time", duration=float(row[0]), recording=rec)
+            rr.log("world/plan/goal", rr.Points3D([[row[1], row[2], 0.0]], radii=0.05, colors=[[0, 200, 0]]),
+                   recording=rec)
+    for i, tick in enumerate(log.get("marker_tick", [])):
+        rr.set_time("robot_time", duration=float(t[min(int(tick), len(t) - 1)]), recording=rec)
+        rgba = (np.asarray(log["marker_rgba"][i]) * 255).astype(np.uint8)
+        rr.log(f"world/markers/{str(log['marker_name'][i]).replace(' ', '_')}",
+               rr.Points3D([log["marker_pos"][i]], radii=float(log["marker_radius"][i]), colors=[rgba]), recording=rec)
+    rec.flush()
+    rr.disconnect(recording=rec)
+    return out

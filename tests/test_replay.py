@@ -4,6 +4,10 @@ the log holds what the robot was sent and what it reported, at the control rate.
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -35,6 +39,16 @@ def test_replay_renders_the_live_video_frame_for_frame(tmp_path):
     live, replayed = _frames(out / "video.mp4"), _frames(tmp_path / "replay.mp4")
     assert len(live) == len(replayed) >= 20
     assert np.array_equal(live, replayed)
+    pytest.importorskip("rerun")
+    assert main(["replay", str(out), "--rerun", str(tmp_path / "run.rrd")]) == 0
+    # rerun's own CLI reads the file back (a fresh HOME: its first-run state, which sends nothing)
+    cli = [str(Path(sys.executable).parent / "rerun"), "rrd"]
+    env = {**os.environ, "HOME": str(tmp_path), "XDG_CONFIG_HOME": str(tmp_path / ".config")}
+    v = subprocess.run([*cli, "verify", str(tmp_path / "run.rrd")], capture_output=True, text=True, env=env, timeout=120)
+    assert v.returncode == 0 and "1 file verified without error" in v.stdout + v.stderr
+    p = subprocess.run([*cli, "print", str(tmp_path / "run.rrd")], capture_output=True, text=True, env=env, timeout=120)
+    bodies = [ln for ln in p.stdout.splitlines() if "/world/robot/bodies" in ln]
+    assert bodies and f"with {len(live)} rows" in bodies[0]  # one robot pose per video frame
 
 
 def test_replay_needs_a_log_and_says_how_to_make_one(tmp_path, capsys):

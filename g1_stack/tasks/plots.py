@@ -17,6 +17,10 @@ def run_title(m: dict) -> str:
         why.append("fell")
     if m.get("collisions"):
         why.append(f"{m['collisions']} collision(s)")
+    if m.get("hand_pos_error_m") is not None:
+        why.append(f"palm {100 * m['hand_pos_error_m']:.1f} cm off")
+    elif m.get("goal_error_m") is not None:
+        why.append(f"goal {m['goal_error_m']:.2f} m off")
     outcome = "success" if m.get("success") else "failed" + (f" ({', '.join(why)})" if why else "")
     return f"{m.get('scenario', '')}, seed {m.get('seed')}: {outcome}"
 
@@ -47,7 +51,7 @@ def plot_reach(trace: np.ndarray, target: PreGraspTarget, path: Path, tol_m: flo
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)
 
 
@@ -88,7 +92,7 @@ def plot_navigation(scene, xy, plans, goal, frames, path: Path, measured=None, g
                                label=f"success radius {goal_tol_m:g} m"))
     a.set_aspect("equal")
     a.set(xlabel="x [m]", ylabel="y [m]", title="bird's-eye view")
-    a.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.12), ncol=2)
+    a.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.16), ncol=2)
     for i, (rgb, px, attn, name) in enumerate(frames):
         b = ax[i + 1]
         b.imshow(rgb)
@@ -101,5 +105,5 @@ def plot_navigation(scene, xy, plans, goal, frames, path: Path, measured=None, g
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=90, bbox_inches="tight")  # the legends below the axes stay in the picture
     plt.close(fig)
