@@ -138,6 +138,17 @@ def _cmd_replay(a) -> int:
     return 0
 
 
+def _cmd_robustness(a) -> int:
+    from .robustness import format_robustness, robustness
+    from .runner import parse_seeds
+
+    res = robustness(a.scenario, a.profile, parse_seeds(a.seeds), Path(a.out), a.only.split(",") if a.only else None,
+                     a.jobs, a.set, a.resume)
+    a.emit(res, format_robustness(res))
+    _info(f"wrote {Path(a.out) / 'robustness.json'}, robustness.md and robustness.png")
+    return 0
+
+
 def _cmd_merge(a) -> int:
     from .runner import format_summary, merge
 
@@ -396,6 +407,18 @@ def build_parser() -> argparse.ArgumentParser:
     rl.add_argument("--viewer", action="store_true", help="play it in MuJoCo's interactive viewer (needs a display)")
     rl.add_argument("--speed", type=float, default=1.0, help="viewer playback speed (x real time)")
     rl.set_defaults(fn=_cmd_replay)
+
+    rb = sub.add_parser("robustness", help="success against each sim.perturb perturbation and a whole profile")
+    rb.add_argument("scenario")
+    rb.add_argument("--profile", default="robot_like", help="robot_like (default) or stress")
+    rb.add_argument("--seeds", required=True)
+    rb.add_argument("--out", required=True)
+    rb.add_argument("--only", default="", help="sweep only these perturbations (comma list of sim.perturb fields)")
+    rb.add_argument("--jobs", type=int, default=None)
+    rb.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="an override for every run")
+    rb.add_argument("--resume", action="store_true", help="keep finished seeds of an earlier call into --out")
+    _add_json_arg(rb, "the results")
+    rb.set_defaults(fn=_cmd_robustness)
 
     mg = sub.add_parser("merge", help="combine validate outputs (shards) into one folder and one summary.json")
     mg.add_argument("dirs", nargs="+", help="validate output folders of the same scenario and overrides")

@@ -22,6 +22,7 @@ from models.config import ConfigError, NonNegative, Positive, Range, Span, apply
 from models.g1.pregrasp import PALM_ABOVE_TABLE_M, STANDOFF_M
 
 from .robot.safety import SafetyConfig
+from .sim.perturb import PerturbConfig
 from .sim.scene import GENERATORS
 
 
@@ -69,6 +70,7 @@ class SimConfig:
     control_dt_s: Annotated[float, Range(lo=0.002)] = 0.002
     metrics_dt_s: Positive = 0.02  # truth sampling period (clearance, traces)
     sensors: SimSensors = field(default_factory=SimSensors)
+    perturb: PerturbConfig = field(default_factory=PerturbConfig)  # the simulated robot differs from the model
 
     def validate(self, path: str) -> None:
         if abs(self.control_dt_s / 0.002 - round(self.control_dt_s / 0.002)) > 1e-9:

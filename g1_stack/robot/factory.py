@@ -27,15 +27,18 @@ class RobotOptions:
             raise ValueError("--no-safety: the simulator only; a robot over DDS always runs behind the safety layer")
 
 
-def make_robot(world, opts: RobotOptions | None = None, safety: SafetyConfig | None = None, sim_sensors=None):
+def make_robot(world, opts: RobotOptions | None = None, safety: SafetyConfig | None = None, sim_sensors=None,
+               sim_perturb=None):
     """The robot for ``world``: ``MujocoRobot`` or ``DdsRobot``, wrapped in ``SafetyLayer``. ``sim_sensors``
-    (``g1_stack.scenario.SimSensors``): the simulated accelerometer's errors (sim only)."""
+    (``g1_stack.scenario.SimSensors``): the simulated accelerometer's errors; ``sim_perturb``
+    (``g1_stack.sim.perturb.PerturbConfig``): its motor drivers' latency, IMU and encoder errors (sim only)."""
     opts = opts or RobotOptions()
     if opts.backend == "sim":
         from .mujoco_backend import MujocoRobot
         ss = sim_sensors
         robot = MujocoRobot(world) if ss is None else MujocoRobot(
-            world, acc_bias_mps2=ss.acc_bias_mps2, acc_noise_mps2=ss.acc_noise_mps2, noise_seed=ss.seed)
+            world, acc_bias_mps2=ss.acc_bias_mps2, acc_noise_mps2=ss.acc_noise_mps2, noise_seed=ss.seed,
+            perturb=sim_perturb)
     else:
         from ..bridge.dds_robot import DdsRobot
         robot = DdsRobot(opts.domain, opts.iface, arm_sdk=opts.arm_sdk, world=world, dry_run=opts.dry_run)

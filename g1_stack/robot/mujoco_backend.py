@@ -14,6 +14,8 @@ MuJoCo's accelerometer is ideal; ``acc_bias_mps2`` and ``acc_noise_mps2`` give i
 
 from __future__ import annotations
 
+from collections import deque
+
 import mujoco
 import numpy as np
 import pinocchio as pin
@@ -40,8 +42,11 @@ class MujocoRobot:
     physics_dt_s = 0.002
 
     def __init__(self, world: World, mode_machine: int = C.MODE_MACHINE_G1_29DOF,
-                 acc_bias_mps2=(0.0, 0.0, 0.0), acc_noise_mps2: float = 0.0, noise_seed: int = 0):
+                 acc_bias_mps2=(0.0, 0.0, 0.0), acc_noise_mps2: float = 0.0, noise_seed: int = 0, perturb=None):
+        """``perturb`` (``PerturbConfig``): driver latency, IMU bias, encoder noise of a robot unlike the model."""
         self.world = world
+        self.perturb = perturb
+        self._pending: deque = deque()  # (step at which it reaches the drivers, the command's fields)
         self.acc_bias = np.asarray(acc_bias_mps2, float).reshape(3)
         self.acc_noise = float(acc_noise_mps2)
         self._rng = np.random.default_rng(noise_seed)
@@ -78,6 +83,7 @@ class MujocoRobot:
         self._tau_ff = np.zeros(NM)
         self._kp = np.zeros(NM)
         self._kd = np.zeros(NM)
+        self._pending.clear()
         self.tick = 0
 
     def write(self, cmd: LowCmd) -> None:
@@ -91,7 +97,14 @@ class MujocoRobot:
             if len(self.reject_reasons) < 20:
                 self.reject_reasons.append(f"t={self.time_s:.3f}s: LowCmd rejected ({why}); holding previous command")
             return
-        self._enabled = m.mode[sl] == MOTOR_MODE_ENABLED
+        fields["enabled"] = m.mode[sl] == MOTOR_MODE_ENABLED
+        if self.perturb is not None and self.perturb.motor_latency_steps > 0:
+            self._pending.append((self.tick + self.perturb.motor_latency_steps, {k: v.copy() for k, v in fields.items()}))
+            return
+        self._take(fields)
+
+    def _take(self, fields: dict) -> None:
+        self._enabled = fields["enabled"]
         self._q_des = fields["q"].astype(float)
         self._dq_des = fields["dq"].astype(float)
         self._tau_ff = fields["tau"].astype(float)
@@ -106,6 +119,8 @@ class MujocoRobot:
     def step(self) -> None:
         """One physics step with the motor law evaluated on the current joint state."""
         d = self.data
+        while self._pending and self._pending[0][0] <= self.tick:  # late commands reach the drivers
+            self._take(self._pending.popleft()[1])
         q, dq = d.qpos[self._qadr], d.qvel[self._vadr]
         tau, clamped = motor_law(self._tau_ff, self._kp, self._kd, self._q_des, self._dq_des, q, dq, self.tau_max)
         tau = np.where(self._enabled, tau, 0.0)
@@ -135,6 +150,20 @@ class MujocoRobot:
         imu.accelerometer[:] = d.sensordata[a:a + n] + self.acc_bias
         if self.acc_noise > 0:
             imu.accelerometer[:] += self._rng.normal(0.0, self.acc_noise, 3)
+        if self.perturb is not None:
+            self._perturb_state(st)
         w, x, y, z = imu.quaternion.astype(float)
         imu.rpy[:] = pin.rpy.matrixToRpy(pin.Quaternion(w, x, y, z).toRotationMatrix())
         return st
+
+    def _perturb_state(self, st: LowState) -> None:
+        """A robot's sensors, not the model's: gyro bias, an IMU mounted off by a small tilt, encoder noise."""
+        p, imu = self.perturb, st.imu_state
+        imu.gyroscope[:] += np.asarray(p.imu_gyro_bias_rad_s, np.float32)
+        if any(p.imu_tilt_bias_rad):
+            w, x, y, z = imu.quaternion.astype(float)
+            R = pin.Quaternion(w, x, y, z).toRotationMatrix() @ pin.rpy.rpyToMatrix(*p.imu_tilt_bias_rad, 0.0)
+            q = pin.Quaternion(R)
+            imu.quaternion[:] = [q.w, q.x, q.y, q.z]
+        if p.encoder_noise_rad > 0:
+            st.motor_state.q[self._motor] += self._rng.normal(0.0, p.encoder_noise_rad, len(self._motor))

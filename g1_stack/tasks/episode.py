@@ -29,6 +29,7 @@ from .. import atomic
 from ..provenance import now_utc, provenance
 from ..robot.factory import RobotOptions, make_robot
 from ..sim.monitors import ClearanceMonitor, ContactMonitor
+from ..sim.perturb import perturb_world
 from ..sim.runlog import RunLog
 from ..sim.scene import Scene, generate_scene
 from ..sim.truth import SimTruth
@@ -87,7 +88,12 @@ class Episode:
 
     def __enter__(self) -> "Episode":
         self.world = build_world(self.scene)
-        self.robot = make_robot(self.world, self.robot_opts, self.scn.safety, sim_sensors=self.sim_sensors)
+        perturb = self.scn.sim.perturb
+        if perturb.active and self.robot_opts.backend != "sim":
+            raise ValueError("sim.perturb: perturbs the in-process simulator only (--robot sim)")
+        self.perturbed = perturb_world(self.world, perturb, self.seed) if perturb.active else None
+        self.robot = make_robot(self.world, self.robot_opts, self.scn.safety, sim_sensors=self.sim_sensors,
+                                sim_perturb=perturb if perturb.active else None)
         self.backend = getattr(self.robot, "robot", self.robot)  # the robot behind the safety layer
         # a simulator behind the robot (in process, or the DDS sim server's mirrored state); a real G1 has none
         self.truth = SimTruth(self.world, self.backend) if hasattr(self.backend, "data") else None
@@ -240,6 +246,7 @@ class Episode:
             "robot_backend": self.robot_opts.backend,
             "safety": self.robot.report() if hasattr(self.robot, "report") else None,
             "safety_config": to_dict(self.scn.safety),
+            "perturbation": None if self.perturbed is None else {**to_dict(self.scn.sim.perturb), **self.perturbed},
             "collision_events": [e.as_dict() for e in self.contacts.events[:20]],
             "ground_truth": self.truth_data() is not None,  # False: errors are the controller's own estimates (a real robot)
         }

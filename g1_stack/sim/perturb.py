@@ -1,0 +1,80 @@
+"""``sim.perturb``: a simulated robot that is not the model the controllers were built from. Each perturbation is
+drawn per seed where it has a range, applied to the simulator only (the world the robot lives in and its
+sensors and motor drivers); the controllers' own models (Pinocchio, the planning world) stay nominal, and they see
+the perturbed robot only through LowState. All zero (the default) changes nothing."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Annotated
+
+import mujoco
+import numpy as np
+
+from models.config import NonNegative, Range
+from models.g1 import constants as C
+
+
+@dataclass
+class PerturbConfig:
+    link_mass_pct: Annotated[float, Range(0.0, 50.0)] = 0.0  # each robot link's mass and inertia x (1 + U(-p, p) %)
+    torso_payload_kg: Annotated[float, Range(0.0, 20.0)] = 0.0  # a point mass at the torso link's origin
+    foot_friction: Annotated[float, Range(0.0, 2.0)] = 0.0  # > 0: the foot geoms' sliding friction (model: 1.0)
+    floor_tilt_deg: tuple[float, float] = (0.0, 0.0)  # (about x, about y): gravity tilted, as a tilted floor
+    motor_latency_steps: Annotated[int, Range(0, 10)] = 0  # a LowCmd reaches the drivers this many 2 ms steps late
+    imu_gyro_bias_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    imu_tilt_bias_rad: tuple[float, float] = (0.0, 0.0)  # the IMU's reported orientation rotated by (roll, pitch)
+    encoder_noise_rad: NonNegative = 0.0  # white noise on every motor's q, standard deviation
+
+    @property
+    def active(self) -> bool:
+        return any(v != d for v, d in zip(_values(self), _values(PerturbConfig())))
+
+
+def _values(p: PerturbConfig) -> list:
+    return [p.link_mass_pct, p.torso_payload_kg, p.foot_friction, tuple(p.floor_tilt_deg), p.motor_latency_steps,
+            tuple(p.imu_gyro_bias_rad_s), tuple(p.imu_tilt_bias_rad), p.encoder_noise_rad]
+
+
+def perturb_world(world, cfg: PerturbConfig, seed: int) -> dict:
+    """Change the world's compiled model in place (masses, inertias, foot friction, gravity); returns what was
+    drawn. The world is the simulator's: never the controllers' planning world."""
+    model = world.model
+    rng = np.random.default_rng([seed, 35])
+    drawn: dict = {}
+    if cfg.link_mass_pct > 0:
+        root = model.body(C.BASE_BODY).id
+        bodies = [b for b in range(model.nbody) if model.body_rootid[b] == root]
+        scale = 1.0 + rng.uniform(-cfg.link_mass_pct, cfg.link_mass_pct, len(bodies)) / 100.0
+        model.body_mass[bodies] *= scale
+        model.body_inertia[bodies] *= scale[:, None]
+        drawn["link_mass_scale"] = dict(zip((model.body(b).name for b in bodies), scale.tolist()))
+    if cfg.torso_payload_kg > 0:
+        # a point mass at the body's origin: mass and the parallel-axis shift of the inertia about the (moved) CoM
+        b = model.body(C.TORSO_BODY).id
+        m0, c0, m1 = model.body_mass[b], model.body_ipos[b].copy(), cfg.torso_payload_kg
+        c = c0 * m0 / (m0 + m1)
+        model.body_mass[b] = m0 + m1
+        model.body_ipos[b] = c
+        shift = m0 * (np.dot(c0 - c, c0 - c) * np.eye(3) - np.outer(c0 - c, c0 - c)) \
+            + m1 * (np.dot(c, c) * np.eye(3) - np.outer(c, c))
+        model.body_inertia[b] += np.diag(shift)  # the principal axes are kept (a small payload)
+    if cfg.foot_friction > 0:
+        model.geom_friction[world.foot_geoms, 0] = cfg.foot_friction
+    if any(cfg.floor_tilt_deg):
+        rx, ry = np.radians(cfg.floor_tilt_deg)
+        g = np.linalg.norm(model.opt.gravity)
+        R = _rot_x(rx) @ _rot_y(ry)
+        model.opt.gravity[:] = R.T @ np.array([0.0, 0.0, -g])  # the floor tilted by R = gravity tilted by R^T
+    mujoco.mj_setConst(model, mujoco.MjData(model))  # keyframes, body subtree masses after the changes
+    return drawn
+
+
+def _rot_x(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def _rot_y(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])

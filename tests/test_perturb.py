@@ -1,0 +1,130 @@
+"""``sim.perturb``: each perturbation changes what it says in the simulator, and only there: the controllers' own
+models stay nominal and they see the perturbed robot only through LowState."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from control.kinematics import build_pin_model
+from g1_stack.robot.mujoco_backend import MujocoRobot
+from g1_stack.scenario import load_scenario
+from g1_stack.sim.perturb import PerturbConfig, perturb_world
+from g1_stack.sim.scene import FlatParams, generate_scene
+from g1_stack.sim.world import build_world
+from models.g1 import constants as C
+from models.g1.messages import LowCmd
+
+
+def _world():
+    return build_world(generate_scene("flat", FlatParams(), 0))
+
+
+def _robot_mass(model) -> float:
+    return float(model.body_subtreemass[model.body(C.BASE_BODY).id])
+
+
+def test_a_payload_adds_its_mass_and_link_scaling_stays_within_its_range():
+    nominal = _world()
+    m0 = _robot_mass(nominal.model)
+    w = _world()
+    perturb_world(w, PerturbConfig(torso_payload_kg=3.0), seed=0)
+    assert _robot_mass(w.model) == pytest.approx(m0 + 3.0, abs=1e-9)
+    w = _world()
+    drawn = perturb_world(w, PerturbConfig(link_mass_pct=10.0), seed=4)
+    scales = np.array(list(drawn["link_mass_scale"].values()))
+    assert np.all((scales >= 0.9) & (scales <= 1.1)) and scales.std() > 0.01
+    b = nominal.model.body("left_knee_link").id
+    k = drawn["link_mass_scale"]["left_knee_link"]
+    assert w.model.body_mass[b] == pytest.approx(k * nominal.model.body_mass[b])
+    assert w.model.body_inertia[b] == pytest.approx(k * nominal.model.body_inertia[b])
+    # the controllers' model is the nominal robot: Pinocchio's total mass is the unperturbed one
+    pm = build_pin_model()
+    assert pin.computeTotalMass(pm) == pytest.approx(m0, rel=1e-6)
+
+
+def test_floor_tilt_tilts_gravity_and_foot_friction_sets_the_feet_only():
+    w = _world()
+    perturb_world(w, PerturbConfig(floor_tilt_deg=(0.0, 3.0), foot_friction=0.5), seed=0)
+    g = w.model.opt.gravity
+    assert np.linalg.norm(g) == pytest.approx(9.81, abs=1e-6)
+    assert np.degrees(np.arctan2(abs(g[0]), -g[2])) == pytest.approx(3.0, abs=1e-9) and g[1] == pytest.approx(0.0)
+    assert np.all(w.model.geom_friction[w.foot_geoms, 0] == 0.5)
+    others = np.setdiff1d(np.arange(w.model.ngeom), w.foot_geoms)
+    assert not np.any(w.model.geom_friction[others, 0] == 0.5)
+
+
+def test_driver_latency_delays_the_applied_torque_by_its_steps():
+    w = _world()
+    robot = MujocoRobot(w, perturb=PerturbConfig(motor_latency_steps=3))
+    cmd = LowCmd()
+    i = int(robot._motor[0])
+    cmd.motor_cmd.mode[i] = 1
+    cmd.motor_cmd.tau[i] = 5.0
+    robot.write(cmd)
+    applied = []
+    for _ in range(5):
+        robot.step()
+        applied.append(float(robot._tau_applied[0]))
+    assert applied == [0.0, 0.0, 0.0, 5.0, 5.0]
+    prompt = MujocoRobot(_world())
+    prompt.write(cmd)
+    prompt.step()
+    assert float(prompt._tau_applied[0]) == 5.0
+
+
+def test_imu_bias_and_tilt_show_in_lowstate_and_encoder_noise_in_q():
+    w = _world()
+    bias, tilt = (0.01, -0.02, 0.005), (0.02, -0.01)
+    robot = MujocoRobot(w, perturb=PerturbConfig(imu_gyro_bias_rad_s=bias, imu_tilt_bias_rad=tilt,
+                                                 encoder_noise_rad=0.001))
+    truth = MujocoRobot(_world())
+    robot.step()
+    truth.step()
+    a, b = robot.read(), truth.read()
+    assert a.imu_state.gyroscope == pytest.approx(np.asarray(b.imu_state.gyroscope) + np.float32(bias), abs=1e-6)
+    qa, qb = (pin.Quaternion(*np.roll(s.imu_state.quaternion.astype(float), -1)) for s in (a, b))
+    angle = qb.angularDistance(qa)
+    assert angle == pytest.approx(np.hypot(*tilt), rel=0.02)
+    dq = np.asarray(a.motor_state.q[robot._motor] - b.motor_state.q[truth._motor], float)
+    assert 0.0005 < dq.std() < 0.002
+
+
+def test_a_perturbation_is_refused_on_a_robot_and_default_scenarios_have_none():
+    scn = load_scenario("scenarios/walk_velocity.yaml")
+    assert not scn.sim.perturb.active
+    scn = load_scenario("scenarios/walk_velocity.yaml", ["sim.perturb.torso_payload_kg=2"])
+    assert scn.sim.perturb.active and scn.sim.perturb.torso_payload_kg == 2.0
+    with pytest.raises(Exception, match="motor_latency_steps"):
+        load_scenario("scenarios/walk_velocity.yaml", ["sim.perturb.motor_latency_steps=50"])
+
+
+def test_robustness_finds_each_breaking_point_and_writes_its_table(tmp_path, monkeypatch):
+    """A stand-in walk whose success depends on the perturbation it is given: the payload breaks it from 5 kg
+    (seeds 0-3 fail there), nothing else does; the table and the breaking points say exactly that."""
+    from g1_stack import runner
+    from g1_stack.cli import main
+
+    def fake(scn, seed, out_dir, **kw):
+        p = scn.sim.perturb
+        ok = not (p.torso_payload_kg >= 5.0 and seed < 4)
+        return {"seed": seed, "success": ok, "vel_tracking_rms": 0.05 + 0.01 * p.torso_payload_kg}
+
+    monkeypatch.setitem(runner.TASK_RUNNERS, "walk", fake)
+    out = tmp_path / "rb"
+    assert main(["robustness", "scenarios/walk_velocity.yaml", "--seeds", "0:10", "--out", str(out), "--jobs", "1",
+                 "--only", "torso_payload_kg,foot_friction", "--profile", "stress"]) == 0
+    import json
+    res = json.loads((out / "robustness.json").read_text())
+    assert res["perturbations"]["torso_payload_kg"]["breaking_point"] == 5.0
+    assert res["perturbations"]["foot_friction"]["breaking_point"] is None
+    rows = res["perturbations"]["torso_payload_kg"]["rows"]
+    assert [r["success_rate"] for r in rows] == [1.0, 1.0, 0.6, 0.6]
+    assert rows[1]["error_mean"] == pytest.approx(0.08)
+    assert res["profile_result"]["success_rate"] == 1.0  # the stress profile's payload is 3 kg
+    text = (out / "robustness.md").read_text()
+    assert "| torso_payload_kg | 1: 1.00 | 3: 1.00 | 5: 0.60 | 8: 0.60 | 5 |" in text
+    assert (out / "robustness.png").is_file()
+    assert main(["robustness", "scenarios/walk_velocity.yaml", "--seeds", "0:2", "--out", str(out), "--only",
+                 "mass"]) == 2
