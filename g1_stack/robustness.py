@@ -55,8 +55,10 @@ def profile_overrides(profile: str) -> list[str]:
 
 def _row(summary: dict) -> dict:
     key = next((k for k in ERROR_KEYS if k in summary), None)
+    fell = summary.get("fell")
     return {"success_rate": summary["success_rate"], "n": summary["n"], "error_key": key,
-            "error_mean": summary[key]["mean"] if key else None}
+            "error_mean": summary[key]["mean"] if key else None,
+            "fall_rate": fell["mean"] if isinstance(fell, dict) else None}
 
 
 def robustness(scenario: str, profile: str, seeds: list[int], out: Path, only: list[str] | None = None,
@@ -92,10 +94,12 @@ def format_robustness(res: dict) -> str:
     lines = [f"# Robustness: {res['scenario']}, {n} seeds", "",
              f"nominal: success {res['nominal']['success_rate']:.2f}; profile {res['profile']}: success "
              f"{res['profile_result']['success_rate']:.2f}", "",
-             "| perturbation | " + " | ".join(f"magnitude {i + 1}: success" for i in range(width))
+             "(each cell: magnitude: success rate, fall rate in brackets)", "",
+             "| perturbation | " + " | ".join(f"magnitude {i + 1}" for i in range(width))
              + " | breaks below 90 % at |", "| --- " * (width + 2) + "|"]
     for key, p in res["perturbations"].items():
-        cells = [f"{r['magnitude']:g}: {r['success_rate']:.2f}" for r in p["rows"]]
+        cells = [f"{r['magnitude']:g}: {r['success_rate']:.2f}"
+                 + (f" ({r['fall_rate']:.2f})" if r.get("fall_rate") is not None else "") for r in p["rows"]]
         broke = "not within the sweep" if p["breaking_point"] is None else f"{p['breaking_point']:g}"
         lines.append(f"| {key} | " + " | ".join(cells) + f" | {broke} |")
     return "\n".join(lines) + "\n"

@@ -109,7 +109,8 @@ def test_robustness_finds_each_breaking_point_and_writes_its_table(tmp_path, mon
     def fake(scn, seed, out_dir, **kw):
         p = scn.sim.perturb
         ok = not (p.torso_payload_kg >= 5.0 and seed < 4)
-        return {"seed": seed, "success": ok, "vel_tracking_rms": 0.05 + 0.01 * p.torso_payload_kg}
+        return {"seed": seed, "success": ok, "fell": not ok and seed < 2,
+                "vel_tracking_rms": 0.05 + 0.01 * p.torso_payload_kg}
 
     monkeypatch.setitem(runner.TASK_RUNNERS, "walk", fake)
     out = tmp_path / "rb"
@@ -124,7 +125,7 @@ def test_robustness_finds_each_breaking_point_and_writes_its_table(tmp_path, mon
     assert rows[1]["error_mean"] == pytest.approx(0.08)
     assert res["profile_result"]["success_rate"] == 1.0  # the stress profile's payload is 3 kg
     text = (out / "robustness.md").read_text()
-    assert "| torso_payload_kg | 1: 1.00 | 3: 1.00 | 5: 0.60 | 8: 0.60 | 5 |" in text
+    assert "| torso_payload_kg | 1: 1.00 (0.00) | 3: 1.00 (0.00) | 5: 0.60 (0.20) | 8: 0.60 (0.20) | 5 |" in text
     assert (out / "robustness.png").is_file()
     assert main(["robustness", "scenarios/walk_velocity.yaml", "--seeds", "0:2", "--out", str(out), "--only",
                  "mass"]) == 2
