@@ -9,10 +9,14 @@ Profiles (the magnitudes a G1 is likely to differ by, and a harsher one):
 - ``robot_like``: link masses +-10 % and foot friction 0.6, inside MuJoCo Playground's G1 randomisation (masses
   x U(0.9, 1.1), torso +U(-1, 1) kg, foot friction U(0.4, 1.0); mujoco_playground/_src/locomotion/g1/randomize.py);
   a 1 kg torso payload, inside unitree_rl_gym's G1 base mass range (-1, 3) kg (legged_gym/envs/g1/g1_config.py);
-  the rest are this project's assumptions for a calibrated robot: 2 ms driver latency, 0.005 rad/s gyro bias,
-  0.01 rad IMU mounting tilt, 0.0005 rad encoder noise, a 1 degree floor.
+  armature +-5 % (Playground x U(1.0, 1.05)); the rest are this project's assumptions for a calibrated robot: 2 ms
+  driver latency, 0.005 rad/s gyro bias, 0.01 rad IMU mounting tilt, 0.0005 rad encoder noise, a 1 degree floor,
+  CoMs off by up to 5 mm, 0.3 N m of joint friction, torque constants and driver gains off by up to 5 %, the head
+  camera off by up to 3 mm and 6 mrad.
 - ``stress``: masses +-20 %, 3 kg payload, friction 0.4 (the low ends of both sources), 10 ms latency, 0.02 rad/s
-  gyro bias, 0.03 rad tilt, 0.002 rad encoder noise, a 3 degree floor.
+  gyro bias, 0.03 rad tilt, 0.002 rad encoder noise, a 3 degree floor, CoMs off by up to 2 cm, 1 N m of joint
+  friction, armature +-20 %, torque constants +-10 % and limits 20 % lower, gains +-15 %, the camera off by up to
+  1 cm and 20 mrad.
 """
 
 from __future__ import annotations
@@ -34,14 +38,25 @@ SWEEPS: dict[str, tuple[list, callable]] = {
     "imu_gyro_bias_rad_s": ([0.005, 0.01, 0.02, 0.05], lambda m: [f"sim.perturb.imu_gyro_bias_rad_s=[{m}, {m}, {m}]"]),
     "imu_tilt_bias_rad": ([0.01, 0.02, 0.03, 0.05], lambda m: [f"sim.perturb.imu_tilt_bias_rad=[{m}, {m}]"]),
     "encoder_noise_rad": ([0.0005, 0.001, 0.002, 0.005], lambda m: [f"sim.perturb.encoder_noise_rad={m}"]),
+    "link_com_offset_m": ([0.005, 0.01, 0.02, 0.04], lambda m: [f"sim.perturb.link_com_offset_m={m}"]),
+    "joint_frictionloss_nm": ([0.3, 1.0, 2.0, 5.0], lambda m: [f"sim.perturb.joint_frictionloss_nm={m}"]),
+    "armature_pct": ([5.0, 20.0, 50.0, 100.0], lambda m: [f"sim.perturb.armature_pct={m}"]),
+    "torque_scale_pct": ([5.0, 10.0, 20.0, 40.0], lambda m: [f"sim.perturb.torque_scale_pct={m}"]),
+    "torque_limit_derate_pct": ([10.0, 20.0, 40.0, 60.0], lambda m: [f"sim.perturb.torque_limit_derate_pct={m}"]),
+    "gain_scale_pct": ([5.0, 15.0, 30.0, 50.0], lambda m: [f"sim.perturb.gain_scale_pct={m}"]),
+    "camera_offset_m": ([0.003, 0.01, 0.02, 0.05], lambda m: [f"sim.perturb.camera_offset_m={m}",
+                                                              f"sim.perturb.camera_tilt_rad={m * 2}"]),
 }
 PROFILES: dict[str, dict[str, float]] = {
     "robot_like": {"link_mass_pct": 10.0, "torso_payload_kg": 1.0, "foot_friction": 0.6, "floor_tilt_deg": 1.0,
                    "motor_latency_steps": 1, "imu_gyro_bias_rad_s": 0.005, "imu_tilt_bias_rad": 0.01,
-                   "encoder_noise_rad": 0.0005},
+                   "encoder_noise_rad": 0.0005, "link_com_offset_m": 0.005, "joint_frictionloss_nm": 0.3,
+                   "armature_pct": 5.0, "torque_scale_pct": 5.0, "gain_scale_pct": 5.0, "camera_offset_m": 0.003},
     "stress": {"link_mass_pct": 20.0, "torso_payload_kg": 3.0, "foot_friction": 0.4, "floor_tilt_deg": 3.0,
                "motor_latency_steps": 5, "imu_gyro_bias_rad_s": 0.02, "imu_tilt_bias_rad": 0.03,
-               "encoder_noise_rad": 0.002},
+               "encoder_noise_rad": 0.002, "link_com_offset_m": 0.02, "joint_frictionloss_nm": 1.0,
+               "armature_pct": 20.0, "torque_scale_pct": 10.0, "torque_limit_derate_pct": 20.0,
+               "gain_scale_pct": 15.0, "camera_offset_m": 0.01},
 }
 ERROR_KEYS = ("hand_pos_error_m", "goal_error_m", "vel_tracking_rms")
 BREAK_BELOW = 0.9

@@ -129,3 +129,42 @@ def test_robustness_finds_each_breaking_point_and_writes_its_table(tmp_path, mon
     assert (out / "robustness.png").is_file()
     assert main(["robustness", "scenarios/walk_velocity.yaml", "--seeds", "0:2", "--out", str(out), "--only",
                  "mass"]) == 2
+
+
+def test_com_offset_joint_friction_and_the_camera_change_the_simulator_only():
+    nominal, w = _world(), _world()
+    perturb_world(w, PerturbConfig(link_com_offset_m=0.01, joint_frictionloss_nm=0.5, camera_offset_m=0.004,
+                                   camera_tilt_rad=0.02), seed=2)
+    d = w.model.body_ipos - nominal.model.body_ipos
+    moved = np.abs(d).max(axis=1) > 0
+    assert np.abs(d).max() <= 0.01 and moved.sum() >= 29 and _robot_mass(w.model) == pytest.approx(
+        _robot_mass(nominal.model))
+    extra = w.model.dof_frictionloss - nominal.model.dof_frictionloss
+    assert np.allclose(extra[6:35], 0.5) and np.allclose(extra[:6], 0.0)  # robot joints only, not the free base
+    cam = w.model.camera(C.HEAD_CAMERA).id
+    assert np.abs(w.model.cam_pos[cam] - nominal.model.cam_pos[cam]).max() <= 0.004
+    qa, qb = (pin.Quaternion(*np.roll(m.cam_quat[cam], -1)) for m in (w.model, nominal.model))
+    assert qb.angularDistance(qa) == pytest.approx(0.02, rel=1e-6)
+
+
+def test_driver_errors_torque_constant_derating_and_gain_mismatch():
+    def applied(perturb, kp=0.0, tau=2.0):  # 2 N m: below every motor's limit (the wrists' is 5)
+        robot = MujocoRobot(_world(), perturb=perturb, noise_seed=3)
+        cmd = LowCmd()
+        i = robot._motor
+        cmd.motor_cmd.mode[i] = 1
+        cmd.motor_cmd.tau[i] = tau
+        cmd.motor_cmd.kp[i] = kp
+        cmd.motor_cmd.q[i] = robot.data.qpos[robot._qadr] + 0.01
+        robot.write(cmd)
+        robot.step()
+        return robot, robot._tau_applied.copy()
+
+    _, base = applied(PerturbConfig())
+    r, scaled = applied(PerturbConfig(torque_scale_pct=10.0))
+    assert np.allclose(scaled, base * r._tau_scale) and np.all(np.abs(r._tau_scale - 1) <= 0.1)
+    r, capped = applied(PerturbConfig(torque_limit_derate_pct=50.0), tau=1e4)
+    assert np.allclose(np.abs(capped), 0.5 * np.array([C.JOINTS[m].tau_max_nm for m in r._motor]))
+    _, gain0 = applied(PerturbConfig(), kp=100.0, tau=0.0)
+    r, gain = applied(PerturbConfig(gain_scale_pct=20.0), kp=100.0, tau=0.0)
+    assert np.allclose(gain, gain0 * r._gain_scale, atol=1e-9) and np.all(np.abs(r._gain_scale - 1) <= 0.2)

@@ -58,6 +58,15 @@ class MujocoRobot:
         self._qadr, self._vadr, self._ctrl = t.mj_qpos, t.mj_qvel, t.mj_ctrl
         self._motor = t.motor
         self.tau_max = np.array([C.JOINTS[m].tau_max_nm for m in self._motor])
+        self._tau_scale = self._gain_scale = None  # per-motor driver errors of a perturbed robot
+        if perturb is not None:
+            rng = np.random.default_rng([noise_seed, 36])
+            n = len(self._motor)
+            self.tau_max = self.tau_max * (1.0 - perturb.torque_limit_derate_pct / 100.0)
+            if perturb.torque_scale_pct > 0:
+                self._tau_scale = 1.0 + rng.uniform(-perturb.torque_scale_pct, perturb.torque_scale_pct, n) / 100.0
+            if perturb.gain_scale_pct > 0:
+                self._gain_scale = 1.0 + rng.uniform(-perturb.gain_scale_pct, perturb.gain_scale_pct, n) / 100.0
         self.mode_machine = mode_machine
         s = self.model.sensor
         self._sens = {k: (self.model.sensor_adr[s(n).id], self.model.sensor_dim[s(n).id])
@@ -122,7 +131,12 @@ class MujocoRobot:
         while self._pending and self._pending[0][0] <= self.tick:  # late commands reach the drivers
             self._take(self._pending.popleft()[1])
         q, dq = d.qpos[self._qadr], d.qvel[self._vadr]
-        tau, clamped = motor_law(self._tau_ff, self._kp, self._kd, self._q_des, self._dq_des, q, dq, self.tau_max)
+        kp, kd = self._kp, self._kd
+        if self._gain_scale is not None:  # the drivers apply gains other than those sent
+            kp, kd = kp * self._gain_scale, kd * self._gain_scale
+        tau, clamped = motor_law(self._tau_ff, kp, kd, self._q_des, self._dq_des, q, dq, self.tau_max)
+        if self._tau_scale is not None:  # the torque the motor makes for the current the driver drives
+            tau = np.clip(tau * self._tau_scale, -self.tau_max, self.tau_max)
         tau = np.where(self._enabled, tau, 0.0)
         if clamped.any():
             self.clamp_steps += 1

@@ -11,7 +11,7 @@ from typing import Annotated
 import mujoco
 import numpy as np
 
-from models.config import NonNegative, Range
+from models.config import NonNegative, Range, to_dict
 from models.g1 import constants as C
 
 
@@ -25,15 +25,18 @@ class PerturbConfig:
     imu_gyro_bias_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     imu_tilt_bias_rad: tuple[float, float] = (0.0, 0.0)  # the IMU's reported orientation rotated by (roll, pitch)
     encoder_noise_rad: NonNegative = 0.0  # white noise on every motor's q, standard deviation
+    link_com_offset_m: Annotated[float, Range(0.0, 0.05)] = 0.0  # each robot link's CoM moved U(-d, d) per axis
+    joint_frictionloss_nm: Annotated[float, Range(0.0, 10.0)] = 0.0  # dry friction added on every robot joint
+    armature_pct: Annotated[float, Range(0.0, 100.0)] = 0.0  # each joint's armature x (1 + U(-p, p) %)
+    torque_scale_pct: Annotated[float, Range(0.0, 50.0)] = 0.0  # per motor: torque constant error, U(-p, p) %
+    torque_limit_derate_pct: Annotated[float, Range(0.0, 80.0)] = 0.0  # every motor's torque limit lowered by p %
+    gain_scale_pct: Annotated[float, Range(0.0, 50.0)] = 0.0  # per motor: the drivers' kp and kd off by U(-p, p) %
+    camera_offset_m: Annotated[float, Range(0.0, 0.05)] = 0.0  # the head camera moved U(-d, d) per axis
+    camera_tilt_rad: Annotated[float, Range(0.0, 0.1)] = 0.0  # ... and turned by this angle about a random axis
 
     @property
     def active(self) -> bool:
-        return any(v != d for v, d in zip(_values(self), _values(PerturbConfig())))
-
-
-def _values(p: PerturbConfig) -> list:
-    return [p.link_mass_pct, p.torso_payload_kg, p.foot_friction, tuple(p.floor_tilt_deg), p.motor_latency_steps,
-            tuple(p.imu_gyro_bias_rad_s), tuple(p.imu_tilt_bias_rad), p.encoder_noise_rad]
+        return to_dict(self) != to_dict(PerturbConfig())
 
 
 def perturb_world(world, cfg: PerturbConfig, seed: int) -> dict:
@@ -43,8 +46,7 @@ def perturb_world(world, cfg: PerturbConfig, seed: int) -> dict:
     rng = np.random.default_rng([seed, 35])
     drawn: dict = {}
     if cfg.link_mass_pct > 0:
-        root = model.body(C.BASE_BODY).id
-        bodies = [b for b in range(model.nbody) if model.body_rootid[b] == root]
+        bodies = [b for b in range(model.nbody) if model.body_rootid[b] == model.body(C.BASE_BODY).id]
         scale = 1.0 + rng.uniform(-cfg.link_mass_pct, cfg.link_mass_pct, len(bodies)) / 100.0
         model.body_mass[bodies] *= scale
         model.body_inertia[bodies] *= scale[:, None]
@@ -59,6 +61,28 @@ def perturb_world(world, cfg: PerturbConfig, seed: int) -> dict:
         shift = m0 * (np.dot(c0 - c, c0 - c) * np.eye(3) - np.outer(c0 - c, c0 - c)) \
             + m1 * (np.dot(c, c) * np.eye(3) - np.outer(c, c))
         model.body_inertia[b] += np.diag(shift)  # the principal axes are kept (a small payload)
+    root = model.body(C.BASE_BODY).id
+    robot = [b for b in range(model.nbody) if model.body_rootid[b] == root]
+    dofs = [d for d in range(6, model.nv) if model.body_rootid[model.dof_bodyid[d]] == root]
+    if cfg.link_com_offset_m > 0:
+        off = rng.uniform(-cfg.link_com_offset_m, cfg.link_com_offset_m, (len(robot), 3))
+        model.body_ipos[robot] += off
+        drawn["link_com_offset_m"] = dict(zip((model.body(b).name for b in robot), off.tolist()))
+    if cfg.joint_frictionloss_nm > 0:
+        model.dof_frictionloss[dofs] += cfg.joint_frictionloss_nm
+    if cfg.armature_pct > 0:
+        model.dof_armature[dofs] *= 1.0 + rng.uniform(-cfg.armature_pct, cfg.armature_pct, len(dofs)) / 100.0
+    if cfg.camera_offset_m > 0 or cfg.camera_tilt_rad > 0:
+        cam = model.camera(C.HEAD_CAMERA).id
+        model.cam_pos[cam] += rng.uniform(-cfg.camera_offset_m, cfg.camera_offset_m, 3)
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        dq = np.zeros(4)
+        mujoco.mju_axisAngle2Quat(dq, axis, cfg.camera_tilt_rad)
+        q = np.zeros(4)
+        mujoco.mju_mulQuat(q, model.cam_quat[cam].copy(), dq)
+        model.cam_quat[cam] = q
+        drawn["camera_tilt_axis"] = axis.tolist()
     if cfg.foot_friction > 0:
         model.geom_friction[world.foot_geoms, 0] = cfg.foot_friction
     if any(cfg.floor_tilt_deg):
