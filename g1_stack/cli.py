@@ -97,12 +97,8 @@ def _cmd_run(a) -> int:
 
 
 def _validate_code(s: dict, fail_under: float | None) -> int:
-    """1 when a seed raised, or the success rate is below ``fail_under`` (without it: when any seed failed)."""
-    if s["errors"]:
-        return 1
-    if fail_under is None:
-        return 0 if not s["failed_seeds"] else 1
-    return 0 if s["success_rate"] >= fail_under else 1
+    """1 when a seed raised, or the success rate is below ``fail_under`` (without it: 1, every seed)."""
+    return 1 if s["errors"] or s["success_rate"] < (1.0 if fail_under is None else fail_under) else 0
 
 
 def _cmd_validate(a) -> int:
@@ -110,8 +106,6 @@ def _cmd_validate(a) -> int:
 
     if a.fail_under is not None and not 0.0 <= a.fail_under <= 1.0:
         raise ValueError(f"--fail-under {a.fail_under}: a success rate in [0, 1]")
-    if a.resume and a.force:
-        raise ValueError("--resume and --force: choose one (finish the earlier run, or delete it)")
     s = validate(a.scenario, parse_seeds(a.seeds), Path(a.out), a.set, a.jobs, a.video, resume=a.resume,
                  force=a.force, backend=a.backend, shard=parse_shard(a.shard), log=a.log)
     a.emit(s, format_summary(s))

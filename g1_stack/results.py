@@ -18,6 +18,7 @@ import yaml
 from models.config import ConfigError, from_dict
 
 from .report import table_row
+from .run_folders import seeds_field
 
 KEY_METRICS = ("hand_pos_error_m", "goal_error_m", "vel_tracking_rms", "yaw_rate_tracking_rms", "distance_m")
 
@@ -60,8 +61,8 @@ def _fresh(out: Path, row: ResultRow, seeds: list[int]) -> bool:
     if not s.is_file():
         return False
     old = json.loads(s.read_text())
-    want = [seeds[0], seeds[-1] + 1] if seeds == list(range(seeds[0], seeds[-1] + 1)) else seeds
-    return old.get("scenario") == row.scenario and old.get("seeds") == want and old.get("overrides") == row.set
+    return (old.get("scenario") == row.scenario and old.get("seeds") == seeds_field(seeds)
+            and old.get("overrides") == row.set)
 
 
 def run_results(spec_path: Path, runs_dir: Path, out_md: Path, jobs: int | None = None, rerun: bool = False,

@@ -25,3 +25,9 @@ def read_json(path: Path):
         return json.loads(Path(path).read_text())
     except (OSError, ValueError):
         return None
+
+
+def seeds_field(seeds: list[int]) -> list[int]:
+    """summary.json's ``seeds``: [A, B] for a contiguous A..B-1, else the list itself (``seed_list`` is always the
+    list)."""
+    return [seeds[0], seeds[-1] + 1] if seeds == list(range(seeds[0], seeds[-1] + 1)) else seeds

@@ -18,7 +18,7 @@ from models.config import to_dict
 
 from . import atomic
 from .provenance import provenance
-from .run_folders import RESULT_FILES, read_json, seed_dirs
+from .run_folders import RESULT_FILES, read_json, seed_dirs, seeds_field
 from .scenario import find_scenario, load_scenario
 from .tasks import TASK_RUNNERS
 
@@ -181,6 +181,8 @@ def _prepare_out(out_dir: Path, scn, seeds: list[int], resume: bool, force: bool
     """Refuse an ``out_dir`` that holds an earlier run's results unless told what to do with them: ``force``
     deletes them (the seed folders and the summary files, nothing else), ``resume`` keeps the finished seeds of the
     same resolved scenario (returned by seed) and reruns the rest."""
+    if resume and force:
+        raise ValueError("--resume and --force: choose one (finish the earlier run, or delete it)")
     old_seeds = seed_dirs(out_dir)
     old_files = [f for f in RESULT_FILES if (out_dir / f).exists()]
     if not old_seeds and not old_files:
@@ -221,16 +223,11 @@ def validate(scenario_path: str, seeds: list[int], out_dir: Path, overrides: lis
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = _prepare_out(out_dir, scn, seeds, resume, force)
-    head = {"scenario": str(scenario_path),
-            "seeds": [seeds[0], seeds[-1] + 1] if seeds == list(range(seeds[0], seeds[-1] + 1)) else seeds,
-            "seed_list": seeds, "shard": list(shard) if shard else None, "overrides": overrides or [],
-            "resumed_seeds": sorted(rows), "provenance": provenance(scn)}
+    head = _summary_head(str(scenario_path), seeds, overrides or [], provenance(scn),
+                         shard=list(shard) if shard else None, resumed_seeds=sorted(rows))
 
     def write(complete: bool) -> dict:
-        summary = summarize([rows[s] for s in seeds if s in rows])
-        summary.update(head, complete=complete, n_planned=len(seeds))
-        atomic.write_json(out_dir / "summary.json", summary)
-        return summary
+        return _write_summary(out_dir, rows, seeds, head, complete)
 
     write(False)
     todo = [s for s in seeds if s not in rows]
@@ -277,13 +274,21 @@ def merge(dirs: list[Path], out_dir: Path, force: bool = False) -> dict:
                                                            "error": "no metrics.json in its folder"}
             if src.is_dir():
                 shutil.copytree(src, out_dir / f"seed_{s}")
-    summary = summarize([rows[s] for s in seeds])
-    summary.update({"scenario": heads[0]["scenario"],
-                    "seeds": [seeds[0], seeds[-1] + 1] if seeds == list(range(seeds[0], seeds[-1] + 1)) else seeds,
-                    "seed_list": seeds, "shard": None, "overrides": heads[0]["overrides"], "resumed_seeds": [],
-                    "merged_from": [str(d) for d in dirs], "provenance": provenance(None),
-                    "complete": True, "n_planned": len(seeds)})
-    summary["provenance"]["scenario"] = scn[0]
+    head = _summary_head(heads[0]["scenario"], seeds, heads[0]["overrides"], {**provenance(None), "scenario": scn[0]},
+                         shard=None, resumed_seeds=[], merged_from=[str(d) for d in dirs])
+    return _write_summary(out_dir, rows, seeds, head, True)
+
+
+def _summary_head(scenario: str, seeds: list[int], overrides: list[str], prov: dict, **extra) -> dict:
+    """What summary.json says of the run besides its statistics: which scenario, seeds and overrides, provenance."""
+    return {"scenario": scenario, "seeds": seeds_field(seeds), "seed_list": seeds, "overrides": overrides,
+            **extra, "provenance": prov}
+
+
+def _write_summary(out_dir: Path, rows: dict[int, dict], seeds: list[int], head: dict, complete: bool) -> dict:
+    """summary.json over the seeds that have a row so far (in seed order), written whole."""
+    summary = summarize([rows[s] for s in seeds if s in rows])
+    summary.update(head, complete=complete, n_planned=len(seeds))
     atomic.write_json(out_dir / "summary.json", summary)
     return summary
 

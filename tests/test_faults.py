@@ -123,6 +123,16 @@ def _drive(safe: SafetyLayer, seconds: float, cmd_fn=lambda k: _hold()) -> None:
         k += 1
 
 
+def _damped_within_watchdog(fake: FakeRobot, t0: float, wait_s: float | None = None) -> float:
+    """After ``wait_s`` (if given), the first damping command on the wire after ``t0``: it must come within the
+    watchdog (0.1 s) plus 20 ms. Returns its time."""
+    if wait_s is not None:
+        time.sleep(wait_s)
+    t_damp = fake.wire.first_damping_after(t0)
+    assert t_damp is not None and t_damp - t0 <= 0.1 + 0.02, t_damp and t_damp - t0
+    return t_damp
+
+
 def _wire_safe(fake: FakeRobot, safe: SafetyLayer) -> None:
     time.sleep(0.05)
     assert fake.wire.assert_safe(safe.kp_cap, safe.kd_cap) > 0
@@ -134,18 +144,12 @@ def test_a_stalled_or_dead_controller_thread_is_damped_by_the_backends_own_watch
     raw, safe = _stack(fake)
     try:
         _drive(safe, 0.3)
-        t_stop = time.monotonic()
-        time.sleep(0.5)  # stalled
-        t_damp = fake.wire.first_damping_after(t_stop)
-        assert t_damp is not None and t_damp - t_stop <= 0.1 + 0.02, t_damp and t_damp - t_stop
+        t_damp = _damped_within_watchdog(fake, time.monotonic(), 0.5)  # stalled
         assert len(fake.wire.since(t_damp)) >= 50 and raw.watchdog_trips >= 50
         th = threading.Thread(target=_drive, args=(safe, 0.2))  # a controller thread that runs, then dies
         th.start()
         th.join()
-        t_dead = time.monotonic()
-        time.sleep(0.3)
-        t_damp = fake.wire.first_damping_after(t_dead)
-        assert t_damp is not None and t_damp - t_dead <= 0.1 + 0.02
+        _damped_within_watchdog(fake, time.monotonic(), 0.3)
         _wire_safe(fake, safe)
     finally:
         raw.stop_watchdog()
@@ -159,10 +163,7 @@ def test_the_watchdog_leaves_the_robot_alone_until_the_controller_first_writes(f
         time.sleep(0.4)  # building the controller: no command yet
         assert len(fake.wire.since(0.0)) == 0 and raw.watchdog_trips == 0
         _drive(safe, 0.1)
-        t_stop = time.monotonic()
-        time.sleep(0.3)
-        t_damp = fake.wire.first_damping_after(t_stop)
-        assert t_damp is not None and t_damp - t_stop <= 0.1 + 0.02
+        _damped_within_watchdog(fake, time.monotonic(), 0.3)
         _wire_safe(fake, safe)
     finally:
         raw.stop_watchdog()
@@ -182,8 +183,7 @@ def test_a_thousand_rejected_commands_in_a_row_end_in_damping_and_never_reach_th
 
         _drive(safe, 2.0, nan)
         assert safe.counts["rejected_nonfinite"] >= 500
-        t_damp = fake.wire.first_damping_after(t0)
-        assert t_damp is not None and t_damp - t0 <= 0.1 + 0.02
+        t_damp = _damped_within_watchdog(fake, t0)
         after = fake.wire.got[n0:]
         assert after and all(c.motor_cmd.kp[:29].max() == 0.0 for t, c, _ in after if t >= t_damp)
         _wire_safe(fake, safe)

@@ -47,16 +47,16 @@ class VideoRecorder:
         """Draw a sphere at ``pos`` in every later frame (a target, a goal); drawn only, not part of the physics."""
         self.markers[name] = (np.asarray(pos, float).reshape(3), np.asarray(rgba, np.float32), float(radius_m))
 
-    def maybe_capture(self, data) -> np.ndarray | None:
+    def maybe_capture(self, data) -> None:
         """A frame when ``data.time`` has reached the next frame time (``data``: anything with ``time`` and
-        ``qpos``); returns it."""
+        ``qpos``)."""
         if data.time + 1e-9 < self._next_t:
-            return None
+            return
         self._next_t += self.period_s
         vis = self._vis
         vis.qpos[:] = data.qpos
-        vis.time = data.time
-        mujoco.mj_fwdPosition(self.model, vis)
+        for stage in (mujoco.mj_kinematics, mujoco.mj_comPos, mujoco.mj_camlight):  # what drawing needs, no more
+            stage(self.model, vis)
         self.cam.lookat[:] = vis.xpos[self._pelvis] + self.offset
         self.renderer.update_scene(vis, camera=self.cam)
         scn = self.renderer.scene
@@ -66,10 +66,8 @@ class VideoRecorder:
             mujoco.mjv_initGeom(scn.geoms[scn.ngeom], mujoco.mjtGeom.mjGEOM_SPHERE, np.full(3, r), pos,
                                 np.eye(3).ravel(), rgba)
             scn.ngeom += 1
-        frame = self.renderer.render()
-        self.writer.append_data(frame)
+        self.writer.append_data(self.renderer.render())
         self.frames += 1
-        return frame
 
     def close(self) -> None:
         self.writer.close()
