@@ -7,12 +7,15 @@ passes no QoS), so the stack's endpoints match Unitree's clients and the robot's
 
 from __future__ import annotations
 
+import ctypes
+import importlib.metadata
 import os
 import socket
 
 from cyclonedds._clayer import ddspy_take, ddspy_write  # the byte-level calls cyclonedds' own read/write use
 from cyclonedds.core import InstanceState, SampleState, ViewState
 from cyclonedds.domain import Domain, DomainParticipant
+from cyclonedds.internal import dds_c_t, load_cyclonedds
 from cyclonedds.pub import DataWriter
 from cyclonedds.qos import Policy, Qos
 from cyclonedds.sub import DataReader
@@ -33,6 +36,27 @@ def rpc_topics(service: str) -> tuple[str, str]:
 
 class DdsSetupError(ConnectionError):
     pass
+
+
+_DDSC = load_cyclonedds()  # the C library cyclonedds-python itself loaded
+
+
+def _matched(entity, fn: str, status_type) -> int:
+    """Matched remote endpoints of a writer/reader through the C API, which 0.10.x and 11.x share
+    (cyclonedds-python 0.10 has no get_matched_subscriptions)."""
+    st = status_type()
+    ret = getattr(_DDSC, fn)(ctypes.c_int32(entity._ref), ctypes.byref(st))
+    if ret < 0:
+        raise DdsSetupError(f"{fn} failed (DDS return code {ret})")
+    return int(st.current_count)
+
+
+def writer_matched(writer) -> int:
+    return _matched(writer, "dds_get_publication_matched_status", dds_c_t.publication_matched_status)
+
+
+def reader_matched(reader) -> int:
+    return _matched(reader, "dds_get_subscription_matched_status", dds_c_t.subscription_matched_status)
 
 
 def interfaces() -> list[str]:
@@ -87,14 +111,33 @@ class BytesWriter:
         self.sent += 1
 
     def matched(self) -> int:
-        return len(self.writer.get_matched_subscriptions())
+        return writer_matched(self.writer)
 
     @property
     def handle(self) -> int:
-        return self.writer.instance_handle & HANDLE_MASK
+        h = ctypes.c_uint64()  # through the C API: cyclonedds-python 0.10 mis-types the handle as bytes
+        ret = _DDSC.dds_get_instance_handle(ctypes.c_int32(self.writer._ref), ctypes.byref(h))
+        if ret < 0:
+            raise DdsSetupError(f"dds_get_instance_handle on {self.topic.name} failed (DDS return code {ret})")
+        return h.value
 
 
 ANY_SAMPLE = SampleState.Any | ViewState.Any | InstanceState.Any
+CYCLONEDDS_VERSION = importlib.metadata.version("cyclonedds")
+ROBOT_DDS_SERIES = "0.10"  # what the G1's services and Unitree's SDKs speak; 11.x does not interoperate with it
+
+
+def version_hint() -> str:
+    """What to say when a robot is silent and this process speaks a DDS the robot does not."""
+    if CYCLONEDDS_VERSION.startswith(ROBOT_DDS_SERIES):
+        return ""
+    return (f" This process runs cyclonedds {CYCLONEDDS_VERSION}; the G1 speaks {ROBOT_DDS_SERIES}.x and the two do "
+            f"not discover each other: install with make (cyclonedds 0.10.2 built against Debian's cyclonedds-dev).")
+
+
+def _take(ref: int, n: int):
+    # cyclonedds-python 0.10's take has no state mask (it takes samples in any state, as ANY_SAMPLE)
+    return ddspy_take(ref, n) if CYCLONEDDS_VERSION.startswith("0.") else ddspy_take(ref, ANY_SAMPLE, n)
 HANDLE_MASK = (1 << 64) - 1  # instance handles are uint64; cyclonedds-python hands some back as signed
 
 
@@ -108,18 +151,18 @@ class BytesReader:
         self.reader = DataReader(dp, self.topic, qos=Qos(Policy.History.KeepLast(depth)))
 
     def take(self, n: int = 64) -> list[bytes]:
-        ret = ddspy_take(self.reader._ref, ANY_SAMPLE, n)
+        ret = _take(self.reader._ref, n)
         if isinstance(ret, int):
             raise DdsSetupError(f"take on {self.topic.name} failed (DDS return code {ret})")
         return [data for data, info in ret if info.valid_data]
 
     def take_with_writers(self, n: int = 64) -> list[tuple[bytes, int]]:
         """Like ``take``, each sample with its writer's instance handle (``BytesWriter.handle`` of the sender)."""
-        ret = ddspy_take(self.reader._ref, ANY_SAMPLE, n)
+        ret = _take(self.reader._ref, n)
         if isinstance(ret, int):
             raise DdsSetupError(f"take on {self.topic.name} failed (DDS return code {ret})")
         return [(data, info.publication_handle & HANDLE_MASK) for data, info in ret if info.valid_data]
 
     def publishers(self) -> int:
         """Writers matched to this reader: live ones and, until their lease ends, ones whose process died."""
-        return len(self.reader.get_matched_publications())
+        return reader_matched(self.reader)

@@ -35,8 +35,8 @@ from cyclonedds.util import duration
 from models.g1.messages import LowCmd, LowState
 from . import codec, idl
 from .timing import LoopTimer
-from .dds import (ANY_SAMPLE, ARM_SDK_WEIGHT_SLOT, TOPIC_ARM_SDK, TOPIC_LOWCMD, TOPIC_LOWSTATE, TOPIC_ODOM, TOPIC_SIM_TRUTH,
-                  BytesReader, BytesWriter, participant)
+from .dds import (ANY_SAMPLE, ARM_SDK_WEIGHT_SLOT, TOPIC_ARM_SDK, TOPIC_LOWCMD, TOPIC_LOWSTATE, TOPIC_ODOM,
+                  TOPIC_SIM_TRUTH, BytesReader, BytesWriter, participant, version_hint)
 
 
 MAX_TICK_STEP_MS = 100  # the most one LowState may move the robot's clock
@@ -58,7 +58,7 @@ def no_robot_hint(domain: int, iface: str | None) -> str:
     return (f"no rt/lowstate on DDS domain {domain}, interface {iface or 'auto'}. Check: the robot (or "
             f"`g1-stack sim-server --domain {domain} --iface {iface or 'lo'}`) is running; the domain matches "
             f"(robot 0, sim 1); the interface is the one wired to the robot; then `g1-stack doctor --domain "
-            f"{domain} --iface {iface or '<nic>'}`.")
+            f"{domain} --iface {iface or '<nic>'}`." + version_hint())
 
 
 class DdsRobot:

@@ -20,7 +20,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
 from . import idl
-from .dds import rpc_topics
+from .dds import rpc_topics, writer_matched
 
 LOCO_SERVICE = "sport"  # renamed from "loco" by firmware (unitree_sdk2_python #91)
 LOCO_API_VERSION = "1.0.0.0"
@@ -52,9 +52,9 @@ class LocoClient:
         hdr = idl.RequestHeader_(idl.RequestIdentity_(rid, api_id), idl.RequestLease_(0), idl.RequestPolicy_(0, False))
         with self._lock:
             t_match = time.monotonic() + self.timeout_s
-            while not self._w.get_matched_subscriptions() and time.monotonic() < t_match:
+            while not writer_matched(self._w) and time.monotonic() < t_match:
                 time.sleep(0.01)  # as Unitree's Write: wait until the service's reader is matched
-            if not self._w.get_matched_subscriptions():
+            if not writer_matched(self._w):
                 return ERR_TIMEOUT, ""
             self._w.write(idl.Request_(hdr, json.dumps(parameter or {}), []))
             deadline = time.monotonic() + self.timeout_s
