@@ -5,6 +5,7 @@ sim-only service) puts the robot back between tests."""
 
 from __future__ import annotations
 
+import json
 import time
 from types import SimpleNamespace
 
@@ -21,7 +22,7 @@ from g1_stack.bridge import codec, idl
 from g1_stack.bridge.dds import TOPIC_ARM_SDK, TOPIC_LOWCMD, TOPIC_LOWSTATE, TOPIC_SIM_TRUTH, participant
 from g1_stack.bridge.dds_robot import DdsRobot, RobotNotAnswering
 from g1_stack.bridge.loco_rpc import ERR_PARAMETER, OK, LocoClient, VelocityStreamer
-from g1_stack.bridge.sim_server import SIM_RESET, SIM_SERVICE
+from g1_stack.bridge.sim_server import SIM_PARTITION, SIM_RESET, SIM_SERVICE
 from g1_stack.robot.safety import SafetyConfig, SafetyLayer
 from g1_stack.bridge.server_cli import scenario_scene
 from g1_stack.sim.world import build_world
@@ -261,6 +262,61 @@ def test_faults_drops_nan_out_of_range_then_stale_stream_to_damping(srv):
     finally:
         wire.close()
         raw.stop_watchdog()
+
+
+def test_a_one_way_partition_is_damped_by_the_robots_watchdog_then_control_resumes(srv):
+    """Commands lost on the way (state still arriving) for 0.4 s: the robot's own watchdog damps within watchdog_s
+    (+ 20 ms) of robot time, the stack keeps running, and its commands are obeyed again after the partition."""
+    reset(srv)
+    raw = DdsRobot(srv.domain, "lo")
+    safe = SafetyLayer(raw, SafetyConfig(gain_ramp_s=0.0, watchdog_s=0.1))
+    ctrl = ReachController(build_pin_model(), srv.world.joints, srv.world.model, [], 0.002)
+    ctrl.reset(safe.read(), (0.0, 0.0, 0.0))
+    try:
+        _stand_loop(safe, ctrl, 0.5)
+        before = latest_truth(srv)
+        assert before.cmds_obeyed > 100 and before.watchdog_trips == 0
+        code, data = srv.sim.call(SIM_PARTITION, {"drop_s": 0.4})
+        assert code == OK
+        t_cut = json.loads(data)["time_s"] if isinstance(data, str) else data["time_s"]
+        trips_at = None
+        t_end = safe.time_s + 1.0
+        while safe.time_s < t_end:
+            _stand_loop(safe, ctrl, 0.01)
+            for s in srv.truth.take(256):
+                if hasattr(s, "time_s") and trips_at is None and s.watchdog_trips > before.watchdog_trips:
+                    trips_at = s.time_s
+        after = latest_truth(srv)
+        assert trips_at is not None, "the robot's watchdog went to damping during the partition"
+        assert trips_at - t_cut <= 0.1 + 0.02, f"damped {trips_at - t_cut:.3f} s after the cut"
+        assert after.cmds_obeyed - before.cmds_obeyed > 100, "control resumed after the partition"
+        assert after.qpos[2] > 0.7, "still standing"
+    finally:
+        raw.stop_watchdog()
+
+
+def test_absurd_gains_with_a_valid_crc_meet_the_servers_torque_clamp(srv):
+    """A client that is not this stack sends kp 1e9, kd 1e6 on every motor, CRC valid: the motor drivers clamp the
+    torque to each joint's limit, and the physics stays finite and bounded."""
+    reset(srv, fsm=1)
+    w = DataWriter(srv.dp, Topic(srv.dp, TOPIC_LOWCMD, idl.LowCmd_))
+    time.sleep(0.3)
+    before = latest_truth(srv)
+    q0 = np.array(before.qpos[7:36])
+    top = 0.0
+    for _ in range(150):  # 0.3 s at 500 Hz
+        cmd = unitree_cmd(q0, 1e9, 1e6, C.MODE_MACHINE_G1_29DOF)
+        cmd.crc = unitree_crc(cmd)
+        w.write(cmd)
+        time.sleep(0.002)
+        for s in srv.truth.take(64):
+            if hasattr(s, "qvel"):
+                assert np.isfinite(s.qvel).all() and np.isfinite(s.qpos).all()
+                top = max(top, float(np.abs(s.qvel[6:]).max()))
+    after = latest_truth(srv)
+    assert after.cmds_obeyed - before.cmds_obeyed >= 100, "valid CRC: the server obeys"
+    assert after.torque_clamp_steps - before.torque_clamp_steps >= 50, "the drivers clamped the torque"
+    assert top < 100.0, f"joint speeds stay bounded ({top:.1f} rad/s)"
 
 
 def test_server_restart_is_a_clear_error_then_reconnects(srv):

@@ -212,6 +212,33 @@ def test_disabled_motors_and_the_spare_slots_go_out_empty_and_gains_are_capped_p
     _wire_ok(rec.sent[-1], safe)
 
 
+@pytest.mark.parametrize("mask, held", [(0xFFFFFFFF, True), (0x1, False)])
+def test_a_motor_reporting_error_bits_is_held_in_damping_then_the_run_latches(world, mask, held):
+    """motorstate bit 2 set on motor 7: held in damping and, after max_bad_states states, damping latched; a mask
+    without that bit lets it through."""
+    rec, safe = make(world, gain_ramp_s=0.0, max_bad_states=5, motor_error_mask=mask)
+    real_read = rec.robot.read
+
+    def faulty():
+        st = real_read()
+        st.motor_state.motorstate[7] = 0x4
+        return st
+
+    rec.read = faulty
+    q0 = safe.read().motor_state.q[:29].copy()
+    safe.write(hold_cmd(q0))
+    out = rec.sent[-1].motor_cmd
+    assert (out.kp[7] == 0.0) == held and out.kp[8] == C.default_kp()[8]
+    for _ in range(6):
+        safe.advance(0.002)
+        safe.read()
+        safe.write(hold_cmd(q0))
+    assert safe.faulted == held and (safe.counts.get("state_fault", 0) == 1) == held
+    if held:
+        assert (rec.sent[-1].motor_cmd.kp[:29] == 0).all(), "latched: every motor damped"
+    _wire_ok(rec.sent[-1], safe)
+
+
 def test_a_motor_reporting_over_its_temperature_is_held_in_damping(world):
     rec, safe = make(world, gain_ramp_s=0.0, max_motor_temperature_c=90.0)
     real_read = rec.robot.read

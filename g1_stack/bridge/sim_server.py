@@ -47,7 +47,9 @@ from .timing import LoopTimer, Pacer
 
 MOTORS = np.arange(C.NUM_MOTORS)
 ARM_SLOTS = np.arange(12, 29)  # waist + arms: what rt/arm_sdk drives
-SIM_SERVICE, SIM_RESET = "sim", 1001  # simulator-only RPC: put the robot back at its start pose
+# simulator-only RPC: put the robot back at its start pose; lose every incoming command for a while (a one-way
+# network partition: state still goes out)
+SIM_SERVICE, SIM_RESET, SIM_PARTITION = "sim", 1001, 1002
 
 
 @dataclass
@@ -68,6 +70,7 @@ class Counters:
     arm_sdk_ok: int = 0
     bad_crc: int = 0
     wrong_mode_machine: int = 0
+    partitioned: int = 0  # commands lost to a simulated partition (SIM_PARTITION)
     malformed: int = 0
     watchdog_trips: int = 0
     rpc_errors: int = 0
@@ -221,6 +224,7 @@ class SimServer:
         self._arm: LowCmd | None = None
         self._arm_t = -1e9
         self._damped_by_watchdog = False
+        self._drop_until = -1.0
         self._state = self.robot.read()
         stand.reset(self._state, start_xy_yaw)  # anchor the odometry at the start pose
 
@@ -241,13 +245,21 @@ class SimServer:
         return ERR_NOT_IMPL, {"error": f"motion switcher: api {api_id} unknown"}
 
     def _sim_handle(self, api_id: int, p: dict) -> tuple[int, object]:
+        if api_id == SIM_PARTITION:
+            drop_s = p.get("drop_s")
+            if not isinstance(drop_s, (int, float)) or not 0 <= drop_s <= 60:
+                return ERR_PARAMETER, {"error": f"drop_s {drop_s!r}: seconds of lost commands, in [0, 60]"}
+            self._drop_until = self.robot.time_s + float(drop_s)
+            return OK, {"time_s": self.robot.time_s}
         if api_id != SIM_RESET:
-            return ERR_NOT_IMPL, {"error": f"sim service: api {api_id} unknown; {SIM_RESET} = reset"}
+            return ERR_NOT_IMPL, {"error": f"sim service: api {api_id} unknown; {SIM_RESET} = reset, "
+                                         f"{SIM_PARTITION} = partition"}
         tick = self.robot.tick
         self.robot.reset()
         self.robot.tick = tick  # the robot's clock never jumps back
         self._state = self.robot.read()
         self._lowcmd, self._arm, self._damped_by_watchdog = None, None, False
+        self._drop_until = -1.0
         fsm = p.get("fsm", self.cfg.start_fsm)
         if fsm not in (FSM_ZERO_TORQUE, FSM_DAMP, FSM_STAND_UP, FSM_START):
             return ERR_PARAMETER, {"error": f"fsm {fsm!r}: allowed 0, 1, 4, 500"}
@@ -276,6 +288,9 @@ class SimServer:
         return cmd
 
     def _receive(self, t: float) -> None:
+        if t < self._drop_until:  # partitioned: commands are lost on the way in
+            self.n.partitioned += len(self._cmd_r.take()) + len(self._arm_r.take())
+            return
         for data in self._cmd_r.take():
             cmd = self._valid(data)
             if cmd is not None:

@@ -17,8 +17,8 @@ Every LowCmd the stack writes passes through ``SafetyLayer.write``; what reaches
   (no write for ``watchdog_s`` of robot time: checked in ``advance``), on e-stop (latched
   until ``clear_estop``), and on a fall (IMU tilt over ``fall_tilt_rad``, latched).
 
-The state is checked before the controller sees it: a non-finite or out-of-range joint angle or velocity, or a motor
-hotter than ``max_motor_temperature_c``, is replaced by its last valid value (counted, ``state_invalid``), that motor
+The state is checked before the controller sees it: a non-finite or out-of-range joint angle or velocity, a motor
+hotter than ``max_motor_temperature_c``, or one reporting error bits (``motor_error_mask``), is replaced by its last valid value (counted, ``state_invalid``), that motor
 is held in damping while it stays bad, and
 ``max_bad_states`` invalid states in a row latch damping (``state_fault``). What leaves the layer is checked last:
 every field finite, every gain within its cap (``output_check``; a failing command is replaced by damping).
@@ -61,6 +61,9 @@ class SafetyConfig:
     q_state_margin_rad: NonNegative = 0.2  # a measured angle this far outside the joint's range is invalid
     max_bad_states: Annotated[int, Range(lo=1)] = 25  # invalid states in a row (50 ms at 500 Hz) latch damping
     max_motor_temperature_c: Positive = 100.0  # a motor reporting more (either sensor) is held in damping
+    # MotorState_.motorstate bits that mark a motor fault (any set bit by default: Unitree does not publish their
+    # meanings); a motor reporting one is held in damping. Narrow it if a firmware sets status bits in normal running
+    motor_error_mask: Annotated[int, Range(0, 0xFFFFFFFF)] = 0xFFFFFFFF
 
 
 _FIELDS = ("q", "dq", "tau", "kp", "kd")
@@ -112,6 +115,7 @@ class SafetyLayer:
         if len(self._rest) and np.array_equal(self._rest, np.arange(self._rest[0], C.NUM_MOTOR_SLOTS)):
             self._rest = slice(int(self._rest[0]), C.NUM_MOTOR_SLOTS)
         self._temp_max = np.int16(min(cfg.max_motor_temperature_c, np.iinfo(np.int16).max))
+        self._error_mask = np.uint32(cfg.motor_error_mask)
         self.counts = dict.fromkeys(KINDS, 0)
         self.log: list[Intervention] = []
         self.estopped = False
@@ -268,6 +272,7 @@ class SafetyLayer:
         # NaN and inf fail every comparison: the range checks are the finiteness checks too
         ok = (q >= self.q_state_lo) & (q <= self.q_state_hi) & (np.abs(dq) <= self.dq_state_max)
         ok &= (ms.temperature[s] <= self._temp_max).all(axis=1)
+        ok &= (ms.motorstate[s] & self._error_mask) == 0
         if ok.all():
             self._valid_q, self._valid_dq = q.copy(), dq.copy()
             if self._bad_run:
@@ -277,7 +282,8 @@ class SafetyLayer:
         bad = ~ok
         self._bad = bad
         self._bad_run += 1
-        self._note("state_invalid", f"invalid angle, velocity or temperature on motors {np.flatnonzero(bad).tolist()[:6]}")
+        self._note("state_invalid", f"invalid angle, velocity, temperature or error bits on motors "
+                                    f"{np.flatnonzero(bad).tolist()[:6]}")
         if self._bad_run >= self.cfg.max_bad_states and not self.faulted:
             self.faulted = True
             self._note("state_fault", f"{self._bad_run} invalid states in a row: damping, latched")
