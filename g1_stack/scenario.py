@@ -116,6 +116,10 @@ class ReachPhaseConfig:
     max_duration_s: Positive = 12.0
     settle_speed_m_s: Positive = 0.005
     settle_hold_s: NonNegative = 0.5
+    # once settled, re-plan from the robot's own palm estimate while it is more than correction_tol_m from the
+    # commanded target, at most this many times (a robot whose own controller moves the pelvis under the reach)
+    max_corrections: Annotated[int, Range(lo=0, zero="no corrections")] = 0
+    correction_tol_m: Positive = 0.005
 
     def validate(self, path: str) -> None:
         if self.max_duration_s <= self.stand_before_s:

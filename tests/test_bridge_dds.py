@@ -396,6 +396,24 @@ def test_deploy_live_estop_on_ctrl_c_goes_to_damping(srv, tmp_path):
     assert rep["estop"] and rep["safety"]["counts"]["estop_damping"] == 1
 
 
+def test_deploy_through_arm_sdk_reaches_with_the_arms_and_waist_ik(srv, tmp_path):
+    """The robot's own controller (FSM 500) keeps the legs and balance; deploy --arm-sdk plans the reach with the
+    waist and arms only, corrects it from its own palm estimate, and ends within 1 cm of the target (truth)."""
+    import subprocess
+    import sys
+    reset(srv)
+    p = subprocess.Popen([sys.executable, "-m", "g1_stack.cli", "deploy", SCENARIO, "--domain", str(srv.domain),
+                          "--iface", "lo", "--arm-sdk", "--live", "--yes", "--out", str(tmp_path)],
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    out = _communicate_or_fail(p, 150)
+    assert p.returncode == 0, out[-2000:]
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert m["ground_truth"] and m["success"], {k: m.get(k) for k in ("hand_pos_error_m", "ik_reason", "ik_corrections")}
+    assert m["hand_pos_error_m"] < 0.01 and m["collisions"] == 0 and not m["fell"]
+    assert latest_truth(srv).qpos[2] > 0.7
+    assert srv.loco.get_fsm_id() == (OK, 500), "the robot's own controller kept the legs throughout"
+
+
 def test_pregrasp_through_dds_matches_in_process(srv):
     """The same controller code, once in process and once through the sim server: same outcome."""
     from g1_stack.robot.factory import RobotOptions

@@ -51,6 +51,26 @@ def test_converges_on_random_reachable_targets(flat_world, seed):
         np.testing.assert_allclose(dd.site_xpos[sid], d0.site_xpos[sid], atol=2e-3)
 
 
+@pytest.mark.parametrize("hand, offset", [("right", (0.08, 0.0, 0.05)), ("left", (0.10, 0.03, 0.10)),
+                                          ("right", (0.12, -0.04, 0.0)), ("left", (0.15, 0.0, 0.15))])
+def test_arms_and_waist_ik_reaches_with_pelvis_and_legs_exactly_where_they_were(flat_world, hand, offset):
+    """body="arms_and_waist" (rt/arm_sdk: the robot's controller owns the legs): the palm moved forward, up or out
+    from where it stands is reached, and every iterate keeps the floating base and the leg joints at their start."""
+    m = flat_world.model
+    d = _stand(flat_world)
+    p0, R0, _ = _palm(m, d.qpos, hand)
+    p_t = p0 + np.array(offset)
+    cfg = IkConfig(approach_back_m=0.0, approach_up_m=0.0, pos_tol_m=0.005, body="arms_and_waist")
+    res = PreGraspIK(m, hand, cfg).solve(d.qpos.copy(), p_t, R0)
+    assert res.reachable, res.reason
+    p, _, _ = _palm(m, res.qpos, hand)  # independent recomputation from the returned qpos
+    assert np.linalg.norm(p - p_t) <= cfg.pos_tol_m + 1e-9
+    legs = [m.joint(n).qposadr[0] for n in C.LEG_JOINTS]
+    for q in res.path:
+        np.testing.assert_allclose(q[:7], d.qpos[:7], atol=1e-9)  # the pelvis pose
+        np.testing.assert_allclose(q[legs], d.qpos[legs], atol=1e-9)
+
+
 def test_unreachable_target_is_reported_with_closest_feasible_pose(flat_world):
     m = flat_world.model
     d = _stand(flat_world)

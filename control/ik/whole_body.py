@@ -5,7 +5,8 @@ iterates is itself a joint path that respects joint position and velocity limits
 the hand and arm clear of the table, the objects and the robot's own body at every step
 (mink's velocity-damper collision limits). Tasks and constraints:
 
-- both soles fixed where they stand: hard equality constraints;
+- both soles fixed where they stand: hard equality constraints (``body="arms_and_waist"``: the pelvis and legs
+  too, and only the palm and posture tasks remain: the robot's own controller balances);
 - palm frame to the target pose (position, and the palm's approach direction and roll);
 - centre of mass (horizontal) over the centre of the support polygon;
 - pelvis and torso orientation near upright; posture regularisation toward standing.
@@ -39,6 +40,9 @@ class IkConfig:
     dt_s: Positive = 0.02  # one iteration = this much path time
     max_iters: Annotated[int, Range(lo=1)] = 600
     freeze_other_arm: bool = True  # the free arm holds its posture (hard constraint)
+    # "whole": legs and pelvis move too; "arms_and_waist": the pelvis and legs are frozen where they are, for a robot
+    # whose own controller owns the legs (rt/arm_sdk): only the waist and the arms reach
+    body: Literal["whole", "arms_and_waist"] = "whole"
     hand_position_cost: NonNegative = 10.0
     hand_orientation_cost: NonNegative = 3.0
     com_cost: NonNegative = 20.0
@@ -109,10 +113,16 @@ class PreGraspIK:
         self.posture_task = mink.PostureTask(model, cost=cfg.posture_cost)
         self.feet = [mink.FrameTask(C.FOOT_SITES[s], "site", 1.0, 1.0) for s in ("left", "right")]
         self.constraints: list = list(self.feet)
+        frozen = []
         if cfg.freeze_other_arm:
             other = C.LEFT_ARM_JOINTS if hand == "right" else C.RIGHT_ARM_JOINTS
-            dofs = [int(model.joint(n).dofadr[0]) for n in other]
-            self.constraints.append(mink.DofFreezingTask(model, dof_indices=dofs))
+            frozen += [int(model.joint(n).dofadr[0]) for n in other]
+        if cfg.body == "arms_and_waist":
+            base = next(j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE)
+            frozen += list(range(int(model.jnt_dofadr[base]), int(model.jnt_dofadr[base]) + 6))
+            frozen += [int(model.joint(n).dofadr[0]) for n in C.LEG_JOINTS]
+        if frozen:
+            self.constraints.append(mink.DofFreezingTask(model, dof_indices=frozen))
         vel = {}
         for name in C.LEG_JOINTS:
             vel[name] = cfg.leg_velocity_rad_s
@@ -193,6 +203,8 @@ class PreGraspIK:
         cfg, conf = self.cfg, self.configuration
         self.hand_task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(R_t), p_t))
         tasks = [self.hand_task, self.com_task, self.pelvis_task, self.torso_task, self.posture_task]
+        if cfg.body == "arms_and_waist":  # the robot's own controller balances: no CoM or upright-torso pull
+            tasks = [self.hand_task, self.posture_task]
         best, since_best = np.inf, 0
         for it in range(1, max(max_iters, 1) + 1):
             v = mink.solve_ik(conf, tasks, cfg.dt_s, cfg.solver, damping=cfg.damping,

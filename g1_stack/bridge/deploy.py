@@ -112,7 +112,10 @@ def _run(a, live: bool, out: Path, report: dict) -> int:
 
     opts = RobotOptions(backend="dds", domain=a.domain, iface=a.iface, safety=True, dry_run=not live,
                         arm_sdk=a.arm_sdk, on_create=on_create)
-    overrides = list(a.set) + [f"safety.gain_ramp_s={ramp}"]
+    # through rt/arm_sdk the legs and pelvis are the robot's: the reach is planned with the waist and arms only, and
+    # corrected from the palm estimate where the robot's controller moved the pelvis under it
+    arm = ["ik.body=arms_and_waist", "reach.max_corrections=2"] if a.arm_sdk else []
+    overrides = arm + list(a.set) + [f"safety.gain_ramp_s={ramp}"]
     scn = load_scenario(a.scenario, overrides)
     report["safety_config"] = to_dict(scn.safety)
     report["provenance"] = provenance(scn, report["provenance"]["started_utc"])

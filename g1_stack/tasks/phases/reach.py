@@ -36,6 +36,7 @@ class Reach(Phase):
         self.trace: list[tuple] = []
         self._looked = False
         self._pool = self._planning = None
+        self.corrections = 0
 
     # -- what a reach differs in -----------------------------------------------------------------------------
 
@@ -98,6 +99,11 @@ class Reach(Phase):
     def after_tick(self, ep, t):
         if self.ik is not None and self.ctrl.settled(t, self.target.hand, self.cfg.settle_speed_m_s,
                                                      self.cfg.settle_hold_s):
+            off = float(np.linalg.norm(self.ctrl.palm_estimate(self.target.hand)[0] - self.target.p_world))
+            if self.corrections < self.cfg.max_corrections and off > self.cfg.correction_tol_m:
+                self.corrections += 1  # plan again from where the robot's own estimate says the palm is
+                self.ik, self._planning = None, None
+                return None
             self.settle_time = t
             return "reached"
         if t - self.t0 > self.cfg.max_duration_s:
@@ -129,5 +135,5 @@ class Reach(Phase):
                 "ik_iterations": ik.iterations if ik else 0,
                 "ik_ms_per_iter": round(ik.per_iter_ms, 4) if ik else None,
                 "ik_pos_error_m": round(ik.pos_error_m, 5) if ik else None,
-                "settled": self.settle_time is not None,
+                "settled": self.settle_time is not None, "ik_corrections": self.corrections,
                 "settle_time_s": None if self.settle_time is None else round(self.settle_time, 3)}
