@@ -59,7 +59,8 @@ def _add_device_arg(p) -> None:
 def _robot_opts(a):
     from .robot.factory import RobotOptions
 
-    return RobotOptions(backend=a.robot, domain=a.domain, iface=a.iface or None, safety=not a.no_safety)
+    return RobotOptions(backend=a.robot, domain=a.domain, iface=a.iface or None, safety=not a.no_safety,
+                        mode=a.mode)
 
 
 def _add_robot_args(p, default_backend: str = "sim", default_domain: int = 1, default_iface: str = "lo") -> None:
@@ -68,6 +69,9 @@ def _add_robot_args(p, default_backend: str = "sim", default_domain: int = 1, de
     p.add_argument("--domain", type=int, default=default_domain, help="DDS domain (robot 0, sim server 1)")
     p.add_argument("--iface", default=default_iface, help="network interface for DDS (lo for the sim server)")
     p.add_argument("--no-safety", action="store_true", help="bypass the safety layer (debugging only)")
+    p.add_argument("--mode", default="lowlevel", choices=("lowlevel", "highlevel"),
+                   help="with --robot dds: lowlevel: this stack commands the motors (rt/lowcmd); highlevel: the "
+                        "robot's own loco controller walks (SetVelocity) and the arms reach through rt/arm_sdk")
 
 
 RUN_KEYS = ("success", "fell", "collisions", "min_clearance_m", "hand_pos_error_m", "hand_ori_error_rad",
@@ -84,7 +88,8 @@ def _cmd_run(a) -> int:
         from .bridge.deploy import deploy
 
         live = argparse.Namespace(scenario=a.scenario, seed=a.seed, out=a.out, set=a.set, domain=a.domain,
-                                  iface=a.iface, arm_sdk=False, takeover=False, gain_ramp_s=None, yes=a.yes, live=True)
+                                  iface=a.iface, arm_sdk=False, takeover=False, gain_ramp_s=None, yes=a.yes, live=True,
+                                  mode=a.mode)
         code = deploy(live, live=True)
         sys.stdout.flush()
         sys.stderr.flush()

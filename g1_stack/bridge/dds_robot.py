@@ -64,7 +64,7 @@ def no_robot_hint(domain: int, iface: str | None) -> str:
 class DdsRobot:
     def __init__(self, domain: int, iface: str | None, arm_sdk: bool = False, world=None,
                  connect_timeout_s: float = 3.0, stale_after_s: float = 0.5, dry_run: bool = False,
-                 arm_weight_ramp_s: float = 1.0, max_clock_faults: int = 50):
+                 arm_weight_ramp_s: float = 1.0, max_clock_faults: int = 50, arm_engage_at_first_write: bool = True):
         self.domain, self.iface = domain, iface
         dp = participant(domain, iface)
         self._state_r = BytesReader(dp, TOPIC_LOWSTATE, idl.LowState_)
@@ -79,6 +79,12 @@ class DdsRobot:
         self.arm_weight = 0.0
         self._arm_t0: float | None = None
         self._arm_release_t: float | None = None
+        # high-level mode: the weight stays 0 (the robot's own controller has the arms) until engage_arm_sdk()
+        self._arm_engage_at_first_write = arm_engage_at_first_write
+        self._dp = dp
+        self._odom: object | None = None
+        self._loco = None
+        self._streamer = None
         self.timer = LoopTimer("control (write)", 500.0)
         self._ws = WaitSet(dp)
         self._cond = ReadCondition(self._state_r.reader, ANY_SAMPLE)
@@ -126,9 +132,10 @@ class DdsRobot:
         self.timer.tick()
         if self.arm_sdk:  # Unitree's arm_sdk weight, ramped in from 0 and out to 0 (xr_teleoperate #42)
             t = self.time_s
-            self._arm_t0 = t if self._arm_t0 is None else self._arm_t0
+            if self._arm_t0 is None and self._arm_engage_at_first_write:
+                self._arm_t0 = t
             r = self.arm_weight_ramp_s
-            w = 1.0 if r <= 0 else min(1.0, (t - self._arm_t0) / r)
+            w = 0.0 if self._arm_t0 is None else (1.0 if r <= 0 else min(1.0, (t - self._arm_t0) / r))
             if self._arm_release_t is not None:
                 w = min(w, 0.0 if r <= 0 else max(0.0, 1.0 - (t - self._arm_release_t) / r))
             self.arm_weight = w
@@ -179,6 +186,42 @@ class DdsRobot:
         """The writers of rt/lowstate heard from in the last second (handle -> host time of their last sample)."""
         now = time.monotonic()
         return {h: t for h, t in self._state_writers.items() if now - t < 1.0}
+
+    def engage_arm_sdk(self) -> None:
+        """Start ramping the arm_sdk weight in from 0 (high-level mode: when the reach takes the arms)."""
+        if self.arm_sdk and self._arm_t0 is None:
+            self._arm_t0 = self.time_s
+
+    def odometry(self):
+        """The robot's own odometry (``rt/odommodestate``, unitree_go ``SportModeState_``): the newest sample, or
+        None while none has arrived."""
+        for s in self._odom_r.take(64):
+            if not isinstance(s, InvalidSample):
+                self._odom = s
+        return self._odom
+
+    def loco(self):
+        """A client of the robot's loco service (``sport``: SetVelocity, GetFsmId), made on first use."""
+        if self._loco is None:
+            from .loco_rpc import LocoClient
+            self._loco = LocoClient(self._dp)
+        return self._loco
+
+    def velocity_streamer(self):
+        """The one ``VelocityStreamer`` driving the robot's loco controller (high-level walking), started on first
+        use; ``stop_walking`` ends it with velocity 0."""
+        if self._streamer is None:
+            from .loco_rpc import VelocityStreamer
+            self._streamer = VelocityStreamer(self.loco())
+        return self._streamer
+
+    @property
+    def walking(self) -> bool:
+        return self._streamer is not None and not self._streamer.stopped
+
+    def stop_walking(self) -> None:
+        if self._streamer is not None:
+            self._streamer.stop()
 
     def release_arm_sdk(self) -> None:
         """Start fading the arm_sdk weight to 0 (the robot's controller takes the arms back)."""

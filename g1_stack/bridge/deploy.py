@@ -11,8 +11,9 @@ and prints what it would have sent. ``--live`` (``run --robot dds`` is always li
 4. the controller runs; the safety layer ramps gains from damping over ``--gain-ramp-s`` (default 1 s, with
    ``--takeover`` too) and the DDS backend's own watchdog thread damps the robot whenever the controller's writes stop;
 5. however the run ends (done, Ctrl-C, SIGTERM, SIGHUP, the robot not answering, an untrustworthy stream, an
-   exception): damping at the measured angles for ``HOLD_S`` (after a fade from the controller's gains when it ended
-   normally), then on ``rt/arm_sdk`` the blend weight ramped to 0; ``deploy.json`` says how it ended.
+   exception): in high-level mode the loco controller told to stand (velocity 0); damping at the measured angles for
+   ``HOLD_S`` (after a fade from the controller's gains when it ended normally), then on ``rt/arm_sdk`` the blend
+   weight ramped to 0; ``deploy.json`` says how it ended.
 
 Exit status: 0 done, 1 preflight / not confirmed / robot fault / exception, 128 + signal for a signal (130 Ctrl-C).
 """
@@ -30,7 +31,7 @@ from .. import atomic
 from ..provenance import provenance
 from ..robot.factory import RobotOptions
 from .doctor import run_checks
-from .loco_rpc import FSM_DAMP, FSM_ZERO_TORQUE
+from .loco_rpc import FSM_DAMP, FSM_START, FSM_ZERO_TORQUE
 
 PRELUDE_S = 0.3
 RAMP_OUT_S = 1.0
@@ -59,6 +60,13 @@ def _confirm(a) -> bool:
 
 def _ownership(a, info: dict) -> str | None:
     """Why the robot is not ours to command (None: it is)."""
+    if _highlevel(a):
+        fsm = info.get("fsm")
+        if fsm != FSM_START:
+            return (f"--mode highlevel walks through the robot's own loco controller, which must be started "
+                    f"(FSM {FSM_START}); it reports {fsm} (None: its service did not answer). Start it from the "
+                    f"remote, or `LocoClient.start()`")
+        return None
     if a.arm_sdk:
         return None  # arm_sdk blends with the robot's own controller by design
     mode = info.get("motion_mode")
@@ -73,6 +81,10 @@ def _ownership(a, info: dict) -> str | None:
         return (f"the robot's own controller is active (FSM {fsm}); rt/lowcmd would override it at once. Put the robot "
                 f"in damping / debug mode first, or add --takeover (gantry or sim only)")
     return None
+
+
+def _highlevel(a) -> bool:
+    return getattr(a, "mode", "lowlevel") == "highlevel"
 
 
 def deploy(a, live: bool | None = None) -> int:
@@ -110,11 +122,12 @@ def _run(a, live: bool, out: Path, report: dict) -> int:
     def stop(signum, frame):
         raise Stopped(signum)
 
+    highlevel = _highlevel(a)
     opts = RobotOptions(backend="dds", domain=a.domain, iface=a.iface, safety=True, dry_run=not live,
-                        arm_sdk=a.arm_sdk, on_create=on_create)
+                        arm_sdk=a.arm_sdk or highlevel, on_create=on_create, mode="highlevel" if highlevel else "lowlevel")
     # through rt/arm_sdk the legs and pelvis are the robot's: the reach is planned with the waist and arms only, and
     # corrected from the palm estimate where the robot's controller moved the pelvis under it
-    arm = ["ik.body=arms_and_waist", "reach.max_corrections=2"] if a.arm_sdk else []
+    arm = ["ik.body=arms_and_waist", "reach.max_corrections=2"] if opts.arm_sdk else []
     overrides = arm + list(a.set) + [f"safety.gain_ramp_s={ramp}"]
     scn = load_scenario(a.scenario, overrides)
     report["safety_config"] = to_dict(scn.safety)
@@ -154,6 +167,8 @@ def _leave(r, live: bool, abort: str | None) -> None:
         return
     first = (lambda: r.estop(abort)) if abort else (lambda: r.ramp_out(RAMP_OUT_S))
     steps = [first, lambda: r.hold_damping(HOLD_S)]
+    if getattr(r.robot, "walking", False):  # high-level mode: the robot's loco controller stops walking first
+        steps.insert(0, r.robot.stop_walking)
     if getattr(r.robot, "arm_sdk", False):
         steps.append(lambda: r.release_arm_sdk(r.robot.arm_weight_ramp_s))
     for step in steps:

@@ -136,7 +136,14 @@ class VelocityStreamer:
             self.errors += code != OK
             self._stop.wait(self.period_s)
 
+    @property
+    def stopped(self) -> bool:
+        return self._stop.is_set()
+
     def stop(self) -> None:
+        """Velocity 0, once, after the re-sending ends (a second call does nothing)."""
+        if self._stop.is_set():
+            return
         self.cmd = (0.0, 0.0, 0.0)
         self._stop.set()
         self._th.join(timeout=2.0)

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from .safety import SafetyConfig, SafetyLayer
 
 BACKENDS = ("sim", "dds")
+MODES = ("lowlevel", "highlevel")
 
 
 @dataclass
@@ -19,10 +20,20 @@ class RobotOptions:
     safety: bool = True
     dry_run: bool = False  # dds: subscribe only, record what would be sent
     on_create: object = None  # called with the robot once made (deploy uses it for its start order and e-stop)
+    # dds: "highlevel" walks through the robot's own loco controller (SetVelocity) and reaches through rt/arm_sdk,
+    # whose weight stays 0 until the reach engages it; "lowlevel": this stack commands every motor (or arm_sdk)
+    mode: str = "lowlevel"
 
     def __post_init__(self):
         if self.backend not in BACKENDS:
             raise ValueError(f"--robot {self.backend!r}: allowed {', '.join(BACKENDS)}")
+        if self.mode not in MODES:
+            raise ValueError(f"--mode {self.mode!r}: allowed {', '.join(MODES)}")
+        if self.mode == "highlevel":
+            if self.backend != "dds":
+                raise ValueError("--mode highlevel: a robot over DDS only (--robot dds); the in-process simulator "
+                                 "has no loco service")
+            self.arm_sdk = True
         if self.backend != "sim" and not self.safety:
             raise ValueError("--no-safety: the simulator only; a robot over DDS always runs behind the safety layer")
 
@@ -41,7 +52,8 @@ def make_robot(world, opts: RobotOptions | None = None, safety: SafetyConfig | N
             perturb=sim_perturb)
     else:
         from ..bridge.dds_robot import DdsRobot
-        robot = DdsRobot(opts.domain, opts.iface, arm_sdk=opts.arm_sdk, world=world, dry_run=opts.dry_run)
+        robot = DdsRobot(opts.domain, opts.iface, arm_sdk=opts.arm_sdk, world=world, dry_run=opts.dry_run,
+                         arm_engage_at_first_write=opts.mode != "highlevel")
     robot = SafetyLayer(robot, safety) if opts.safety else robot
     if opts.on_create is not None:
         opts.on_create(robot)

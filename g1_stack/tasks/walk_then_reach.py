@@ -32,7 +32,7 @@ from ..sim.truth import scene_pregrasp_target
 from ..sim.world import build_world
 from .episode import Episode
 from .navigate import PathLog, goal_point
-from .phases import Approach, Navigate, Reach, VisionNavigator, Walker
+from .phases import Approach, LocoWalker, Navigate, Reach, VisionNavigator, Walker
 from .phases.approach import stance_for
 from .plots import plot_navigation, plot_reach, run_title
 
@@ -45,6 +45,10 @@ class ReachFromStance(Reach):
         super().__init__(scn)
         self.walker, self.approach, self.camera = walker, approach, camera
         self.frames: list = []
+
+    def start(self, ep, state, t):
+        self.walker.stop()  # the loco controller stands still (high-level mode) while the arms reach
+        super().start(ep, state, t)
 
     def collision_world(self, ep):
         st = self.approach.stance
@@ -67,8 +71,10 @@ class ReachFromStance(Reach):
 
 def run_walk_then_reach(scn: WalkThenReachScenario, seed: int, out_dir: Path | None = None, video: bool = False,
                         viewer: bool = False, robot_opts: RobotOptions | None = None, log: bool = False) -> dict:
-    if robot_opts is not None and robot_opts.backend != "sim":
-        raise ValueError(f"task {scn.task}: runs on the in-process simulator (it renders the head camera)")
+    highlevel = robot_opts is not None and robot_opts.mode == "highlevel"
+    if robot_opts is not None and robot_opts.backend != "sim" and not highlevel:
+        raise ValueError(f"task {scn.task}: over DDS only in high-level mode (--mode highlevel: the robot's own "
+                         f"loco controller walks); low-level walking runs on the in-process simulator")
     if scn.scene.kind != "table":
         raise ValueError(f"task walk_then_reach: scene.kind must be 'table' (a table with the target object), "
                          f"got {scn.scene.kind!r}")
@@ -79,7 +85,7 @@ def run_walk_then_reach(scn: WalkThenReachScenario, seed: int, out_dir: Path | N
         depth_cam = ep.camera(scn.pregrasp.depth.size_px) if scn.pregrasp.refine == "depth" else None
         goal_true = goal_point(ep.scene, ep.scene.item("table0"), ep.start_pose()[:2])
         ep.mark("goal", [goal_true[0], goal_true[1], 0.02], (1.0, 0.1, 0.1, 0.8), 0.05)
-        walker = Walker(ep, scn.walking, scn.command_limits)
+        walker = LocoWalker(ep, scn.command_limits) if highlevel else Walker(ep, scn.walking, scn.command_limits)
         navigator = VisionNavigator(scn, "goal_nav", planner, cam, ep.plan_world.model, ep.world.joints, seed)
         nav = Navigate(walker, navigator, scn.nav, end_after_s=None, handover_after_s=scn.approach.settle_s,
                        timeout_s=scn.nav.max_duration_s)

@@ -270,9 +270,9 @@ class Approach(Phase):
                 self._look(ep, est, t)
             elif self.refine and ap.tracking and ep.k % self.n_look == 0:
                 self._track(ep, est)
-            self.walker.ctrl.set_com_height(self.look_com_z if ap.tall else None)
+            self.walker.set_com_height(self.look_com_z if ap.tall else None)
             want = ap.command(t, est.q[0], est.q[1], base_yaw(est.q), self.walker.standing,
-                              self.walker.ctrl.com_height_reached)
+                              self.walker.com_height_reached)
             if ap.ready and ap.stance is not None and np.linalg.norm(ap.stance - est.q[0:2]) > self.cfg.max_stance_error_m:
                 return self._end("stance_not_reached")  # too far off to reach; the robot stands
             if ap.ready:

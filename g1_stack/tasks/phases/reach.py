@@ -56,6 +56,9 @@ class Reach(Phase):
 
     def start(self, ep, state, t):
         self.t0 = t
+        engage = getattr(ep.backend, "engage_arm_sdk", None)
+        if engage is not None:  # high-level mode: the arms' rt/arm_sdk weight ramps in as the reach takes them
+            engage()
         world = self.collision_world(ep)
         obstacles = [int(g) for k in ("table", "object") for g in world.scene_geoms.get(k, [])]
         self.ctrl = ReachController(build_pin_model(), ep.world.joints, world.model, obstacles, ep.dt, self.scn.ik,
