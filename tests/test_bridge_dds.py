@@ -414,6 +414,41 @@ def test_deploy_through_arm_sdk_reaches_with_the_arms_and_waist_ik(srv, tmp_path
     assert srv.loco.get_fsm_id() == (OK, 500), "the robot's own controller kept the legs throughout"
 
 
+def test_highlevel_walk_then_reach_walks_with_the_robots_loco_controller_and_reaches_through_arm_sdk(srv, tmp_path):
+    """--mode highlevel against a sim server of walk_then_reach seed 0: the robot's own loco controller walks (the
+    stack sends only SetVelocity), the stack's rt/arm_sdk stream carries weight 0 until the reach, and the episode
+    succeeds; nothing is ever written on rt/lowcmd."""
+    import subprocess
+    import sys
+    dom = srv.domain + 3
+    server = start_server(dom, "--scenario", "scenarios/walk_then_reach.yaml", "--seed", "0", duration_s=200.0)
+    dp = participant(dom, "lo")
+    truth = DataReader(dp, Topic(dp, TOPIC_SIM_TRUTH, idl.SimTruth_))
+    wire, lowcmd = WireListener(dp, "rt/arm_sdk"), WireListener(dp, "rt/lowcmd")
+    try:
+        wait_for_truth(truth)
+        p = subprocess.Popen([sys.executable, "-m", "g1_stack.cli", "run", "scenarios/walk_then_reach.yaml", "--robot",
+                              "dds", "--mode", "highlevel", "--domain", str(dom), "--iface", "lo", "--yes", "--out",
+                              str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        out = _communicate_or_fail(p, 400)
+        assert p.returncode == 0, out[-3000:]
+        m = json.loads((tmp_path / "metrics.json").read_text())
+        keys = ("status", "hand_pos_error_m", "collisions", "fell", "distance_m", "phases", "ik_corrections")
+        assert m["success"] and m["ground_truth"], {k: m.get(k) for k in keys}
+        assert m["distance_m"] > 1.5, "it walked to the table"
+        got = wire.got
+        assert got and not lowcmd.got, "arms through rt/arm_sdk only, never rt/lowcmd"
+        t_reach = next(t for t, c, _ in got if c.motor_cmd.q[29] > 0)
+        walking = [c for t, c, _ in got if t < t_reach]
+        assert len(walking) > 1000 and all(c.motor_cmd.q[29] == 0 for c in walking), "weight 0 while walking"
+        assert wire.assert_safe(np.inf, np.inf) > 1000  # finite, spare slots empty, targets within the rate limit
+    finally:
+        wire.close()
+        lowcmd.close()
+        server.terminate()
+        server.communicate(timeout=10)
+
+
 def test_pregrasp_through_dds_matches_in_process(srv):
     """The same controller code, once in process and once through the sim server: same outcome."""
     from g1_stack.robot.factory import RobotOptions
