@@ -321,6 +321,81 @@ def test_deploy_ended_by_a_signal_leaves_the_robot_damped_and_says_so(fake, tmp_
 
 
 
+def _publisher(fake: FakeRobot, topic: str, typ, encode, period_s: float):
+    """A second writer on ``topic`` (another robot, another controller) from a thread, started once the stack's
+    reader has discovered it (the fault begins with its first sample); returns its stop()."""
+    w = BytesWriter(fake.dp, topic, typ)
+    t_end = time.monotonic() + 3.0
+    while w.matched() < (2 if topic == "rt/lowcmd" else 1) and time.monotonic() < t_end:  # + our wire listener
+        time.sleep(0.005)
+    stop = threading.Event()
+
+    def loop():
+        while not stop.wait(period_s):
+            w.write(encode())
+
+    th = threading.Thread(target=loop, daemon=True)
+    th.start()
+    return lambda: (stop.set(), th.join())
+
+
+def _stale_lowstate(fake: FakeRobot):
+    st = fake.state()
+    st.tick = 7
+    return codec.encode_lowstate_with_crc(st)
+
+
+# fault -> (inject(fake) -> undo or None, how deploy.json says it ended, whether the stack also latches damping)
+DEPLOY_FAULTS = {
+    "frozen_tick": (lambda f: setattr(f, "tick_fn", (lambda k, t, t0=f.tick: t0))
+                    and None, "robot_not_answering", False),
+    "robot_silent": (lambda f: setattr(f, "paused", True) and None, "robot_not_answering", False),
+    "second_lowstate_publisher": (lambda f: _publisher(f, TOPIC_LOWSTATE, idl.LowState_, lambda: _stale_lowstate(f),
+                                                       0.002), "robot_fault", False),
+    "another_command_writer": (lambda f: _publisher(f, "rt/lowcmd", idl.LowCmd_,
+                                                    lambda: codec.encode_lowcmd_with_crc(_hold()), 0.01),
+                               "robot_fault", False),
+    "nan_joint_state": (lambda f: setattr(f, "q_fn", lambda k, q: q.__setitem__(slice(0, 29), np.nan))
+                        and None, "completed", True),
+}
+
+
+@pytest.mark.parametrize("fault", list(DEPLOY_FAULTS))
+def test_deploy_meets_each_fault_with_damping_on_the_wire_and_says_what_happened(fake, tmp_path, fault):
+    """deploy --live against the fake robot, a fault injected while it drives the motors: the first damping
+    command is on the wire within watchdog_s (0.1 s) + 20 ms of the fault, damping is what it ends on, deploy.json
+    says how it ended (and, for bad joint state, that the safety layer latched damping), and the fixture checks
+    every command that reached the wire."""
+    import json
+
+    inject, ended, latched = DEPLOY_FAULTS[fault]
+    p = _deploy(fake.domain, tmp_path, "--takeover")
+    undo = None
+    try:
+        t_end = time.monotonic() + 90
+        while sum(1 for _, c, _ in fake.wire.got if c.motor_cmd.kp[:29].max() > 0) < 200:
+            assert time.monotonic() < t_end and p.poll() is None, p.communicate()[0][-3000:]
+            time.sleep(0.05)
+        undo = inject(fake)
+        t_fault = time.monotonic()
+        out = p.communicate(timeout=90)[0]
+    finally:
+        if undo is not None:
+            undo()
+        if p.poll() is None:
+            p.kill()
+    t_damp = fake.wire.first_damping_after(t_fault)
+    assert t_damp is not None and t_damp - t_fault <= 0.1 + 0.02, (t_damp and t_damp - t_fault, out[-2000:])
+    print(f"{fault}: the first damping command {1e3 * (t_damp - t_fault):.1f} ms after the fault")
+    rep = json.loads((tmp_path / "deploy.json").read_text())
+    assert rep["ended_by"].startswith(ended), rep["ended_by"]
+    assert p.returncode == (0 if ended == "completed" else 1), out[-3000:]
+    if latched:
+        assert rep["safety"]["faulted"] and rep["safety"]["counts"].get("state_invalid", 0) > 0, rep["safety"]
+        after = [c for t, c, _ in fake.wire.since(t_damp)]
+        assert after and all(c.motor_cmd.kp[:29].max() == 0.0 for c in after), "damping held to the end"
+
+
 
 def test_deploy_refuses_a_robot_whose_own_controller_is_not_known_to_be_passive(fake, tmp_path):
     """No loco service and no motion switcher answer on the fake robot: without --takeover deploy sends nothing."""

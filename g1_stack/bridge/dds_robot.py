@@ -116,6 +116,7 @@ class DdsRobot:
         self._wd: threading.Thread | None = None
         self._wd_stop = threading.Event()
         self.watchdog_trips = 0
+        self.fault: str | None = None  # a RobotFault raised: the watchdog damps at once from then on
         self._wait_first(connect_timeout_s)
 
     # -- Robot interface ------------------------------------------------------------------
@@ -152,8 +153,9 @@ class DdsRobot:
 
     def start_watchdog(self, timeout_s: float, damping_kd, slots) -> None:
         """From the first write on, a thread of its own damps the robot (kp 0, ``damping_kd`` at the measured
-        angles, every 5 ms) while the last write is older than ``timeout_s``; the controller's next write takes over
-        again. Before the first write the robot is not ours: whatever held it (its own controller, the damping
+        angles, every 5 ms) while the last write is older than ``timeout_s``, and at once after a ``RobotFault``
+        (the stream cannot be trusted: the exit path's own damping follows); the controller's next write takes over
+        again while no fault was raised. Before the first write the robot is not ours: whatever held it (its own controller, the damping
         prelude) still does."""
         if self._cmd_w is None or self._wd is not None:
             return
@@ -163,8 +165,10 @@ class DdsRobot:
             while not self._wd_stop.wait(0.005):
                 with self._lock:
                     last = self._last_write
-                    if last is None or time.monotonic() - last <= timeout_s or self._latest is None:
-                        continue
+                    if last is None or self._latest is None:
+                        continue  # not ours yet
+                    if self.fault is None and time.monotonic() - last <= timeout_s:
+                        continue  # the controller is writing
                     q = self._latest.motor_state.q[slots].astype(np.float32)
                     cmd = LowCmd.damping(np.where(np.isfinite(q), q, 0.0), kd, slots,
                                          mode_machine=self._latest.mode_machine)
@@ -254,12 +258,12 @@ class DdsRobot:
                                     no_robot_hint(self.domain, self.iface))
         self._recent_faults = [t for t in self._recent_faults if now - t < 1.0]
         if len(self._recent_faults) > self.max_clock_faults:
-            raise RobotFault(f"rt/lowstate's clock is not trustworthy: {len(self._recent_faults)} duplicate, "
+            raise self._fault(f"rt/lowstate's clock is not trustworthy: {len(self._recent_faults)} duplicate, "
                              f"reordered or jumping ticks in 1 s (all so far: {self.clock_faults}); another "
                              f"publisher, a frozen or a reset robot")
         self._state_writers = {h: t for h, t in self._state_writers.items() if now - t < 1.0}
         if len(self._state_writers) > 1:
-            raise RobotFault(f"{len(self._state_writers)} writers publish rt/lowstate: only the robot may (another "
+            raise self._fault(f"{len(self._state_writers)} writers publish rt/lowstate: only the robot may (another "
                              f"sim server or robot on domain {self.domain}?)")
         ours = self._cmd_w.handle if self._cmd_w is not None else None
         for _, h in self._cmd_r.take_with_writers(64):
@@ -267,8 +271,12 @@ class DdsRobot:
                 self._foreign[h] = self._foreign.get(h, 0) + 1
         active = [h for h, n in self._foreign.items() if n >= 2]  # two samples: a writer at work, not a stray one
         if active and ours is not None:
-            raise RobotFault(f"another writer on {self.topic} ({len(active)}): two controllers must never drive the "
+            raise self._fault(f"another writer on {self.topic} ({len(active)}): two controllers must never drive the "
                              f"motors")
+
+    def _fault(self, why: str) -> RobotFault:
+        self.fault = why
+        return RobotFault(why)
 
     def start_xy_yaw(self, default: tuple[float, float, float], wait_s: float = 0.5) -> tuple[float, float, float]:
         """Where the robot is, from its own odometry (``rt/odommodestate``), to start the
