@@ -284,11 +284,30 @@ def test_a_second_lowstate_publisher_is_a_robot_fault(fake):
         raw.stop_watchdog()
 
 
-def _deploy(domain: int, tmp_path, *extra) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "g1_stack.cli", "deploy", "scenarios/pregrasp_table.yaml",
+# deploy with the reach's controller raising after a number of ticks (a bug in the controller), set by the
+# environment: the exception path of deploy, run as it would be
+_RAISING = """import os, runpy, sys
+from g1_stack.tasks.phases.reach import Reach
+n, command = [0], Reach.command
+def raising(self, *a):
+    n[0] += 1
+    if n[0] > int(os.environ["G1_TEST_RAISE_AFTER"]):
+        raise ZeroDivisionError("a bug in the controller")
+    return command(self, *a)
+Reach.command = raising
+sys.argv = ["g1-stack"] + sys.argv[1:]
+runpy.run_module("g1_stack.cli", run_name="__main__")
+"""
+
+
+def _deploy(domain: int, tmp_path, *extra, raise_after: int | None = None) -> subprocess.Popen:
+    head = ["-m", "g1_stack.cli"] if raise_after is None else ["-c", _RAISING]
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    if raise_after is not None:
+        env["G1_TEST_RAISE_AFTER"] = str(raise_after)
+    return subprocess.Popen([sys.executable, *head, "deploy", "scenarios/pregrasp_table.yaml",
                              "--domain", str(domain), "--iface", "lo", "--out", str(tmp_path), "--live", "--yes",
-                             *extra], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env={**os.environ, "MUJOCO_GL": "egl"})
+                             *extra], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
 
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGHUP, 129)])
@@ -357,7 +376,19 @@ DEPLOY_FAULTS = {
                                "robot_fault", False),
     "nan_joint_state": (lambda f: setattr(f, "q_fn", lambda k, q: q.__setitem__(slice(0, 29), np.nan))
                         and None, "completed", True),
+    "controller_exception": (None, "error: ZeroDivisionError", False),  # the reach raises at its 800th tick
 }
+RAISE_AFTER = 800
+
+
+def _gains_ramped_in(fake: FakeRobot, ramp_s: float = 1.0) -> tuple[float, float]:
+    """(largest kp in the first 0.1 s of the stack's commands, largest kp just after the ramp): --takeover ramps the
+    gains in from damping over --gain-ramp-s (1 s)."""
+    got = [(t, c.motor_cmd.kp[:29].max()) for t, c, _ in fake.wire.got]
+    t0 = got[0][0]
+    early = max(k for t, k in got if t < t0 + 0.1)
+    late = max(k for t, k in got if t0 + ramp_s + 0.05 <= t < t0 + ramp_s + 0.3)
+    return early, late
 
 
 @pytest.mark.parametrize("fault", list(DEPLOY_FAULTS))
@@ -369,15 +400,20 @@ def test_deploy_meets_each_fault_with_damping_on_the_wire_and_says_what_happened
     import json
 
     inject, ended, latched = DEPLOY_FAULTS[fault]
-    p = _deploy(fake.domain, tmp_path, "--takeover")
+    p = _deploy(fake.domain, tmp_path, "--takeover", raise_after=RAISE_AFTER if inject is None else None)
     undo = None
     try:
         t_end = time.monotonic() + 90
-        while sum(1 for _, c, _ in fake.wire.got if c.motor_cmd.kp[:29].max() > 0) < 200:
+        while sum(1 for _, c, _ in fake.wire.got if c.motor_cmd.kp[:29].max() > 0) < (RAISE_AFTER - 20 if inject
+                                                                                       is None else 700):
             assert time.monotonic() < t_end and p.poll() is None, p.communicate()[0][-3000:]
-            time.sleep(0.05)
-        undo = inject(fake)
+            time.sleep(0.002 if inject is None else 0.05)
+        undo = inject(fake) if inject is not None else None
         t_fault = time.monotonic()
+        if inject is None:  # the exception: at the controller's RAISE_AFTER-th tick, the last full-gain command
+            while p.poll() is None and fake.wire.first_damping_after(t_fault) is None:
+                time.sleep(0.001)
+            t_fault = max(t for t, c, _ in fake.wire.got if c.motor_cmd.kp[:29].max() > 0)
         out = p.communicate(timeout=90)[0]
     finally:
         if undo is not None:
@@ -387,9 +423,13 @@ def test_deploy_meets_each_fault_with_damping_on_the_wire_and_says_what_happened
     t_damp = fake.wire.first_damping_after(t_fault)
     assert t_damp is not None and t_damp - t_fault <= 0.1 + 0.02, (t_damp and t_damp - t_fault, out[-2000:])
     print(f"{fault}: the first damping command {1e3 * (t_damp - t_fault):.1f} ms after the fault")
+    early, late = _gains_ramped_in(fake)
+    assert early < 0.15 * late, (early, late)
     rep = json.loads((tmp_path / "deploy.json").read_text())
     assert rep["ended_by"].startswith(ended), rep["ended_by"]
     assert p.returncode == (0 if ended == "completed" else 1), out[-3000:]
+    if inject is None:
+        assert "a bug in the controller" in (tmp_path / "error.txt").read_text()  # the traceback kept
     if latched:
         assert rep["safety"]["faulted"] and rep["safety"]["counts"].get("state_invalid", 0) > 0, rep["safety"]
         after = [c for t, c, _ in fake.wire.since(t_damp)]
