@@ -18,6 +18,7 @@ from models.g1 import constants as C
 from models.g1.joint_table import JointTable
 
 from .kinematics import SOLE_FRAMES, joints_to_pin
+from .numeric import cross3
 
 
 @dataclass
@@ -75,6 +76,8 @@ class ImuLegFilter:
         self.on = {"left": False, "right": False}
         self.slipping = {"left": False, "right": False}
         self._sl = {"left": slice(6, 9), "right": slice(9, 12)}
+        self._eye = np.eye(15)
+        self._meas: dict[tuple, tuple] = {}  # the sides in contact -> (H, noise, diag(noise)), built once each
 
     def reset(self, p_imu: np.ndarray, contacts: dict[str, np.ndarray]) -> None:
         """Start at rest at ``p_imu`` with the given soles anchored at their world contact points."""
@@ -105,8 +108,8 @@ class ImuLegFilter:
         a = R @ (np.asarray(acc, float) - x[12:15]) + self.G
         x[0:3] += x[3:6] * dt + 0.5 * a * dt * dt
         x[3:6] += a * dt
-        F = np.eye(15)
-        F[0:3, 3:6] = np.eye(3) * dt
+        F = self._eye.copy()
+        F[0:3, 3:6] = self._eye[:3, :3] * dt
         F[0:3, 12:15] = -0.5 * R * dt * dt
         F[3:6, 12:15] = -R * dt
         Q = np.zeros(15)
@@ -118,38 +121,41 @@ class ImuLegFilter:
 
     def correct(self, r_world: dict[str, np.ndarray], floor_z: float) -> None:
         """Update with each anchored sole's contact point from the IMU, ``r_world[side]`` (world axes)."""
-        c = self.cfg
-        rows, z, noise = [], [], []
-        for side, on in self.on.items():
-            if not on:
-                continue
-            i = self._sl[side]
-            H = np.zeros((4, 15))
-            H[0:3, 0:3] = -np.eye(3)
-            H[0:3, i] = np.eye(3)
-            H[3, i.start + 2] = 1.0
-            rows.append(H)
-            z.append(np.append(r_world[side], floor_z))
-            noise += [c.kinematics_noise**2] * 3 + [c.floor_noise**2]
-        H = np.vstack(rows)
-        y = np.concatenate(z) - H @ self.x
-        S = H @ self.P @ H.T + np.diag(noise)
+        sides = tuple(s for s, on in self.on.items() if on)
+        H, R = self._measurement(sides)
+        y = np.concatenate([np.append(r_world[s], floor_z) for s in sides]) - H @ self.x
+        S = H @ self.P @ H.T + R
         # slip: a contact point whose kinematics disagree with the body's (accelerometer-predicted) motion
         # beyond the gate has moved; its prior is widened by the disagreement so the contact takes it
         # (a contact's block of S does not depend on the other contact's prior, so one S serves every gate)
         self.slipping = {"left": False, "right": False}
-        for k, side in enumerate(s for s, on in self.on.items() if on):
+        for k, side in enumerate(sides):
             a = slice(4 * k, 4 * k + 3)
-            self.slipping[side] = float(y[a] @ np.linalg.solve(S[a, a], y[a])) > c.slip_gate
+            self.slipping[side] = float(y[a] @ np.linalg.solve(S[a, a], y[a])) > self.cfg.slip_gate
             if self.slipping[side]:
                 i = self._sl[side]
-                self.P[i, i] += np.eye(3) * float(y[a] @ y[a])
+                self.P[i, i] += self._eye[:3, :3] * float(y[a] @ y[a])
         if any(self.slipping.values()):
-            S = H @ self.P @ H.T + np.diag(noise)
+            S = H @ self.P @ H.T + R
         K = np.linalg.solve(S, H @ self.P).T
         self.x += K @ y
-        IKH = np.eye(15) - K @ H
-        self.P = IKH @ self.P @ IKH.T + K @ np.diag(noise) @ K.T  # Joseph form
+        IKH = self._eye - K @ H
+        self.P = IKH @ self.P @ IKH.T + K @ R @ K.T  # Joseph form
+
+    def _measurement(self, sides: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """(H, diag(noise)) for the contact points of ``sides``: each point relative to the IMU, and its height."""
+        if sides not in self._meas:
+            c = self.cfg
+            H = np.zeros((4 * len(sides), 15))
+            noise = []
+            for k, side in enumerate(sides):
+                i, r = self._sl[side], slice(4 * k, 4 * k + 3)
+                H[r, 0:3] = -np.eye(3)
+                H[r, i] = np.eye(3)
+                H[4 * k + 3, i.start + 2] = 1.0
+                noise += [c.kinematics_noise**2] * 3 + [c.floor_noise**2]
+            self._meas[sides] = (H, np.diag(noise))
+        return self._meas[sides]
 
     @property
     def position(self) -> np.ndarray:
@@ -231,6 +237,7 @@ class LegOdometry:
             raise ValueError(f"LegOdometry: velocity_slew_m_s2 must be >= 0, got {velocity_slew_m_s2}")
         self._slew = velocity_slew_m_s2 * dt_s  # the most the kinematics may pull per update beyond the accelerometer
         self._v_imu: np.ndarray | None = None  # the complementary filter's IMU velocity (world)
+        self._sole_w: dict[str, np.ndarray] = {}  # the soles' world positions of the last update
         self.contact_point = {s: np.zeros(3) for s in ("left", "right")}
         for side, p in (contact_point or {}).items():
             self.contact_point[side] = np.asarray(p, float).reshape(3)
@@ -281,7 +288,10 @@ class LegOdometry:
         return self._last_sole_world(side)
 
     def _last_sole_world(self, side: str) -> np.ndarray:
-        return self.data.oMf[self._sole_ids[side]].translation + self._last.q[0:3]
+        p = self._sole_w.get(side)  # each sole once per update: reading oMf from Pinocchio costs microseconds
+        if p is None:
+            p = self._sole_w[side] = self.data.oMf[self._sole_ids[side]].translation + self._last.q[0:3]
+        return p.copy()
 
     def _point_world(self, side: str, base: np.ndarray) -> np.ndarray:
         """The anchored point of a sole in the world, from the current kinematics and ``base``."""
@@ -293,7 +303,7 @@ class LegOdometry:
         linear complementary filter, or ``velocity_slew_m_s2``'s gate (the accelerometer's prediction, moved toward
         the kinematics by at most the slew times the period per update, per axis)."""
         w_world = R @ np.asarray(imu_state.gyroscope, float)
-        lever = np.cross(w_world, self._imu_world)  # the IMU point's velocity relative to the base origin
+        lever = cross3(w_world, self._imu_world)  # the IMU point's velocity relative to the base origin
         v_kin = v_base_kin + lever
         if self._v_imu is None:
             self._v_imu = v_kin.copy()
@@ -309,6 +319,7 @@ class LegOdometry:
     def update(self, state) -> BaseEstimate:
         if all(a is None for a in self._anchor.values()):
             raise RuntimeError("LegOdometry.reset() must be called with the start pose first")
+        self._sole_w = {}
         q_m, dq_m = self.joint_state(state)
         quat = np.asarray(state.imu_state.quaternion, dtype=float)
         quat = quat / np.linalg.norm(quat)
@@ -330,7 +341,7 @@ class LegOdometry:
             points[side] = d.oMf[f].translation + r
             p_base += anchor - points[side]
             vf = pin.getFrameVelocity(m, d, f, pin.LOCAL_WORLD_ALIGNED)
-            v_base_world -= vf.linear + (np.cross(vf.angular, r) if self.velocity_at_contact else 0.0)
+            v_base_world -= vf.linear + (cross3(vf.angular, r) if self.velocity_at_contact else 0.0)
         p_base /= len(points)
         v_base_world /= len(points)
         R = _rot(quat)

@@ -77,7 +77,7 @@ class VerticalMomentumTask(mink.Task):
 
 
 def _yaw_so3(yaw: float) -> mink.SO3:
-    return mink.SO3.from_rpy_radians(0.0, 0.0, yaw)
+    return mink.SO3.from_z_radians(yaw)  # from_rpy_radians(0, 0, yaw), without its two identity products
 
 
 class WalkingIK:

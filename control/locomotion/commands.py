@@ -25,6 +25,7 @@ from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ru
 
 from models.config import Annotated, NonNegative, Positive, Range
 
+from ..numeric import clamp
 from .gait import rot, wrap
 
 
@@ -76,9 +77,9 @@ class CommandLimiter:
 
     def clip(self, cmd) -> np.ndarray:
         lim = self.lim
-        return np.array([np.clip(cmd[0], lim.min_vx_m_s, lim.max_vx_m_s),
-                         np.clip(cmd[1], -lim.max_vy_m_s, lim.max_vy_m_s),
-                         np.clip(cmd[2], -lim.max_wz_rad_s, lim.max_wz_rad_s)])
+        return np.array([clamp(cmd[0], lim.min_vx_m_s, lim.max_vx_m_s),
+                         clamp(cmd[1], -lim.max_vy_m_s, lim.max_vy_m_s),
+                         clamp(cmd[2], -lim.max_wz_rad_s, lim.max_wz_rad_s)])
 
     def update(self, cmd) -> np.ndarray:
         """One period toward the (clipped) command; returns the limited (vx, vy, wz).
@@ -182,7 +183,7 @@ class PathFollower:
             self.seg += 1
         a, b = pts[self.seg], pts[self.seg + 1]
         ab = b - a
-        s = float(np.clip(np.dot(p - a, ab) / max(ab @ ab, 1e-12), 0.0, 1.0))
+        s = float(clamp(np.dot(p - a, ab) / max(ab @ ab, 1e-12), 0.0, 1.0))
         proj = a + s * ab
         # walk the lookahead distance along the path from the projection
         left = self.cfg.lookahead_m
@@ -209,7 +210,7 @@ class PathFollower:
                 e = wrap(self.final_heading - yaw)
                 if abs(e) > cfg.heading_tolerance_rad:
                     self.done = True
-                    return np.array([0.0, 0.0, float(np.clip(cfg.k_heading * e, -cfg.max_wz_rad_s, cfg.max_wz_rad_s))])
+                    return np.array([0.0, 0.0, float(clamp(cfg.k_heading * e, -cfg.max_wz_rad_s, cfg.max_wz_rad_s))])
             self.done = True
             return np.zeros(3)
         carrot = self._carrot(p)
@@ -219,7 +220,7 @@ class PathFollower:
         speed *= max(0.0, np.cos(e_head)) ** 2  # turn first when the path is behind or beside
         vx = speed
         vy = cfg.lateral_gain * local[1] if cfg.lateral_gain > 0 else 0.0
-        wz = float(np.clip(cfg.k_heading * e_head, -cfg.max_wz_rad_s, cfg.max_wz_rad_s))
+        wz = float(clamp(cfg.k_heading * e_head, -cfg.max_wz_rad_s, cfg.max_wz_rad_s))
         return np.array([vx, vy, wz])
 
 
@@ -265,5 +266,5 @@ class PoseApproach:
         n = np.linalg.norm(v)
         if n > cfg.max_speed_m_s:
             v *= cfg.max_speed_m_s / n
-        return np.array([v[0], float(np.clip(v[1], -cfg.max_vy_m_s, cfg.max_vy_m_s)),
-                         float(np.clip(cfg.k_yaw * e_yaw, -cfg.max_wz_rad_s, cfg.max_wz_rad_s))])
+        return np.array([v[0], float(clamp(v[1], -cfg.max_vy_m_s, cfg.max_vy_m_s)),
+                         float(clamp(cfg.k_yaw * e_yaw, -cfg.max_wz_rad_s, cfg.max_wz_rad_s))])

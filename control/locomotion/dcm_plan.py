@@ -24,6 +24,7 @@ import numpy as np
 
 from models.config import NonNegative, Positive
 
+from ..numeric import clamp
 from . import gait as G
 from .dcm import com_after, dcm_after, omega
 
@@ -108,5 +109,5 @@ class ComPlanner:
         c_ref, cd_ref, cdd_ref = x[0], x[1], x[2]
         zmp_ref = c_ref - cdd_ref / self.w**2
         dz = self.cfg.height_rate_m_s * self.dt
-        self.z += float(np.clip(self.z_goal - self.z, -dz, dz))
+        self.z += float(clamp(self.z_goal - self.z, -dz, dz))
         return c_ref, cd_ref, cdd_ref, zmp_ref

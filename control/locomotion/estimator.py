@@ -48,6 +48,7 @@ class WalkingEstimator:
                                     imu=cfg.imu, dt_s=dt_s, velocity_slew_m_s2=cfg.vel_slew_m_s2)
         self.mass = float(pin.computeTotalMass(pin_model))
         self.sole = {s: pin_model.getFrameId(SOLE_FRAMES[s]) for s in ("left", "right")}
+        self._yaw: dict[str, float] = {}  # the soles' yaws of the last update
 
     def reset(self, state: LowState, start_xy_yaw) -> tuple[BaseEstimate, np.ndarray, dict]:
         """(estimate, CoM (3,) [m], the soles' poses (x, y, yaw) on the floor) at the start pose."""
@@ -70,6 +71,7 @@ class WalkingEstimator:
         pin.computeJointJacobians(m, d, est.q)
         pin.framesForwardKinematics(m, d, est.q)
         pin.centerOfMass(m, d, est.q, est.v)
+        self._yaw = {}
         c_meas = d.com[0].copy()
         a = 1.0 - np.exp(-2 * np.pi * self.cfg.com_vel_filter_hz * self.dt)
         self.v_filt += a * (d.vcom[0] - self.v_filt)
@@ -78,7 +80,10 @@ class WalkingEstimator:
     def sole_pose(self, side: str) -> tuple[np.ndarray, float]:
         """((x, y) [m], yaw [rad]) of a sole by the odometry and the encoders."""
         p = self.odometry.sole_world(side)
-        return p[:2], sole_yaw(self.d.oMf[self.sole[side]].rotation)
+        yaw = self._yaw.get(side)  # once per update
+        if yaw is None:
+            yaw = self._yaw[side] = sole_yaw(self.d.oMf[self.sole[side]].rotation)
+        return p[:2], yaw
 
     def support_point(self, ph: G.Phase) -> tuple[np.ndarray, np.ndarray, str | None]:
         """(planned, measured) support point (2,) the DCM is taken relative to: the stance sole (single and double

@@ -12,6 +12,7 @@ import numpy as np
 from models.config import ConfigError, Fraction, NonNegative, Positive
 from models.g1 import constants as C
 
+from ..numeric import clamp
 from ..balance import GRAVITY, contact_torques
 from . import gait as G
 
@@ -110,7 +111,7 @@ class ContactFeedForward:
         pl, _ = self.est.sole_pose("left")
         pr, _ = self.est.sole_pose("right")
         dlr = pl - pr
-        t = float(np.clip((cop - pr) @ dlr / max(dlr @ dlr, 1e-9), 0.0, 1.0))
+        t = float(clamp((cop - pr) @ dlr / max(dlr @ dlr, 1e-9), 0.0, 1.0))
         offset = cop - (pr + t * dlr)
         out = []
         for s, a in (("left", t), ("right", 1.0 - t)):

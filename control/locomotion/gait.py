@@ -23,6 +23,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..numeric import clamp
+
 from models.config import ConfigError, NonNegative, Positive
 
 OTHER = {"left": "right", "right": "left"}
@@ -61,7 +63,7 @@ class GaitParams:
         """How far the command is into fast walking: 0 up to ``fast_speed_m_s[0]`` forward, 1 from ``[1]``, linear
         between."""
         lo, hi = self.fast_speed_m_s
-        return float(np.clip((abs(cmd[0]) - lo) / max(hi - lo, 1e-9), 0.0, 1.0))
+        return float(clamp((abs(cmd[0]) - lo) / max(hi - lo, 1e-9), 0.0, 1.0))
 
     def single_support_for(self, cmd: np.ndarray) -> float:
         """The single support's duration for the command: ``single_support_s``, shortened at speed."""
@@ -97,7 +99,14 @@ class Phase:
     def zmp_at(self, t: float) -> np.ndarray:
         if self.kind != "ds" or self.dur <= 0:
             return self.zmp0
-        a = np.clip((t - self.hold) / max(self.dur - self.hold, 1e-9), 0.0, 1.0)
+        a = clamp((t - self.hold) / max(self.dur - self.hold, 1e-9), 0.0, 1.0)
+        return (1 - a) * self.zmp0 + a * self.zmp1
+
+    def zmp_at_many(self, ts: np.ndarray) -> np.ndarray:
+        """``zmp_at`` at each of ``ts`` (n,) -> (n, 2), the same arithmetic element by element."""
+        if self.kind != "ds" or self.dur <= 0:
+            return np.broadcast_to(self.zmp0, (len(ts), 2))
+        a = np.clip((ts - self.hold) / max(self.dur - self.hold, 1e-9), 0.0, 1.0)[:, None]
         return (1 - a) * self.zmp0 + a * self.zmp1
 
 
@@ -135,10 +144,10 @@ def step_target(stance: np.ndarray, swing_side: str, cmd: np.ndarray, p: GaitPar
         return square_pose(stance, swing_side, p)
     T = p.single_support_for(cmd) + p.double_support_s
     s = SIGN[swing_side]
-    dyaw = float(np.clip(cmd[2] * T, -p.max_step_yaw_rad, p.max_step_yaw_rad))
+    dyaw = float(clamp(cmd[2] * T, -p.max_step_yaw_rad, p.max_step_yaw_rad))
     yaw = stance[2] + dyaw
-    dx = float(np.clip(cmd[0] * T, -p.max_backward_m, p.max_forward_m))
-    extra = float(np.clip(2 * cmd[1] * T, -p.max_lateral_extra_m, p.max_lateral_extra_m))
+    dx = float(clamp(cmd[0] * T, -p.max_backward_m, p.max_forward_m))
+    extra = float(clamp(2 * cmd[1] * T, -p.max_lateral_extra_m, p.max_lateral_extra_m))
     lateral = s * p.width_m + (extra if s * extra > 0 else 0.0)
     # the step is measured in the frame halfway between the two feet's headings
     xy = stance[:2] + rot(stance[2] + 0.5 * dyaw) @ np.array([dx, lateral])
@@ -197,10 +206,13 @@ def zmp_preview(ph: Phase, t_in: float, cmd: np.ndarray, p: GaitParams, dt: floa
         if cur.kind == "stand":
             out[k:] = cur.zmp0
             break
+        k0, ts = k, []
         while k < n and t < cur.dur - 1e-9:
-            out[k] = cur.zmp_at(t)
+            ts.append(t)
             k += 1
             t += dt
+        if ts:
+            out[k0:k] = cur.zmp_at_many(np.array(ts))
         if k >= n:
             break
         t -= cur.dur

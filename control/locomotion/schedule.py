@@ -10,6 +10,7 @@ import numpy as np
 
 from models.config import ConfigError, Positive
 
+from ..numeric import clamp
 from . import gait as G
 
 
@@ -33,7 +34,7 @@ def heading_of(ph: G.Phase, t_in: float) -> float:
     """The walk's heading [rad]: half-way between the feet's yaws, the swing foot's interpolated over the swing."""
     yl, yr = ph.feet["left"][2], ph.feet["right"][2]
     if ph.kind == "ss":
-        a = float(np.clip(t_in / ph.dur, 0.0, 1.0))
+        a = float(clamp(t_in / ph.dur, 0.0, 1.0))
         sw = G.OTHER[ph.to]
         y_sw = ph.swing_from[2] + a * G.wrap(ph.swing_to[2] - ph.swing_from[2])
         yl, yr = (y_sw, yr) if sw == "left" else (yl, y_sw)

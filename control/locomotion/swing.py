@@ -8,6 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..numeric import clamp
+
 from models.config import Fraction, Positive
 
 
@@ -21,7 +23,7 @@ class SwingConfig:
 
 def min_jerk(s: float) -> tuple[float, float, float]:
     """Minimum-jerk blend 10 s^3 - 15 s^4 + 6 s^5 on s in [0, 1], and its first two derivatives d/ds."""
-    s = float(np.clip(s, 0.0, 1.0))
+    s = float(clamp(s, 0.0, 1.0))
     return (10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4, 60 * s - 180 * s**2 + 120 * s**3)
 
 
@@ -44,7 +46,7 @@ def swing_point(p0: np.ndarray, p1: np.ndarray, t_s: float, duration_s: float, h
     it), so the sole leaves and lands vertically.
     """
     T = duration_s
-    s = np.clip(t_s / T, 0.0, 1.0)
+    s = clamp(t_s / T, 0.0, 1.0)
     a, b = lift_frac, 1.0 - lift_frac
     sh = (s - a) / (b - a)
     m, dm, ddm = min_jerk(sh)

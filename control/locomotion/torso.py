@@ -11,6 +11,7 @@ import pinocchio as pin
 
 from models.config import NonNegative
 
+from ..numeric import clamp
 from . import gait as G
 
 
@@ -34,7 +35,7 @@ class TorsoStabiliser:
         pl, _ = self.est.sole_pose("left")
         pr, _ = self.est.sole_pose("right")
         dlr = pl - pr
-        t = float(np.clip((np.asarray(cop) - pr) @ dlr / max(dlr @ dlr, 1e-9), 0.0, 1.0))
+        t = float(clamp((np.asarray(cop) - pr) @ dlr / max(dlr @ dlr, 1e-9), 0.0, 1.0))
         return {"left": t, "right": 1.0 - t}
 
     def apply(self, ph: G.Phase, cop, R_ref: np.ndarray, est, swing_side, tau: np.ndarray, q_des: np.ndarray) -> None:

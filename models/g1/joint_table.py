@@ -41,7 +41,13 @@ class JointTable:
         return tuple(r.name for r in self.rows)
 
     def _col(self, attr: str) -> np.ndarray:
-        return np.array([getattr(r, attr) for r in self.rows], dtype=np.intp)
+        """The index array of one column, built once (read-only: the 500 Hz path indexes with it every tick)."""
+        cache = self.__dict__.setdefault("_cols", {})  # frozen dataclass: its fields stay immutable
+        if attr not in cache:
+            a = np.array([getattr(r, attr) for r in self.rows], dtype=np.intp)
+            a.flags.writeable = False
+            cache[attr] = a
+        return cache[attr]
 
     @property
     def motor(self) -> np.ndarray:
