@@ -193,7 +193,7 @@ def _cmd_bench(a) -> int:
     if a.what == "bridge":
         from .bridge.bench import format_bridge_bench, run_bridge_bench
 
-        res = run_bridge_bench(Path(a.out), a.seconds)
+        res = run_bridge_bench(Path(a.out), a.seconds, a.walking_s)
         print(format_bridge_bench(res))
         print(f"wrote {Path(a.out) / 'bridge_bench.json'}")
         return 0
@@ -482,6 +482,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--jobs", type=int, default=None, help="walking: processes for push_sweep and fast")
     b.add_argument("--out", default="runs/bench")
     b.add_argument("--seconds", type=float, default=5.0, help="bridge: seconds of traffic per measurement")
+    b.add_argument("--walking-s", type=float, default=60.0,
+                   help="bridge: seconds of the sim server walking at 0.3 m/s with a client reading every sample "
+                        "(0: skip)")
     b.add_argument("--scenario", default="scenarios/pregrasp_table.yaml")
     b.add_argument("--seeds", type=int, default=3, help="reach runs for the real-time factor")
     b.set_defaults(fn=_cmd_bench)

@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-TIMING_KEYS = frozenset({"wall_time_s", "real_time_factor", "plan_ms_mean", "ik_ms_per_iter", "plan_ms"})
+TIMING_KEYS = frozenset({"wall_time_s", "real_time_factor", "plan_ms_mean", "ik_ms_per_iter", "plan_ms",
+                         "walker_tick_ms"})
 
 
 def _diff(a, b, path: str, out: list[str], rel_tol: float, added: list[str] | None = None) -> None:

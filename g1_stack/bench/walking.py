@@ -256,7 +256,7 @@ def run_walking_bench(out_dir: Path, quick: bool = False, rungs=DEFAULT_RUNGS, o
                           "vel_tracking_rms": m["vel_tracking_rms"], "yaw_rate_tracking_rms": m["yaw_rate_tracking_rms"],
                           "vel_tracking_rms_instant": m["vel_tracking_rms_instant"],
                           "yaw_rate_tracking_rms_instant": m["yaw_rate_tracking_rms_instant"],
-                          "real_time_factor": m["real_time_factor"]}
+                          "real_time_factor": m["real_time_factor"], "walker_tick_ms": m["walker_tick_ms"]}
     if "push_sweep" in rungs:
         res["push_sweep"] = _push_sweep(runs)
     if "fast" in rungs:
@@ -289,6 +289,10 @@ def format_walking_bench(res: dict) -> str:
     if n:
         lines.append(f"  nominal: fell={n['fell']} vel_rms {n['vel_tracking_rms']} m/s (instant {n['vel_tracking_rms_instant']}), "
                      f"yaw_rms {n['yaw_rate_tracking_rms']} rad/s (instant {n['yaw_rate_tracking_rms_instant']})")
+        tk = n.get("walker_tick_ms")
+        if tk:
+            lines.append(f"  walker tick (limiter + controller, wall clock, {tk['ticks']} ticks of the nominal run): "
+                         f"median {tk['median']} ms, p99 {tk['p99']} ms, max {tk['max']} ms")
     p = res.get("push_sweep")
     if p:
         lines.append(f"  push sweep: {p['dv']} m/s walking {p['vx']} m/s, survived {p['survived']} of {p['cases']}"

@@ -133,10 +133,57 @@ def _closed_loop(domain: int, seconds: float, out_dir: Path) -> dict:
             "robot_standing": standing}
 
 
-def run_bridge_bench(out_dir: Path, seconds: float = 5.0) -> dict:
+def _server_walking(domain: int, seconds: float, out_dir: Path, vx: float = 0.3) -> dict:
+    """The sim server with its loco controller walking at ``vx`` (SetVelocity, re-sent every 0.2 s as a G1 owner's
+    script does) while a client reads every ``rt/lowstate`` sample: the server's loop over its last ``seconds``
+    (rate, period, overruns over 1.5 periods), the samples the client received and the ticks it missed."""
+    from .dds import TOPIC_LOWSTATE
+    from .loco_rpc import LocoClient, VelocityStreamer
+
+    stats = out_dir / "sim_server_walking_stats.json"
+    warmup_s = 3.0  # connecting and starting to walk; the server's timer keeps the last 60 s of periods
+    proc = subprocess.Popen([sys.executable, "-m", "g1_stack.cli", "sim-server", "--domain", str(domain), "--iface",
+                             "lo", "--duration", str(seconds + warmup_s), "--quiet", "--stats", str(stats)],
+                            stdout=subprocess.DEVNULL)
+    try:
+        dp = participant(domain, "lo")
+        r = BytesReader(dp, TOPIC_LOWSTATE, idl.LowState_, depth=256)
+        t_end = time.monotonic() + 60
+        while not r.take() and time.monotonic() < t_end:
+            time.sleep(0.01)
+        streamer = VelocityStreamer(LocoClient(dp))
+        streamer.set(vx, 0.0, 0.0)
+        t_end = time.monotonic() + warmup_s - 1.0
+        while time.monotonic() < t_end:
+            r.take(256)
+            time.sleep(0.001)
+        ticks, bad = [], 0
+        t_end = time.monotonic() + seconds
+        while time.monotonic() < t_end:
+            for data in r.take(256):
+                st, ok = codec.decode_lowstate_checked(data)
+                bad += not ok
+                ticks.append(int(st.tick))
+            time.sleep(0.001)
+        streamer.stop()
+    finally:
+        proc.wait(timeout=seconds + 60)
+    server = json.loads(stats.read_text())
+    t = np.array(ticks)
+    steps = np.diff(t) if len(t) > 1 else np.zeros(0, int)
+    return {"seconds": seconds, "vx": vx, "server_loop": server["loop"], "fsm": server["fsm"],
+            "walked_m": round(float(np.hypot(*server["base_xy_m"])), 2),  # ground truth, from the start at (0, 0)
+            "client": {"samples": len(ticks), "bad_crc": bad, "rate_hz": round(len(ticks) / seconds, 1),
+                       "ticks_missed": int(np.sum(np.maximum(steps // 2 - 1, 0))), "ticks_in_order": bool(np.all(steps > 0))},
+            "command_limiter": server.get("command_limiter")}
+
+
+def run_bridge_bench(out_dir: Path, seconds: float = 5.0, walking_s: float = 60.0) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     base = 150 + os.getpid() % 60
     res = {"codec": _codec_costs(), "round_trip": _round_trip(base), "closed_loop": _closed_loop(base + 1, seconds, out_dir)}
+    if walking_s > 0:
+        res["server_walking"] = _server_walking(base + 2, walking_s, out_dir)
     (out_dir / "bridge_bench.json").write_text(json.dumps(res, indent=2))
     return res
 
@@ -158,4 +205,14 @@ def format_bridge_bench(r: dict) -> str:
         f"{sl['overruns']} overruns); client rx LowState {cli['lowstate_rx_hz']:.0f} Hz, tx LowCmd "
         f"{cli['lowcmd_tx_hz']:.0f} Hz, loop p99 {cli['loop'].get('period_ms_p99')} ms; dropped "
         f"{cl['server_counters']['dropped']}, standing {cl['robot_standing']}",
-    ])
+    ] + ([_walking_line(r["server_walking"])] if "server_walking" in r else []))
+
+
+def _walking_line(w: dict) -> str:
+    sl, c = w["server_loop"], w["client"]
+    pct = 100.0 * sl["overruns"] / max(sl["ticks"] - 1, 1)
+    return (f"  sim server walking {w['vx']} m/s (FSM {w['fsm']}, {w['walked_m']} m), {w['seconds']:.0f} s: "
+            f"{sl['rate_hz']:.0f} Hz, period "
+            f"p50 {sl['period_ms_p50']} ms p99 {sl['period_ms_p99']} ms max {sl['period_ms_max']} ms, overruns "
+            f"{sl['overruns']} ({pct:.2f} %); a 0.10.2 client read {c['samples']} samples ({c['rate_hz']:.0f} Hz, "
+            f"{c['ticks_missed']} ticks missed, {c['bad_crc']} bad CRC)")

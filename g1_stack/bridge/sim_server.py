@@ -366,6 +366,7 @@ class SimServer:
     def stats(self) -> dict:
         return {"sim_time_s": round(self.robot.time_s, 3), "fsm": self.loco.fsm,
                 "base_height_m": round(float(self.robot.data.qpos[2]), 4),
+                "base_xy_m": [round(float(x), 3) for x in self.robot.data.qpos[0:2]],
                 "counters": {**self.n.__dict__, "dropped": self.n.dropped,
                              "rejected_by_drivers": self.robot.rejected_cmds},
                 "lowstate_sent": self._state_w.sent, "rpc_handled": self.rpc.handled,

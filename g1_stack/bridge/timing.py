@@ -9,7 +9,7 @@ import numpy as np
 
 
 class LoopTimer:
-    def __init__(self, name: str, target_hz: float, keep: int = 20000):
+    def __init__(self, name: str, target_hz: float, keep: int = 30000):  # 60 s at 500 Hz
         self.name = name
         self.target_hz = target_hz
         self._t: list[float] = []

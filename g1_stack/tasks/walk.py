@@ -107,6 +107,7 @@ def _walk_metrics(ep: Episode, walk: Walk) -> dict:
         "foot_slip_m": round(walk.slip.max_slip, 4), "foot_slip_total_m": round(walk.slip.total, 4),
         "odometry_drift_m": round(float(np.linalg.norm(XY[-1] - EST[-1])), 4) if len(XY) else None,
         "steps": ctrl.steps, "capture_steps": ctrl.captures, "command_limiter": walk.walker.limiter.counters(),
+        "walker_tick_ms": walk.walker.tick_ms(),
         "final_base_xy_yaw": list(ep.truth.base_xy_yaw()),
     }
 

@@ -3,6 +3,8 @@ high-level mode, the robot's own loco controller fed the same limited velocities
 
 from __future__ import annotations
 
+import time
+
 import mujoco
 import numpy as np
 
@@ -20,6 +22,7 @@ class Walker:
     def __init__(self, ep, walking_cfg, limits_cfg):
         self.ctrl = WalkingController(build_pin_model(), ep.world.joints, ep.dt, walking_cfg)
         self.limiter = CommandLimiter(ep.dt, limits_cfg)
+        self.tick_s: list[float] = []  # the wall time of each controller tick
 
     def reset(self, state: LowState, start_xy_yaw) -> None:
         self.ctrl.reset(state, start_xy_yaw)
@@ -42,8 +45,19 @@ class Walker:
         return self.ctrl.com_height_reached
 
     def step(self, want: np.ndarray, state: LowState, t: float) -> LowCmd:
+        t0 = time.perf_counter()
         self.ctrl.set_command(*self.limiter.update(want))
-        return self.ctrl.step(state, t)
+        cmd = self.ctrl.step(state, t)
+        self.tick_s.append(time.perf_counter() - t0)
+        return cmd
+
+    def tick_ms(self) -> dict | None:
+        """The controller's tick (limiter and walker) in wall-clock ms: median, p99, max; None before 100 ticks."""
+        if len(self.tick_s) < 100:
+            return None
+        a = np.array(self.tick_s) * 1e3
+        return {"median": round(float(np.median(a)), 3), "p99": round(float(np.percentile(a, 99)), 3),
+                "max": round(float(a.max()), 3), "ticks": len(a)}
 
     def stop(self) -> None:
         """The walking is over (another controller takes the robot)."""
