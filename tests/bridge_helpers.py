@@ -83,6 +83,7 @@ class WireListener:
 
         self.reader = BytesReader(dp, topic, idl.LowCmd_, depth=1024)
         self.got: list = []  # (t_monotonic, LowCmd, crc_ok)
+        self.writers: list[int] = []  # the writer of each of got (its instance handle)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, daemon=True)
         self._thread.start()
@@ -91,8 +92,9 @@ class WireListener:
         from g1_stack.bridge import codec
 
         while not self._stop.wait(0.001):
-            for data in self.reader.take(256):
+            for data, writer in self.reader.take_with_writers(256):
                 cmd, ok = codec.decode_lowcmd_checked(data)
+                self.writers.append(writer)
                 self.got.append((time.monotonic(), cmd, ok))
 
     def close(self) -> None:
@@ -111,17 +113,18 @@ class WireListener:
 
     def assert_safe(self, kp_cap, kd_cap, max_rate_rad_s: float = 12.0) -> int:
         """Over everything received: every field finite, gains within the caps, the spare slots empty, and no
-        target step beyond the rate limit between two commands; returns how many were checked."""
-        prev = None
-        for t, cmd, ok in list(self.got):
+        target step beyond the rate limit between two commands of the same writer; returns how many were checked."""
+        last: dict[int, tuple] = {}
+        for (t, cmd, ok), writer in zip(list(self.got), list(self.writers)):
             m = cmd.motor_cmd
             fields = np.stack([m.q, m.dq, m.tau, m.kp, m.kd])
             assert ok and np.isfinite(fields).all(), f"a non-finite or CRC-invalid command on the wire at {t}"
             assert np.all(m.kp[:29] <= kp_cap + 1e-3) and np.all(m.kd[:29] <= kd_cap + 1e-3), "gain over its cap"
             assert not fields[:, 30:].any(), "a spare slot carried a value"
+            prev = last.get(writer)
             if prev is not None and m.kp[:29].max() > 0 and prev[1].motor_cmd.kp[:29].max() > 0:
                 dt = max(t - prev[0], 0.002)
                 step = np.abs(m.q[:29] - prev[1].motor_cmd.q[:29]).max()
                 assert step <= max_rate_rad_s * (dt + 0.02) + 1e-3, f"target jumped {step:.3f} rad in {dt:.3f} s"
-            prev = (t, cmd)
+            last[writer] = (t, cmd)
         return len(self.got)

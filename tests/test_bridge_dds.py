@@ -48,8 +48,8 @@ def srv():
     except TimeoutError:
         proc.kill()
         raise RuntimeError(f"sim server did not start: {proc.communicate()[0][-2000:]}")
-    ns = SimpleNamespace(domain=dom, dp=dp, truth=truth, proc=proc, sim=LocoClient(dp, SIM_SERVICE),
-                         loco=LocoClient(dp), world=build_world(scenario_scene(SCENARIO, 0)))
+    ns = SimpleNamespace(domain=dom, dp=dp, truth=truth, proc=proc, sim=LocoClient(dp, SIM_SERVICE, timeout_s=5.0),
+                         loco=LocoClient(dp, timeout_s=5.0), world=build_world(scenario_scene(SCENARIO, 0)))
     yield ns
     proc.terminate()
     out = proc.communicate(timeout=10)[0]

@@ -54,7 +54,7 @@ def srv():
     except TimeoutError:
         proc.kill()
         raise RuntimeError(f"sim server did not start: {proc.communicate()[0][-2000:]}")
-    yield SimpleNamespace(domain=dom, truth=truth, sim=LocoClient(dp, SIM_SERVICE))
+    yield SimpleNamespace(domain=dom, truth=truth, sim=LocoClient(dp, SIM_SERVICE, timeout_s=5.0))
     proc.terminate()
     proc.communicate(timeout=10)
 
