@@ -47,7 +47,7 @@ demo: $(STAMP)
 	$(BIN)/g1-stack validate scenarios/walk_then_reach.yaml --seeds 0:1 --out runs/demo --force --video --jobs 1
 	$(BIN)/g1-stack report runs/demo
 
-# the built wheel in a fresh venv on each supported Python (3.11, 3.12 from pyenv), pregrasp_table seed 0 from it
+# the built wheel in a fresh venv on each supported Python (3.10, 3.11, 3.12 from pyenv), pregrasp_table seed 0 from it
 wheel-check: $(STAMP)
 	G1_WHEEL_CHECK_OUT=$(CURDIR)/runs/wheel-check $(BIN)/python -m pytest -q -m wheel tests/test_wheel.py
 

@@ -62,6 +62,25 @@ def start_server(domain: int, *extra: str, duration_s: float = 240.0) -> subproc
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
+def serve_scenario(domain: int, scenario: str, seed: int = 0, duration_s: float = 240.0):
+    """A sim server of ``scenario``'s scene on ``domain``, up and publishing: (process, participant, sim/truth
+    reader); raises with the server's output when it does not come up."""
+    from cyclonedds.sub import DataReader
+    from cyclonedds.topic import Topic
+
+    from g1_stack.bridge.dds import TOPIC_SIM_TRUTH, participant
+
+    proc = start_server(domain, "--scenario", scenario, "--seed", str(seed), duration_s=duration_s)
+    dp = participant(domain, "lo")
+    truth = DataReader(dp, Topic(dp, TOPIC_SIM_TRUTH, idl.SimTruth_))
+    try:
+        wait_for_truth(truth)
+    except TimeoutError:
+        proc.kill()
+        raise RuntimeError(f"sim server did not start: {proc.communicate()[0][-2000:]}") from None
+    return proc, dp, truth
+
+
 def wait_for_truth(reader, timeout_s: float = 30.0):
     t_end = time.monotonic() + timeout_s
     while time.monotonic() < t_end:

@@ -19,7 +19,7 @@ from cyclonedds.topic import Topic
 from control.kinematics import build_pin_model
 from control.reach import ReachController
 from g1_stack.bridge import codec, idl
-from g1_stack.bridge.dds import TOPIC_ARM_SDK, TOPIC_LOWCMD, TOPIC_LOWSTATE, TOPIC_SIM_TRUTH, participant
+from g1_stack.bridge.dds import TOPIC_ARM_SDK, TOPIC_LOWCMD, TOPIC_LOWSTATE, participant
 from g1_stack.bridge.dds_robot import DdsRobot, RobotNotAnswering
 from g1_stack.bridge.loco_rpc import ERR_PARAMETER, OK, LocoClient, VelocityStreamer
 from g1_stack.bridge.sim_server import SIM_PARTITION, SIM_RESET, SIM_SERVICE
@@ -28,7 +28,7 @@ from g1_stack.bridge.server_cli import scenario_scene
 from g1_stack.sim.world import build_world
 from models.g1 import constants as C
 
-from .bridge_helpers import WireListener, private_domain, start_server, unitree_crc, wait_for_truth
+from .bridge_helpers import WireListener, private_domain, serve_scenario, start_server, unitree_crc, wait_for_truth
 
 pytestmark = pytest.mark.serial  # real time over loopback: run alone (make test's second phase)
 
@@ -40,14 +40,7 @@ SCENARIO = "scenarios/pregrasp_table.yaml"
 @pytest.fixture(scope="module")
 def srv():
     dom = private_domain()
-    proc = start_server(dom, "--scenario", SCENARIO, "--seed", "0")
-    dp = participant(dom, "lo")
-    truth = DataReader(dp, Topic(dp, TOPIC_SIM_TRUTH, idl.SimTruth_))
-    try:
-        wait_for_truth(truth)
-    except TimeoutError:
-        proc.kill()
-        raise RuntimeError(f"sim server did not start: {proc.communicate()[0][-2000:]}")
+    proc, dp, truth = serve_scenario(dom, SCENARIO)
     ns = SimpleNamespace(domain=dom, dp=dp, truth=truth, proc=proc, sim=LocoClient(dp, SIM_SERVICE, timeout_s=5.0),
                          loco=LocoClient(dp, timeout_s=5.0), world=build_world(scenario_scene(SCENARIO, 0)))
     yield ns
@@ -421,12 +414,9 @@ def test_highlevel_walk_then_reach_walks_with_the_robots_loco_controller_and_rea
     import subprocess
     import sys
     dom = srv.domain + 3
-    server = start_server(dom, "--scenario", "scenarios/walk_then_reach.yaml", "--seed", "0", duration_s=200.0)
-    dp = participant(dom, "lo")
-    truth = DataReader(dp, Topic(dp, TOPIC_SIM_TRUTH, idl.SimTruth_))
+    server, dp, _ = serve_scenario(dom, "scenarios/walk_then_reach.yaml", duration_s=200.0)
     wire, lowcmd = WireListener(dp, "rt/arm_sdk"), WireListener(dp, "rt/lowcmd")
     try:
-        wait_for_truth(truth)
         p = subprocess.Popen([sys.executable, "-m", "g1_stack.cli", "run", "scenarios/walk_then_reach.yaml", "--robot",
                               "dds", "--mode", "highlevel", "--domain", str(dom), "--iface", "lo", "--yes", "--out",
                               str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

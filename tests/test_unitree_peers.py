@@ -15,11 +15,9 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from cyclonedds.sub import DataReader
-from cyclonedds.topic import Topic
 
 from g1_stack.bridge import idl
-from g1_stack.bridge.dds import CYCLONEDDS_VERSION, ROBOT_DDS_SERIES, TOPIC_SIM_TRUTH, participant
+from g1_stack.bridge.dds import CYCLONEDDS_VERSION, ROBOT_DDS_SERIES
 from g1_stack.bridge.dds_robot import DdsRobot
 from g1_stack.bridge.doctor import run_checks
 from g1_stack.bridge.loco_rpc import OK, LocoClient
@@ -27,7 +25,7 @@ from g1_stack.bridge.sim_server import SIM_RESET, SIM_SERVICE
 from models.g1 import constants as C
 from models.g1.messages import LowCmd
 
-from .bridge_helpers import private_domain, start_server, wait_for_truth
+from .bridge_helpers import private_domain, serve_scenario, wait_for_truth
 
 pytestmark = pytest.mark.serial
 
@@ -46,14 +44,7 @@ needs_py_peer = pytest.mark.skipif(not PY_PEER.exists(), reason="no unitree_sdk2
 @pytest.fixture(scope="module")
 def srv():
     dom = private_domain() + 1
-    proc = start_server(dom, "--scenario", "scenarios/pregrasp_table.yaml", "--seed", "0")
-    dp = participant(dom, "lo")
-    truth = DataReader(dp, Topic(dp, TOPIC_SIM_TRUTH, idl.SimTruth_))
-    try:
-        wait_for_truth(truth)
-    except TimeoutError:
-        proc.kill()
-        raise RuntimeError(f"sim server did not start: {proc.communicate()[0][-2000:]}")
+    proc, dp, truth = serve_scenario(dom, "scenarios/pregrasp_table.yaml")
     yield SimpleNamespace(domain=dom, truth=truth, sim=LocoClient(dp, SIM_SERVICE, timeout_s=5.0))
     proc.terminate()
     proc.communicate(timeout=10)
