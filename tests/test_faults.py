@@ -364,18 +364,30 @@ def _stale_lowstate(fake: FakeRobot):
     return codec.encode_lowstate_with_crc(st)
 
 
-# fault -> (inject(fake) -> undo or None, how deploy.json says it ended, whether the stack also latches damping)
+def _freeze_tick(f: FakeRobot) -> None:
+    frozen = f.tick
+    f.tick_fn = lambda k, t: frozen
+
+
+def _go_silent(f: FakeRobot) -> None:
+    f.paused = True
+
+
+def _nan_joints(f: FakeRobot) -> None:
+    f.q_fn = lambda k, q: q.__setitem__(slice(0, 29), np.nan)
+
+
+# fault -> (inject(fake) -> its undo or None, how deploy.json says it ended, whether the stack also latches damping);
+# no inject: the controller itself raises (RAISE_AFTER)
 DEPLOY_FAULTS = {
-    "frozen_tick": (lambda f: setattr(f, "tick_fn", (lambda k, t, t0=f.tick: t0))
-                    and None, "robot_not_answering", False),
-    "robot_silent": (lambda f: setattr(f, "paused", True) and None, "robot_not_answering", False),
+    "frozen_tick": (_freeze_tick, "robot_not_answering", False),
+    "robot_silent": (_go_silent, "robot_not_answering", False),
     "second_lowstate_publisher": (lambda f: _publisher(f, TOPIC_LOWSTATE, idl.LowState_, lambda: _stale_lowstate(f),
                                                        0.002), "robot_fault", False),
     "another_command_writer": (lambda f: _publisher(f, "rt/lowcmd", idl.LowCmd_,
                                                     lambda: codec.encode_lowcmd_with_crc(_hold()), 0.01),
                                "robot_fault", False),
-    "nan_joint_state": (lambda f: setattr(f, "q_fn", lambda k, q: q.__setitem__(slice(0, 29), np.nan))
-                        and None, "completed", True),
+    "nan_joint_state": (_nan_joints, "completed", True),
     "controller_exception": (None, "error: ZeroDivisionError", False),  # the reach raises at its 800th tick
 }
 RAISE_AFTER = 800
