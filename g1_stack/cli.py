@@ -85,11 +85,14 @@ def _cmd_run(a) -> int:
     if a.robot == "dds":  # a robot: the one guarded live path (preflight, confirmation, damping on every end)
         if a.no_safety:
             raise ValueError("--no-safety: refused with --robot dds; the safety layer is always on with a robot")
+        if a.video or a.viewer:
+            raise ValueError("--video/--viewer: refused with --robot dds (rendering would stall the 500 Hz loop); "
+                             "record with --log and render afterwards with `g1-stack replay RUN --video`")
         from .bridge.deploy import deploy
 
         live = argparse.Namespace(scenario=a.scenario, seed=a.seed, out=a.out, set=a.set, domain=a.domain,
                                   iface=a.iface, arm_sdk=False, takeover=False, gain_ramp_s=None, yes=a.yes, live=True,
-                                  mode=a.mode)
+                                  mode=a.mode, log=a.log)
         code = deploy(live, live=True)
         sys.stdout.flush()
         sys.stderr.flush()
@@ -519,6 +522,7 @@ def build_parser() -> argparse.ArgumentParser:
     de.add_argument("--takeover", action="store_true",
                     help="with --live: override an active loco controller (gantry or sim server only)")
     de.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    de.add_argument("--log", action="store_true", help="write OUT/runlog.npz: the run at the control rate, for replay")
     _add_robot_args(de, default_backend="dds", default_domain=0, default_iface="")
     de.set_defaults(fn=_cmd_deploy)
     t = sub.add_parser("tune", help="gain tools: derived PD gains, joint step response")

@@ -467,6 +467,8 @@ def test_run_on_a_robot_needs_confirmation_and_never_runs_without_the_safety_lay
             "--domain", str(fake.domain), "--iface", "lo", "--out", str(tmp_path)]
     p = subprocess.run(base + ["--no-safety"], capture_output=True, text=True, env=env, timeout=60)
     assert p.returncode == 2 and "--no-safety: refused with --robot dds" in p.stderr
+    p = subprocess.run(base + ["--video"], capture_output=True, text=True, env=env, timeout=60)
+    assert p.returncode == 2 and "--video/--viewer: refused with --robot dds" in p.stderr
     p = subprocess.run(base, capture_output=True, text=True, env=env, timeout=90, stdin=subprocess.DEVNULL)
     assert p.returncode == 1 and not fake.wire.got, p.stdout[-2000:] + p.stderr[-2000:]
 

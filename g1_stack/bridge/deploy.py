@@ -135,7 +135,7 @@ def _run(a, live: bool, out: Path, report: dict) -> int:
     old = {s: signal.signal(s, stop) for s in SIGNALS}
     metrics, code, ended = None, 0, "completed"
     try:
-        metrics = run_one(a.scenario, a.seed, str(out), overrides, robot_opts=opts)
+        metrics = run_one(a.scenario, a.seed, str(out), overrides, robot_opts=opts, log=getattr(a, "log", False))
     except Stopped as e:
         code, ended = 128 + e.signum, str(e)
     except RobotNotAnswering as e:
