@@ -261,6 +261,7 @@ def test_a_one_way_partition_is_damped_by_the_robots_watchdog_then_control_resum
     """Commands lost on the way (state still arriving) for 0.4 s: the robot's own watchdog damps within watchdog_s
     (+ 20 ms) of robot time, the stack keeps running, and its commands are obeyed again after the partition."""
     reset(srv)
+    start = latest_truth(srv)  # the server's counters run on across tests
     raw = DdsRobot(srv.domain, "lo")
     safe = SafetyLayer(raw, SafetyConfig(gain_ramp_s=0.0, watchdog_s=0.1))
     ctrl = ReachController(build_pin_model(), srv.world.joints, srv.world.model, [], 0.002)
@@ -268,7 +269,7 @@ def test_a_one_way_partition_is_damped_by_the_robots_watchdog_then_control_resum
     try:
         _stand_loop(safe, ctrl, 0.5)
         before = latest_truth(srv)
-        assert before.cmds_obeyed > 100 and before.watchdog_trips == 0
+        assert before.cmds_obeyed - start.cmds_obeyed > 100 and before.watchdog_trips == start.watchdog_trips
         code, data = srv.sim.call(SIM_PARTITION, {"drop_s": 0.4})
         assert code == OK
         t_cut = json.loads(data)["time_s"] if isinstance(data, str) else data["time_s"]
