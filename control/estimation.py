@@ -77,7 +77,7 @@ class ImuLegFilter:
         self.slipping = {"left": False, "right": False}
         self._sl = {"left": slice(6, 9), "right": slice(9, 12)}
         self._eye = np.eye(15)
-        self._meas: dict[tuple, tuple] = {}  # the sides in contact -> (H, noise, diag(noise)), built once each
+        self._meas: dict[tuple, tuple] = {}  # the sides in contact -> (H, diag(noise)), built once each
 
     def reset(self, p_imu: np.ndarray, contacts: dict[str, np.ndarray]) -> None:
         """Start at rest at ``p_imu`` with the given soles anchored at their world contact points."""

@@ -138,6 +138,30 @@ def _wire_safe(fake: FakeRobot, safe: SafetyLayer) -> None:
     assert fake.wire.assert_safe(safe.kp_cap, safe.kd_cap) > 0
 
 
+def _publisher(fake: FakeRobot, topic: str, typ, encode, period_s: float, readers: int = 0):
+    """A second writer on ``topic`` (another robot, another controller) from a thread, started once ``readers``
+    readers have discovered it (the fault begins with its first sample); returns its stop()."""
+    w = BytesWriter(fake.dp, topic, typ)
+    t_end = time.monotonic() + 3.0
+    while w.matched() < readers and time.monotonic() < t_end:
+        time.sleep(0.005)
+    stop = threading.Event()
+
+    def loop():
+        while not stop.wait(period_s):
+            w.write(encode())
+
+    th = threading.Thread(target=loop, daemon=True)
+    th.start()
+    return lambda: (stop.set(), th.join())
+
+
+def _stale_lowstate(fake: FakeRobot):
+    st = fake.state()
+    st.tick = 7
+    return codec.encode_lowstate_with_crc(st)
+
+
 def test_a_stalled_or_dead_controller_thread_is_damped_by_the_backends_own_watchdog(fake):
     """The controller stops writing (its thread sleeps, then is gone): damping on the wire within watchdog_s + 20 ms,
     as a stream, from the backend's own thread."""
@@ -263,24 +287,15 @@ def test_a_frozen_tick_is_a_robot_not_answering(fake):
 
 def test_a_second_lowstate_publisher_is_a_robot_fault(fake):
     raw, safe = _stack(fake)
-    other = BytesWriter(fake.dp, TOPIC_LOWSTATE, idl.LowState_)
-    stop = threading.Event()
-
-    def publish():
-        while not stop.wait(0.002):
-            st = fake.state()
-            st.tick = 7
-            other.write(codec.encode_lowstate_with_crc(st))
-
-    th = threading.Thread(target=publish, daemon=True)
+    stop = None
     try:
         _drive(safe, 0.1)
-        th.start()
+        stop = _publisher(fake, TOPIC_LOWSTATE, idl.LowState_, lambda: _stale_lowstate(fake), 0.002)
         with pytest.raises(RobotFault, match="writers publish rt/lowstate"):
             _drive(safe, 2.0)
     finally:
-        stop.set()
-        th.join()
+        if stop is not None:
+            stop()
         raw.stop_watchdog()
 
 
@@ -340,30 +355,6 @@ def test_deploy_ended_by_a_signal_leaves_the_robot_damped_and_says_so(fake, tmp_
 
 
 
-def _publisher(fake: FakeRobot, topic: str, typ, encode, period_s: float):
-    """A second writer on ``topic`` (another robot, another controller) from a thread, started once the stack's
-    reader has discovered it (the fault begins with its first sample); returns its stop()."""
-    w = BytesWriter(fake.dp, topic, typ)
-    t_end = time.monotonic() + 3.0
-    while w.matched() < (2 if topic == "rt/lowcmd" else 1) and time.monotonic() < t_end:  # + our wire listener
-        time.sleep(0.005)
-    stop = threading.Event()
-
-    def loop():
-        while not stop.wait(period_s):
-            w.write(encode())
-
-    th = threading.Thread(target=loop, daemon=True)
-    th.start()
-    return lambda: (stop.set(), th.join())
-
-
-def _stale_lowstate(fake: FakeRobot):
-    st = fake.state()
-    st.tick = 7
-    return codec.encode_lowstate_with_crc(st)
-
-
 def _freeze_tick(f: FakeRobot) -> None:
     frozen = f.tick
     f.tick_fn = lambda k, t: frozen
@@ -383,10 +374,10 @@ DEPLOY_FAULTS = {
     "frozen_tick": (_freeze_tick, "robot_not_answering", False),
     "robot_silent": (_go_silent, "robot_not_answering", False),
     "second_lowstate_publisher": (lambda f: _publisher(f, TOPIC_LOWSTATE, idl.LowState_, lambda: _stale_lowstate(f),
-                                                       0.002), "robot_fault", False),
+                                                       0.002, readers=1), "robot_fault", False),
     "another_command_writer": (lambda f: _publisher(f, "rt/lowcmd", idl.LowCmd_,
-                                                    lambda: codec.encode_lowcmd_with_crc(_hold()), 0.01),
-                               "robot_fault", False),
+                                                    lambda: codec.encode_lowcmd_with_crc(_hold()), 0.01, readers=2),
+                               "robot_fault", False),  # readers: the stack's and the fixture's wire listener
     "nan_joint_state": (_nan_joints, "completed", True),
     "controller_exception": (None, "error: ZeroDivisionError", False),  # the reach raises at its 800th tick
 }
@@ -475,42 +466,26 @@ def test_run_on_a_robot_needs_confirmation_and_never_runs_without_the_safety_lay
 
 def test_another_writer_on_the_command_topic_is_a_robot_fault(fake):
     raw, safe = _stack(fake)
-    other = BytesWriter(fake.dp, "rt/lowcmd", idl.LowCmd_)
-    stop = threading.Event()
-
-    def publish():
-        while not stop.wait(0.01):
-            other.write(codec.encode_lowcmd_with_crc(_hold()))
-
-    th = threading.Thread(target=publish, daemon=True)
+    stop = None
     try:
         _drive(safe, 0.1)
-        th.start()
+        stop = _publisher(fake, "rt/lowcmd", idl.LowCmd_, lambda: codec.encode_lowcmd_with_crc(_hold()), 0.01)
         with pytest.raises(RobotFault, match="another writer on rt/lowcmd"):
             _drive(safe, 3.0)
     finally:
-        stop.set()
-        th.join()
+        if stop is not None:
+            stop()
         raw.stop_watchdog()
 
 
 def test_doctor_fails_on_a_second_lowstate_publisher(fake):
     from g1_stack.bridge.doctor import run_checks
 
-    other = BytesWriter(fake.dp, TOPIC_LOWSTATE, idl.LowState_)
-    stop = threading.Event()
-
-    def publish():
-        while not stop.wait(0.002):
-            other.write(codec.encode_lowstate_with_crc(fake.state()))
-
-    th = threading.Thread(target=publish, daemon=True)
-    th.start()
+    stop = _publisher(fake, TOPIC_LOWSTATE, idl.LowState_, lambda: codec.encode_lowstate_with_crc(fake.state()), 0.002)
     try:
         checks, info = run_checks(fake.domain, "lo", timeout_s=2.0)
     finally:
-        stop.set()
-        th.join()
+        stop()
     assert checks.failed and info["lowstate_writers"] == 2
     assert any(r[0] == "FAIL" and "writers publish rt/lowstate" in r[2] for r in checks.rows)
 

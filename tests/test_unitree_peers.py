@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from g1_stack.bridge import idl
-from g1_stack.bridge.dds import CYCLONEDDS_VERSION, ROBOT_DDS_SERIES
+from g1_stack.bridge.dds import CYCLONEDDS_VERSION, ROBOT_DDS_SERIES, SPEAKS_ROBOT_DDS
 from g1_stack.bridge.dds_robot import DdsRobot
 from g1_stack.bridge.doctor import run_checks
 from g1_stack.bridge.loco_rpc import OK, LocoClient
@@ -34,7 +34,7 @@ PEERS = ROOT / "tests" / "peers"
 PY_PEER = ROOT / "build" / "unitree-peer" / "bin" / "python"
 LEFT_SHOULDER_ROLL = 16
 
-needs_010 = pytest.mark.skipif(not CYCLONEDDS_VERSION.startswith(ROBOT_DDS_SERIES),
+needs_010 = pytest.mark.skipif(not SPEAKS_ROBOT_DDS,
                                reason=f"this venv's cyclonedds is {CYCLONEDDS_VERSION}; Unitree's side speaks "
                                       f"{ROBOT_DDS_SERIES}.x (make builds 0.10.2)")
 needs_py_peer = pytest.mark.skipif(not PY_PEER.exists(), reason="no unitree_sdk2py peer venv: `make peers` (needs "

@@ -12,8 +12,8 @@ import numpy as np
 from models.config import ConfigError, Fraction, NonNegative, Positive
 from models.g1 import constants as C
 
-from ..numeric import clamp
 from ..balance import GRAVITY, contact_torques
+from ..numeric import clamp
 from . import gait as G
 
 SOLE_HALF_X_M = 0.5 * (C.SOLE_X_RANGE_M[1] - C.SOLE_X_RANGE_M[0])  # the sole's support patch, half its length

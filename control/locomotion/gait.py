@@ -23,9 +23,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..numeric import clamp
-
 from models.config import ConfigError, NonNegative, Positive
+
+from ..numeric import clamp
 
 OTHER = {"left": "right", "right": "left"}
 SIGN = {"left": 1.0, "right": -1.0}

@@ -8,9 +8,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..numeric import clamp
-
 from models.config import Fraction, Positive
+
+from ..numeric import clamp
 
 
 @dataclass

@@ -169,8 +169,7 @@ def _server_walking(domain: int, seconds: float, out_dir: Path, vx: float = 0.3)
     finally:
         proc.wait(timeout=seconds + 60)
     server = json.loads(stats.read_text())
-    t = np.array(ticks)
-    steps = np.diff(t) if len(t) > 1 else np.zeros(0, int)
+    steps = np.diff(np.array(ticks, int))  # 2 ms a state
     return {"seconds": seconds, "vx": vx, "server_loop": server["loop"], "fsm": server["fsm"],
             "walked_m": round(float(np.hypot(*server["base_xy_m"])), 2),  # ground truth, from the start at (0, 0)
             "client": {"samples": len(ticks), "bad_crc": bad, "rate_hz": round(len(ticks) / seconds, 1),

@@ -125,11 +125,12 @@ class BytesWriter:
 ANY_SAMPLE = SampleState.Any | ViewState.Any | InstanceState.Any
 CYCLONEDDS_VERSION = importlib.metadata.version("cyclonedds")
 ROBOT_DDS_SERIES = "0.10"  # what the G1's services and Unitree's SDKs speak; 11.x does not interoperate with it
+SPEAKS_ROBOT_DDS = CYCLONEDDS_VERSION.startswith(ROBOT_DDS_SERIES)
 
 
 def version_hint() -> str:
     """What to say when a robot is silent and this process speaks a DDS the robot does not."""
-    if CYCLONEDDS_VERSION.startswith(ROBOT_DDS_SERIES):
+    if SPEAKS_ROBOT_DDS:
         return ""
     return (f" This process runs cyclonedds {CYCLONEDDS_VERSION}; the G1 speaks {ROBOT_DDS_SERIES}.x and the two do "
             f"not discover each other: install with make (cyclonedds 0.10.2 built against Debian's cyclonedds-dev).")

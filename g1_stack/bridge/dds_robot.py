@@ -155,8 +155,8 @@ class DdsRobot:
         """From the first write on, a thread of its own damps the robot (kp 0, ``damping_kd`` at the measured
         angles, every 5 ms) while the last write is older than ``timeout_s``, and at once after a ``RobotFault``
         (the stream cannot be trusted: the exit path's own damping follows); the controller's next write takes over
-        again while no fault was raised. Before the first write the robot is not ours: whatever held it (its own controller, the damping
-        prelude) still does."""
+        again while no fault was raised. Before the first write the robot is not ours: whatever held it (its own
+        controller, the damping prelude) still does."""
         if self._cmd_w is None or self._wd is not None:
             return
         kd = np.asarray(damping_kd, np.float32)
@@ -259,12 +259,12 @@ class DdsRobot:
         self._recent_faults = [t for t in self._recent_faults if now - t < 1.0]
         if len(self._recent_faults) > self.max_clock_faults:
             raise self._fault(f"rt/lowstate's clock is not trustworthy: {len(self._recent_faults)} duplicate, "
-                             f"reordered or jumping ticks in 1 s (all so far: {self.clock_faults}); another "
-                             f"publisher, a frozen or a reset robot")
+                              f"reordered or jumping ticks in 1 s (all so far: {self.clock_faults}); another "
+                              f"publisher, a frozen or a reset robot")
         self._state_writers = {h: t for h, t in self._state_writers.items() if now - t < 1.0}
         if len(self._state_writers) > 1:
             raise self._fault(f"{len(self._state_writers)} writers publish rt/lowstate: only the robot may (another "
-                             f"sim server or robot on domain {self.domain}?)")
+                              f"sim server or robot on domain {self.domain}?)")
         ours = self._cmd_w.handle if self._cmd_w is not None else None
         for _, h in self._cmd_r.take_with_writers(64):
             if h != ours:
@@ -272,7 +272,7 @@ class DdsRobot:
         active = [h for h, n in self._foreign.items() if n >= 2]  # two samples: a writer at work, not a stray one
         if active and ours is not None:
             raise self._fault(f"another writer on {self.topic} ({len(active)}): two controllers must never drive the "
-                             f"motors")
+                              f"motors")
 
     def _fault(self, why: str) -> RobotFault:
         self.fault = why

@@ -9,8 +9,8 @@ from pathlib import Path
 from models.g1 import constants as C
 
 from . import idl
-from .dds import (CYCLONEDDS_VERSION, ROBOT_DDS_SERIES, TOPIC_ARM_SDK, TOPIC_LOWCMD, BytesReader, DdsSetupError,
-                  interfaces, participant)
+from .dds import (CYCLONEDDS_VERSION, ROBOT_DDS_SERIES, SPEAKS_ROBOT_DDS, TOPIC_ARM_SDK, TOPIC_LOWCMD, BytesReader,
+                  DdsSetupError, interfaces, participant)
 from .loco_rpc import OK, LocoClient, MotionSwitcherClient
 
 IFF_UP, IFF_LOOPBACK, IFF_MULTICAST = 0x1, 0x8, 0x1000
@@ -68,7 +68,7 @@ def run_checks(domain: int, iface: str, timeout_s: float = 3.0, release: bool = 
         c.fail("interface", f"{iface} is not multicast-capable; DDS discovery needs multicast: "
                             f"`sudo ip link set {iface} multicast on`")
     info["cyclonedds"] = CYCLONEDDS_VERSION
-    if CYCLONEDDS_VERSION.startswith(ROBOT_DDS_SERIES):
+    if SPEAKS_ROBOT_DDS:
         c.ok("dds version", f"cyclonedds {CYCLONEDDS_VERSION}, the {ROBOT_DDS_SERIES}.x the G1 and Unitree's SDKs speak")
     else:
         c.warn("dds version", f"cyclonedds {CYCLONEDDS_VERSION}: a G1 (CycloneDDS {ROBOT_DDS_SERIES}.x) will not "

@@ -18,8 +18,8 @@ Every LowCmd the stack writes passes through ``SafetyLayer.write``; what reaches
   until ``clear_estop``), and on a fall (IMU tilt over ``fall_tilt_rad``, latched).
 
 The state is checked before the controller sees it: a non-finite or out-of-range joint angle or velocity, a motor
-hotter than ``max_motor_temperature_c``, or one reporting error bits (``motor_error_mask``), is replaced by its last valid value (counted, ``state_invalid``), that motor
-is held in damping while it stays bad, and
+hotter than ``max_motor_temperature_c``, or one reporting error bits (``motor_error_mask``), is replaced by its last
+valid value (counted, ``state_invalid``), that motor is held in damping while it stays bad, and
 ``max_bad_states`` invalid states in a row latch damping (``state_fault``). What leaves the layer is checked last:
 every field finite, every gain within its cap (``output_check``; a failing command is replaced by damping).
 
