@@ -8,6 +8,7 @@ the spare slots empty, no target step beyond the rate limit.
 
 from __future__ import annotations
 
+import itertools
 import os
 import signal
 import subprocess
@@ -82,7 +83,9 @@ class FakeRobot:
         self.wire.close()
 
 
-_DOMAINS = iter(range(private_domain() % 100 + 120, 233))
+# a fresh private domain per test (DDS domains end at 232): from this process's offset round the block 120-232, so
+# any offset leaves a domain for each of the file's tests
+_DOMAINS = itertools.islice(itertools.cycle(range(120, 233)), private_domain() % 100, None)
 
 
 @pytest.fixture
