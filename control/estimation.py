@@ -217,8 +217,11 @@ class LegOdometry:
     def __init__(self, model: pin.Model, table: JointTable,
                  contact_point: dict[str, np.ndarray] | None = None, velocity_at_contact: bool = False,
                  imu: ImuFusionConfig | None = None, dt_s: float = 0.002, velocity_crossover_hz: float = 0.0,
-                 velocity_slew_m_s2: float = 0.0):
+                 velocity_slew_m_s2: float = 0.0, calibrate_mount: bool = True):
         self.model = model
+        self.calibrate_mount = calibrate_mount
+        self.mount = np.eye(3)  # the IMU frame -> the base frame as calibrated at ``reset`` (identity: as modelled)
+        self._mounted = False  # the mount differs from the identity
         self.imu = ImuLegFilter(imu) if imu is not None and imu.enabled else None
         self.dt = dt_s
         self._r_imu = np.array(C.IMU_POS_IN_PELVIS_M)
@@ -252,9 +255,13 @@ class LegOdometry:
         return self._last
 
     def reset(self, state, start_xy_yaw: tuple[float, float, float], floor_z: float = 0.0) -> None:
-        """Anchor both soles: the robot stands at ``start_xy_yaw`` on a floor at ``floor_z``."""
+        """Anchor both soles: the robot stands at ``start_xy_yaw`` on a floor at ``floor_z``. With
+        ``calibrate_mount`` the IMU's mounting tilt is measured first (``calibrate_imu_mount``)."""
         q_m, _ = self.joint_state(state)
-        quat = np.asarray(state.imu_state.quaternion, dtype=float)
+        self.mount, self._mounted = np.eye(3), False
+        if self.calibrate_mount:
+            self.mount, self._mounted = self.calibrate_imu_mount(state), True
+        quat, _, _ = self.imu_reading(state)
         q = joints_to_pin(self.table, q_m, np.zeros(3), quat)
         pin.framesForwardKinematics(self.model, self.data, q)
         soles = {s: self._point_world(s, np.zeros(3)) for s in self._sole_ids}
@@ -265,6 +272,30 @@ class LegOdometry:
         if self.imu is not None:
             self.imu.reset(np.array([x, y, z]) + _rot(quat) @ self._r_imu, dict(self._anchor))
         self._v_imu = None
+
+    def calibrate_imu_mount(self, state) -> np.ndarray:
+        """The IMU's mounting rotation (its frame -> the base frame), measured standing with both soles flat on a
+        level floor: the rotation that turns the soles' normal by the encoders onto the IMU's vertical. Only the
+        tilt is observable; a floor that is not level reads as a mount tilt of the floor's slope."""
+        q_m, _ = self.joint_state(state)
+        R = _rot(state.imu_state.quaternion)
+        pin.framesForwardKinematics(self.model, self.data, joints_to_pin(self.table, q_m, np.zeros(3), np.array(
+            [0.0, 0.0, 0.0, 1.0])))
+        n = sum(self.data.oMf[f].rotation[:, 2] for f in self._sole_ids.values())  # the soles' normal, base frame
+        return pin.Quaternion.FromTwoVectors(R.T @ np.array([0.0, 0.0, 1.0]), n).matrix()
+
+    def imu_reading(self, state) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The base's orientation (wxyz quaternion, unit), angular velocity and specific force (base frame) from the
+        IMU, through the calibrated mount."""
+        imu = state.imu_state
+        w, x, y, z = (float(c) for c in imu.quaternion)
+        gyro, acc = np.asarray(imu.gyroscope, float), np.asarray(imu.accelerometer, float)
+        if not self._mounted:
+            quat = np.array([w, x, y, z])
+            return quat / np.linalg.norm(quat), gyro, acc
+        qb = pin.Quaternion(w, x, y, z).normalized() * pin.Quaternion(self.mount.T)
+        M = self.mount
+        return np.array([qb.w, qb.x, qb.y, qb.z]), M @ gyro, M @ acc
 
     def set_contacts(self, left: bool, right: bool) -> None:
         """Declare which soles are on the ground from now on (the contact schedule)."""
@@ -298,18 +329,18 @@ class LegOdometry:
         M = self.data.oMf[self._sole_ids[side]]
         return M.translation + M.rotation @ self.contact_point[side] + base
 
-    def _complementary(self, R: np.ndarray, imu_state, v_base_kin: np.ndarray) -> np.ndarray:
+    def _complementary(self, R: np.ndarray, gyro: np.ndarray, acc: np.ndarray, v_base_kin: np.ndarray) -> np.ndarray:
         """The base velocity (world) from the kinematic one and the accelerometer: ``velocity_crossover_hz``'s
         linear complementary filter, or ``velocity_slew_m_s2``'s gate (the accelerometer's prediction, moved toward
         the kinematics by at most the slew times the period per update, per axis)."""
-        w_world = R @ np.asarray(imu_state.gyroscope, float)
+        w_world = R @ gyro
         lever = cross3(w_world, self._imu_world)  # the IMU point's velocity relative to the base origin
         v_kin = v_base_kin + lever
         if self._v_imu is None:
             self._v_imu = v_kin.copy()
         else:
             bias = self.imu.bias if self.imu is not None else 0.0
-            self._v_imu += (R @ (np.asarray(imu_state.accelerometer, float) - bias) + ImuLegFilter.G) * self.dt
+            self._v_imu += (R @ (acc - bias) + ImuLegFilter.G) * self.dt
             if self._slew > 0:
                 self._v_imu += np.clip(v_kin - self._v_imu, -self._slew, self._slew)
             else:
@@ -321,11 +352,10 @@ class LegOdometry:
             raise RuntimeError("LegOdometry.reset() must be called with the start pose first")
         self._sole_w = {}
         q_m, dq_m = self.joint_state(state)
-        quat = np.asarray(state.imu_state.quaternion, dtype=float)
-        quat = quat / np.linalg.norm(quat)
+        quat, gyro, acc = self.imu_reading(state)
         q = joints_to_pin(self.table, q_m, np.zeros(3), quat)
         v = np.zeros(35)
-        v[3:6] = state.imu_state.gyroscope  # the pelvis IMU frame is the base frame
+        v[3:6] = gyro
         v[self.table.pin_v] = dq_m
         m, d = self.model, self.data
         pin.forwardKinematics(m, d, q, v)
@@ -347,11 +377,11 @@ class LegOdometry:
         R = _rot(quat)
         self._imu_world = R @ self._r_imu  # the IMU from the base origin, world axes
         if self.imu is not None:
-            self.imu.predict(self.dt, R, state.imu_state.accelerometer)
+            self.imu.predict(self.dt, R, acc)
             self.imu.correct({s: pt - self._imu_world for s, pt in points.items()}, self.floor_z)
             p_base = self.imu.position - self._imu_world
         if self._alpha_v < 1.0 or self._slew > 0:
-            v_base_world = self._complementary(R, state.imu_state, v_base_world)
+            v_base_world = self._complementary(R, gyro, acc, v_base_world)
         q[0:3] = p_base
         v[0:3] = R.T @ v_base_world
         self._last = BaseEstimate(q, v, q_m, dq_m)

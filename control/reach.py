@@ -21,7 +21,8 @@ from models.g1.joint_table import JointTable
 from .balance import BalanceConfig, StandingBalance
 from .estimation import BaseEstimate, LegOdometry
 from .ik import IkConfig, IkResult, PreGraspIK
-from .kinematics import PALM_FRAMES, pin_to_mj_qpos
+from .kinematics import PALM_FRAMES, SOLE_FRAMES, pin_to_mj_qpos
+from .numeric import cross3
 from .smoothing import JointSmoother, SmoothingConfig
 
 
@@ -139,14 +140,20 @@ class ReachController:
         return t_s - self._still_since >= hold_s
 
     def palm_estimate(self, hand: str) -> tuple[np.ndarray, np.ndarray, float]:
-        """Estimated palm position (3,), rotation (3, 3) and speed [m/s] from the last LowState."""
+        """Estimated palm position (3,), rotation (3, 3) and speed [m/s] from the last LowState. The speed is the
+        palm's relative to the left sole (standing, both soles stay put), by the encoders alone: through the base's
+        estimated velocity a gyro bias of 0.005 rad/s would read as 5-9 mm/s of a still palm."""
         m, d = self.pin_model, self.pin_data
         est = self.estimate
-        pin.forwardKinematics(m, d, est.q, est.v)
-        f = m.getFrameId(PALM_FRAMES[hand])
-        T = pin.updateFramePlacement(m, d, f)
-        v = pin.getFrameVelocity(m, d, f, pin.LOCAL_WORLD_ALIGNED).linear
-        return T.translation.copy(), T.rotation.copy(), float(np.linalg.norm(v))
+        v = est.v.copy()
+        v[0:6] = 0.0
+        pin.forwardKinematics(m, d, est.q, v)
+        f, s = m.getFrameId(PALM_FRAMES[hand]), m.getFrameId(SOLE_FRAMES["left"])
+        T, S = pin.updateFramePlacement(m, d, f), pin.updateFramePlacement(m, d, s)
+        vp = pin.getFrameVelocity(m, d, f, pin.LOCAL_WORLD_ALIGNED)
+        vs = pin.getFrameVelocity(m, d, s, pin.LOCAL_WORLD_ALIGNED)
+        rel = vp.linear - vs.linear - cross3(vs.angular, T.translation - S.translation)
+        return T.translation.copy(), T.rotation.copy(), float(np.linalg.norm(rel))
 
     def _com_of(self, q: np.ndarray) -> np.ndarray:
         return pin.centerOfMass(self.pin_model, self.pin_data, q).copy()

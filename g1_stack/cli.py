@@ -145,7 +145,7 @@ def _cmd_robustness(a) -> int:
     from .runner import parse_seeds
 
     res = robustness(a.scenario, a.profile, parse_seeds(a.seeds), Path(a.out), a.only.split(",") if a.only else None,
-                     a.jobs, a.set, a.resume)
+                     a.jobs, a.set, a.resume, a.until_break)
     a.emit(res, format_robustness(res))
     _info(f"wrote {Path(a.out) / 'robustness.json'}, robustness.md and robustness.png")
     return 0
@@ -419,6 +419,8 @@ def build_parser() -> argparse.ArgumentParser:
     rb.add_argument("--jobs", type=int, default=None)
     rb.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="an override for every run")
     rb.add_argument("--resume", action="store_true", help="keep finished seeds of an earlier call into --out")
+    rb.add_argument("--until-break", action="store_true",
+                    help="stop each sweep at its breaking point (the larger magnitudes are not run)")
     _add_json_arg(rb, "the results")
     rb.set_defaults(fn=_cmd_robustness)
 

@@ -77,8 +77,10 @@ def _row(summary: dict) -> dict:
 
 
 def robustness(scenario: str, profile: str, seeds: list[int], out: Path, only: list[str] | None = None,
-               jobs: int | None = None, overrides: list[str] | None = None, resume: bool = False) -> dict:
-    """Run the sweeps and the profile (``only``: these perturbations' sweeps); returns and writes the results."""
+               jobs: int | None = None, overrides: list[str] | None = None, resume: bool = False,
+               until_break: bool = False) -> dict:
+    """Run the sweeps and the profile (``only``: these perturbations' sweeps; ``until_break``: each sweep ends at
+    its breaking point); returns and writes the results."""
     bad = [k for k in (only or []) if k not in SWEEPS]
     if bad:
         raise ValueError(f"--only {bad[0]!r}: allowed {', '.join(SWEEPS)}")
@@ -93,7 +95,11 @@ def robustness(scenario: str, profile: str, seeds: list[int], out: Path, only: l
                  "nominal": run("nominal", []), "perturbations": {}}
     for key in only or list(SWEEPS):
         mags, to_set = SWEEPS[key]
-        rows = [{"magnitude": m, **run(f"{key}={m}", to_set(m))} for m in mags]
+        rows = []
+        for m in mags:
+            rows.append({"magnitude": m, **run(f"{key}={m}", to_set(m))})
+            if until_break and rows[-1]["success_rate"] < BREAK_BELOW:
+                break
         broke = next((r["magnitude"] for r in rows if r["success_rate"] < BREAK_BELOW), None)
         res["perturbations"][key] = {"rows": rows, "breaking_point": broke}
     res["profile_result"] = run(f"profile_{profile}", prof)
@@ -105,7 +111,7 @@ def robustness(scenario: str, profile: str, seeds: list[int], out: Path, only: l
 
 def format_robustness(res: dict) -> str:
     n = len(res["seeds"])
-    width = max((len(p["rows"]) for p in res["perturbations"].values()), default=0)
+    width = max((len(SWEEPS[k][0]) for k in res["perturbations"]), default=0)
     lines = [f"# Robustness: {res['scenario']}, {n} seeds", "",
              f"nominal: success {res['nominal']['success_rate']:.2f}; profile {res['profile']}: success "
              f"{res['profile_result']['success_rate']:.2f}", "",
@@ -115,6 +121,7 @@ def format_robustness(res: dict) -> str:
     for key, p in res["perturbations"].items():
         cells = [f"{r['magnitude']:g}: {r['success_rate']:.2f}"
                  + (f" ({r['fall_rate']:.2f})" if r.get("fall_rate") is not None else "") for r in p["rows"]]
+        cells += ["not run"] * (width - len(cells))  # past the breaking point (--until-break)
         broke = "not within the sweep" if p["breaking_point"] is None else f"{p['breaking_point']:g}"
         lines.append(f"| {key} | " + " | ".join(cells) + f" | {broke} |")
     return "\n".join(lines) + "\n"

@@ -181,3 +181,29 @@ def test_reach_keeps_its_timing_when_the_loop_misses_ticks(flat_world, pin_model
     worst = max(float(np.linalg.norm(busy[k] - every[k])) for k in busy if k in every)
     final = float(np.linalg.norm(busy[max(busy)] - every[max(busy)]))
     assert worst < 0.015 and final < 0.003, (worst, final)  # 8.2 mm and 0.8 mm here; one period per call: 152 mm, 9 mm
+
+
+def test_the_palm_speed_of_a_reach_follows_the_truth_and_ignores_a_gyro_bias(flat_world, pin_model):
+    """The reach's palm speed (its settle test) against the simulator's palm speed through a whole-body reach, on a
+    robot whose gyro reads 0.005 rad/s off on every axis: within 3 mm/s and 5 % while the palm moves and after, where
+    through the base's estimated velocity the bias alone reads as 5-9 mm/s of a still palm."""
+    from g1_stack.sim.perturb import PerturbConfig
+
+    robot = MujocoRobot(flat_world, perturb=PerturbConfig(imu_gyro_bias_rad_s=(0.005, 0.005, 0.005)))
+    truth = SimTruth(flat_world, robot)
+    ctrl = ReachController(pin_model, flat_world.joints, flat_world.model, [], 0.002)
+    ctrl.reset(robot.read(), (0.0, 0.0, 0.0))
+    ctrl.plan_reach(np.array([0.3, -0.25, 0.95]), np.eye(3), "right", 0.0)
+    prev, errs, speeds = None, [], []
+    for k in range(2000):
+        robot.write(ctrl.step(robot.read(), robot.time_s))
+        robot.advance(0.002)
+        p = truth.palm("right")[0]
+        if prev is not None and k >= 50 and k % 10 == 0:
+            speed = float(np.linalg.norm(p - prev)) / 0.002  # the truth, over the last step
+            errs.append(abs(ctrl.palm_estimate("right")[2] - speed) / (0.003 + 0.05 * speed))
+            speeds.append(speed)
+        prev = p.copy()
+    assert max(speeds) > 0.05  # the palm moved
+    assert np.percentile(errs, 90) < 1.0, np.percentile(errs, 90)  # within 3 mm/s + 5 % of the speed
+    assert ctrl.palm_estimate("right")[2] < 0.003  # still at the end

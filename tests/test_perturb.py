@@ -3,6 +3,7 @@ models stay nominal and they see the perturbed robot only through LowState."""
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -44,12 +45,15 @@ def test_a_payload_adds_its_mass_and_link_scaling_stays_within_its_range():
     assert pin.computeTotalMass(pm) == pytest.approx(m0, rel=1e-6)
 
 
-def test_floor_tilt_tilts_gravity_and_foot_friction_sets_the_feet_only():
+def test_floor_tilt_tilts_the_floor_only_and_foot_friction_sets_the_feet_only():
     w = _world()
+    g0 = w.model.opt.gravity.copy()
     perturb_world(w, PerturbConfig(floor_tilt_deg=(0.0, 3.0), foot_friction=0.5), seed=0)
-    g = w.model.opt.gravity
-    assert np.linalg.norm(g) == pytest.approx(9.81, abs=1e-6)
-    assert np.degrees(np.arctan2(abs(g[0]), -g[2])) == pytest.approx(3.0, abs=1e-9) and g[1] == pytest.approx(0.0)
+    d = mujoco.MjData(w.model)
+    mujoco.mj_kinematics(w.model, d)
+    n = d.geom_xmat[w.floor_geom].reshape(3, 3)[:, 2]  # the floor's normal
+    assert np.degrees(np.arctan2(abs(n[0]), n[2])) == pytest.approx(3.0, abs=1e-9) and n[1] == pytest.approx(0.0)
+    assert np.all(w.model.opt.gravity == g0)
     assert np.all(w.model.geom_friction[w.foot_geoms, 0] == 0.5)
     others = np.setdiff1d(np.arange(w.model.ngeom), w.foot_geoms)
     assert not np.any(w.model.geom_friction[others, 0] == 0.5)
@@ -83,7 +87,12 @@ def test_imu_bias_and_tilt_show_in_lowstate_and_encoder_noise_in_q():
     robot.step()
     truth.step()
     a, b = robot.read(), truth.read()
-    assert a.imu_state.gyroscope == pytest.approx(np.asarray(b.imu_state.gyroscope) + np.float32(bias), abs=1e-6)
+    # a mounting tilt turns the IMU's frame: its orientation, gyro and accelerometer alike
+    Rm = pin.rpy.rpyToMatrix(*tilt, 0.0)
+    gyro = Rm.T @ (np.asarray(b.imu_state.gyroscope, float) + bias)
+    assert np.asarray(a.imu_state.gyroscope, float) == pytest.approx(gyro, abs=1e-6)
+    assert np.asarray(a.imu_state.accelerometer, float) == pytest.approx(
+        Rm.T @ np.asarray(b.imu_state.accelerometer, float), abs=1e-4)
     qa, qb = (pin.Quaternion(*np.roll(s.imu_state.quaternion.astype(float), -1)) for s in (a, b))
     angle = qb.angularDistance(qa)
     assert angle == pytest.approx(np.hypot(*tilt), rel=0.02)
@@ -127,6 +136,11 @@ def test_robustness_finds_each_breaking_point_and_writes_its_table(tmp_path, mon
     text = (out / "robustness.md").read_text()
     assert "| torso_payload_kg | 1: 1.00 (0.00) | 3: 1.00 (0.00) | 5: 0.60 (0.20) | 8: 0.60 (0.20) | 5 |" in text
     assert (out / "robustness.png").is_file()
+    assert main(["robustness", "scenarios/walk_velocity.yaml", "--seeds", "0:10", "--out", str(tmp_path / "ub"),
+                 "--jobs", "1", "--only", "torso_payload_kg", "--until-break"]) == 0
+    rows = json.loads((tmp_path / "ub" / "robustness.json").read_text())["perturbations"]["torso_payload_kg"]["rows"]
+    assert [r["magnitude"] for r in rows] == [1.0, 3.0, 5.0]  # 8 kg is past the breaking point: not run
+    assert "| 5: 0.60 (0.20) | not run | 5 |" in (tmp_path / "ub" / "robustness.md").read_text()
     assert main(["robustness", "scenarios/walk_velocity.yaml", "--seeds", "0:2", "--out", str(out), "--only",
                  "mass"]) == 2
 
@@ -168,3 +182,28 @@ def test_driver_errors_torque_constant_derating_and_gain_mismatch():
     _, gain0 = applied(PerturbConfig(), kp=100.0, tau=0.0)
     r, gain = applied(PerturbConfig(gain_scale_pct=20.0), kp=100.0, tau=0.0)
     assert np.allclose(gain, gain0 * r._gain_scale, atol=1e-9) and np.all(np.abs(r._gain_scale - 1) <= 0.2)
+
+
+@pytest.mark.parametrize("tilt", [(0.0, 0.0), (0.01, 0.01), (0.03, -0.02)])
+def test_leg_odometry_measures_the_imu_mount_from_lowstate_alone(tilt):
+    """Standing flat at the start, the odometry measures an IMU mounting tilt it is never told (LowState only):
+    within 0.5 mrad of the drawn one, and its orientation estimate is the unperturbed robot's."""
+    from control.estimation import LegOdometry
+
+    robots = [MujocoRobot(_world(), perturb=PerturbConfig(imu_tilt_bias_rad=t) if any(t) else None)
+              for t in (tilt, (0.0, 0.0))]
+    for r in robots:
+        for _ in range(3):
+            r.step()
+    est = []
+    for r in robots:
+        odo = LegOdometry(build_pin_model(), r.world.joints)
+        st = r.read()
+        odo.reset(st, (0.0, 0.0, 0.0))
+        est.append((odo.mount, odo.update(st)))
+    (M, e), (M0, e0) = est
+    err = pin.log3(M.T @ pin.rpy.rpyToMatrix(*tilt, 0.0))
+    assert np.linalg.norm(err) < 5e-4
+    Ra, Rb = (pin.Quaternion(np.asarray(x.q[3:7], float)).toRotationMatrix() for x in (e, e0))  # xyzw
+    assert np.linalg.norm(pin.log3(Ra.T @ Rb)) < 5e-4
+    assert np.asarray(e.v[3:6]) == pytest.approx(np.asarray(e0.v[3:6]), abs=1e-3)

@@ -32,6 +32,9 @@ class EstimatorConfig:
     # acceleration [m/s^2]; a rocking stance sole reads as 1-3 m/s spikes of kinematic velocity after pushes
     vel_slew_m_s2: Annotated[float, Range(lo=0.0, zero="off: the kinematic velocity")] = 10.0
     com_vel_filter_hz: Positive = 20.0  # first-order low-pass on the measured CoM velocity
+    # the IMU's mounting tilt measured at the standing start against the soles' normal by the encoders
+    # (``estimation.LegOdometry.calibrate_imu_mount``); false: the IMU frame is the pelvis frame, as modelled
+    imu_mount_calibration: bool = True
 
 
 def sole_yaw(R: np.ndarray) -> float:
@@ -45,7 +48,8 @@ class WalkingEstimator:
         self.cfg, self.m, self.d, self.dt = cfg, pin_model, pin_model.createData(), dt_s
         cx, cy = cfg.contact_point_m
         self.odometry = LegOdometry(pin_model, table, {"left": (cx, -cy, 0.0), "right": (cx, cy, 0.0)},
-                                    imu=cfg.imu, dt_s=dt_s, velocity_slew_m_s2=cfg.vel_slew_m_s2)
+                                    imu=cfg.imu, dt_s=dt_s, velocity_slew_m_s2=cfg.vel_slew_m_s2,
+                                    calibrate_mount=cfg.imu_mount_calibration)
         self.mass = float(pin.computeTotalMass(pin_model))
         self.sole = {s: pin_model.getFrameId(SOLE_FRAMES[s]) for s in ("left", "right")}
         self._yaw: dict[str, float] = {}  # the soles' yaws of the last update

@@ -175,9 +175,13 @@ class MujocoRobot:
         p, imu = self.perturb, st.imu_state
         imu.gyroscope[:] += np.asarray(p.imu_gyro_bias_rad_s, np.float32)
         if any(p.imu_tilt_bias_rad):
+            # an IMU mounted turned by Rm from the pelvis: it reports its own frame's orientation R Rm, and its
+            # gyro and accelerometer in that frame (Rm^T times the pelvis frame's)
+            Rm = pin.rpy.rpyToMatrix(*p.imu_tilt_bias_rad, 0.0)
             w, x, y, z = imu.quaternion.astype(float)
-            R = pin.Quaternion(w, x, y, z).toRotationMatrix() @ pin.rpy.rpyToMatrix(*p.imu_tilt_bias_rad, 0.0)
-            q = pin.Quaternion(R)
+            q = pin.Quaternion(pin.Quaternion(w, x, y, z).toRotationMatrix() @ Rm)
             imu.quaternion[:] = [q.w, q.x, q.y, q.z]
+            imu.gyroscope[:] = Rm.T @ imu.gyroscope.astype(float)
+            imu.accelerometer[:] = Rm.T @ imu.accelerometer.astype(float)
         if p.encoder_noise_rad > 0:
             st.motor_state.q[self._motor] += self._rng.normal(0.0, p.encoder_noise_rad, len(self._motor))

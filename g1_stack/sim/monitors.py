@@ -73,7 +73,9 @@ class ContactMonitor:
         R = data.xmat[self._pelvis].reshape(3, 3)
         tilt = float(np.arccos(np.clip(R[2, 2], -1, 1)))
         self.max_tilt_rad = max(self.max_tilt_rad, tilt)
-        if not self.fell and (data.xpos[self._pelvis][2] < FALL_PELVIS_HEIGHT_M or tilt > FALL_TILT_RAD):
+        f = self.world.floor_geom  # the pelvis's height above the floor plane (``sim.perturb`` may tilt it)
+        height = float((data.xpos[self._pelvis] - data.geom_xpos[f]) @ data.geom_xmat[f].reshape(3, 3)[:, 2])
+        if not self.fell and (height < FALL_PELVIS_HEIGHT_M or tilt > FALL_TILT_RAD):
             self.fell, self.fall_time_s = True, float(data.time)
 
     @property

@@ -20,10 +20,11 @@ class PerturbConfig:
     link_mass_pct: Annotated[float, Range(0.0, 50.0)] = 0.0  # each robot link's mass and inertia x (1 + U(-p, p) %)
     torso_payload_kg: Annotated[float, Range(0.0, 20.0)] = 0.0  # a point mass at the torso link's origin
     foot_friction: Annotated[float, Range(0.0, 2.0)] = 0.0  # > 0: the foot geoms' sliding friction (model: 1.0)
-    floor_tilt_deg: tuple[float, float] = (0.0, 0.0)  # (about x, about y): gravity tilted, as a tilted floor
+    floor_tilt_deg: tuple[float, float] = (0.0, 0.0)  # (about x, about y): the floor plane tilted about the start point
     motor_latency_steps: Annotated[int, Range(0, 10)] = 0  # a LowCmd reaches the drivers this many 2 ms steps late
     imu_gyro_bias_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    imu_tilt_bias_rad: tuple[float, float] = (0.0, 0.0)  # the IMU's reported orientation rotated by (roll, pitch)
+    # the IMU mounted turned by (roll, pitch) from the pelvis: its orientation, gyro and accelerometer in that frame
+    imu_tilt_bias_rad: tuple[float, float] = (0.0, 0.0)
     encoder_noise_rad: NonNegative = 0.0  # white noise on every motor's q, standard deviation
     link_com_offset_m: Annotated[float, Range(0.0, 0.05)] = 0.0  # each robot link's CoM moved U(-d, d) per axis
     joint_frictionloss_nm: Annotated[float, Range(0.0, 10.0)] = 0.0  # dry friction added on every robot joint
@@ -40,7 +41,7 @@ class PerturbConfig:
 
 
 def perturb_world(world, cfg: PerturbConfig, seed: int) -> dict:
-    """Change the world's compiled model in place (masses, inertias, foot friction, gravity); returns what was
+    """Change the world's compiled model in place (masses, inertias, foot friction, the floor); returns what was
     drawn. The world is the simulator's: never the controllers' planning world."""
     model = world.model
     rng = np.random.default_rng([seed, 35])
@@ -86,19 +87,12 @@ def perturb_world(world, cfg: PerturbConfig, seed: int) -> dict:
     if cfg.foot_friction > 0:
         model.geom_friction[world.foot_geoms, 0] = cfg.foot_friction
     if any(cfg.floor_tilt_deg):
-        rx, ry = np.radians(cfg.floor_tilt_deg)
-        g = np.linalg.norm(model.opt.gravity)
-        R = _rot_x(rx) @ _rot_y(ry)
-        model.opt.gravity[:] = R.T @ np.array([0.0, 0.0, -g])  # the floor tilted by R = gravity tilted by R^T
+        # the floor plane turned about the robot's start point; gravity, tables and what lies on them stay level,
+        # so the robot walks on a slope among level furniture
+        model.geom_pos[world.floor_geom, :2] = world.scene.robot_start_xy_yaw[:2]
+        q = np.zeros(4)
+        mujoco.mju_euler2Quat(q, np.radians([*cfg.floor_tilt_deg, 0.0]), "XYZ")
+        model.geom_quat[world.floor_geom] = q
     mujoco.mj_setConst(model, mujoco.MjData(model))  # keyframes, body subtree masses after the changes
     return drawn
 
-
-def _rot_x(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
-
-
-def _rot_y(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
