@@ -29,5 +29,8 @@ pregrasp: {hand: auto, standoff_m: 0.08, target: vision, refine: depth}
 # the hand rises from beside the hip past the table's edge: 8 cm (not 5) on the way, as the
 # executed hand runs up to 3 cm ahead of and below the planned path there (measured, seed 1005)
 ik: {min_clearance_m: 0.08}
-reach: {max_duration_s: 12.0, stand_before_s: 0.5}
+# once settled, up to two re-plans from the robot's own palm estimate (by the encoders) while it is more than 5 mm
+# from the target: on a robot unlike the model (joint friction, driver gains), the executed palm ends 1.5-2.5 cm
+# off the planned one; re-planning takes 4-10 mm of that (README, "A robot unlike the model")
+reach: {max_duration_s: 12.0, stand_before_s: 0.5, max_corrections: 2}
 success: {pos_tol_m: 0.03, ori_tol_rad: 0.15}
