@@ -170,6 +170,9 @@ class ImuLegFilter:
         return self.x[12:15]
 
 
+MAX_MOUNT_TILT_RAD = 0.05  # the largest IMU mounting tilt ``LegOdometry`` calibrates away (about 3 degrees)
+
+
 def _rot(quat_wxyz) -> np.ndarray:
     return pin.Quaternion(*map(float, quat_wxyz)).toRotationMatrix()
 
@@ -222,6 +225,7 @@ class LegOdometry:
         self.calibrate_mount = calibrate_mount
         self.mount = np.eye(3)  # the IMU frame -> the base frame as calibrated at ``reset`` (identity: as modelled)
         self._mounted = False  # the mount differs from the identity
+        self.mount_tilt_rad: float | None = None  # the tilt the last calibration measured (applied up to the cap)
         self.imu = ImuLegFilter(imu) if imu is not None and imu.enabled else None
         self.dt = dt_s
         self._r_imu = np.array(C.IMU_POS_IN_PELVIS_M)
@@ -256,11 +260,17 @@ class LegOdometry:
 
     def reset(self, state, start_xy_yaw: tuple[float, float, float], floor_z: float = 0.0) -> None:
         """Anchor both soles: the robot stands at ``start_xy_yaw`` on a floor at ``floor_z``. With
-        ``calibrate_mount`` the IMU's mounting tilt is measured first (``calibrate_imu_mount``)."""
+        ``calibrate_mount`` the IMU's mounting tilt is measured first (``calibrate_imu_mount``) and applied when it
+        is at most ``MAX_MOUNT_TILT_RAD``."""
         q_m, _ = self.joint_state(state)
         self.mount, self._mounted = np.eye(3), False
         if self.calibrate_mount:
-            self.mount, self._mounted = self.calibrate_imu_mount(state), True
+            M = self.calibrate_imu_mount(state)
+            self.mount_tilt_rad = float(np.linalg.norm(pin.log3(M)))
+            # more than a mounting error: the soles are not flat on a level floor (a robot on a gantry, a slope);
+            # the IMU is then taken as mounted as modelled
+            if self.mount_tilt_rad <= MAX_MOUNT_TILT_RAD:
+                self.mount, self._mounted = M, True
         quat, _, _ = self.imu_reading(state)
         q = joints_to_pin(self.table, q_m, np.zeros(3), quat)
         pin.framesForwardKinematics(self.model, self.data, q)

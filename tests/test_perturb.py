@@ -184,10 +184,12 @@ def test_driver_errors_torque_constant_derating_and_gain_mismatch():
     assert np.allclose(gain, gain0 * r._gain_scale, atol=1e-9) and np.all(np.abs(r._gain_scale - 1) <= 0.2)
 
 
-@pytest.mark.parametrize("tilt", [(0.0, 0.0), (0.01, 0.01), (0.03, -0.02)])
+@pytest.mark.parametrize("tilt", [(0.0, 0.0), (0.01, 0.01), (0.03, -0.02), (0.06, 0.0)])
 def test_leg_odometry_measures_the_imu_mount_from_lowstate_alone(tilt):
     """Standing flat at the start, the odometry measures an IMU mounting tilt it is never told (LowState only):
-    within 0.5 mrad of the drawn one, and its orientation estimate is the unperturbed robot's."""
+    within 0.5 mrad of the drawn one, and its orientation estimate is the unperturbed robot's. A tilt beyond
+    ``MAX_MOUNT_TILT_RAD`` is measured but not applied (the soles are taken not to stand on a level floor)."""
+    from control.estimation import MAX_MOUNT_TILT_RAD
     from control.estimation import LegOdometry
 
     robots = [MujocoRobot(_world(), perturb=PerturbConfig(imu_tilt_bias_rad=t) if any(t) else None)
@@ -200,8 +202,11 @@ def test_leg_odometry_measures_the_imu_mount_from_lowstate_alone(tilt):
         odo = LegOdometry(build_pin_model(), r.world.joints)
         st = r.read()
         odo.reset(st, (0.0, 0.0, 0.0))
-        est.append((odo.mount, odo.update(st)))
-    (M, e), (M0, e0) = est
+        est.append((odo.mount, odo.update(st), odo.mount_tilt_rad))
+    (M, e, measured), (M0, e0, _) = est
+    if np.hypot(*tilt) > MAX_MOUNT_TILT_RAD:
+        assert np.all(M == np.eye(3)) and measured == pytest.approx(np.hypot(*tilt), abs=1e-3)
+        return
     err = pin.log3(M.T @ pin.rpy.rpyToMatrix(*tilt, 0.0))
     assert np.linalg.norm(err) < 5e-4
     Ra, Rb = (pin.Quaternion(np.asarray(x.q[3:7], float)).toRotationMatrix() for x in (e, e0))  # xyzw
