@@ -295,6 +295,20 @@ def _cmd_planner_bench(a) -> int:
     return 0
 
 
+def _cmd_robustness_table(a) -> int:
+    from .robustness import format_breaking_points
+
+    res = {}
+    for d in a.dirs:
+        f = Path(d) / "robustness.json"
+        if not f.is_file():
+            raise ValueError(f"{d}: no robustness.json (the --out of g1-stack robustness)")
+        r = json.loads(f.read_text())
+        res[Path(r["scenario"]).stem] = r
+    a.emit(res, format_breaking_points(res))
+    return 0
+
+
 def _cmd_report(a) -> int:
     from .report import report
 
@@ -430,6 +444,11 @@ def build_parser() -> argparse.ArgumentParser:
     mg.add_argument("--force", action="store_true", help="delete results already in --out first")
     _add_json_arg(mg, "the merged summary")
     mg.set_defaults(fn=_cmd_merge)
+
+    rt = sub.add_parser("robustness-table", help="each perturbation's breaking point over several robustness runs")
+    rt.add_argument("dirs", nargs="+", help="--out folders of g1-stack robustness (one column each)")
+    _add_json_arg(rt, "the robustness results by scenario")
+    rt.set_defaults(fn=_cmd_robustness_table)
 
     rp = sub.add_parser("report", help="Markdown report of validate outputs (several dirs: one table)")
     rp.add_argument("dirs", nargs="+", help="validate output directories (e.g. the planner and its baselines)")

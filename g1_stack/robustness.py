@@ -127,6 +127,30 @@ def format_robustness(res: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def format_breaking_points(results: dict[str, dict]) -> str:
+    """One Markdown table over several ``robustness`` results (column label -> result): per perturbation, the
+    magnitude at which each task's success first drops below 90 %, "holds through M" where it never did."""
+    keys = list(dict.fromkeys(k for r in results.values() for k in r["perturbations"]))
+    lines = ["| perturbation | " + " | ".join(f"{label} ({len(r['seeds'])} seeds)" for label, r in results.items())
+             + " |", "| --- " * (len(results) + 1) + "|"]
+    for key in keys:
+        cells = []
+        for r in results.values():
+            p = r["perturbations"].get(key)
+            if p is None:
+                cells.append("not run")
+            elif p["breaking_point"] is not None:
+                cells.append(f"{p['breaking_point']:g}")
+            else:
+                cells.append(f"holds through {p['rows'][-1]['magnitude']:g}")
+        lines.append(f"| {key} | " + " | ".join(cells) + " |")
+    lines.append("| nominal, success | " + " | ".join(f"{r['nominal']['success_rate']:.2f}" for r in results.values())
+                 + " |")
+    lines.append("| whole profile, success | " + " | ".join(
+        f"{r['profile']}: {r['profile_result']['success_rate']:.2f}" for r in results.values()) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def _plot(res: dict, path: Path) -> None:
     import matplotlib
 

@@ -143,6 +143,11 @@ def test_robustness_finds_each_breaking_point_and_writes_its_table(tmp_path, mon
     assert "| 5: 0.60 (0.20) | not run | 5 |" in (tmp_path / "ub" / "robustness.md").read_text()
     assert main(["robustness", "scenarios/walk_velocity.yaml", "--seeds", "0:2", "--out", str(out), "--only",
                  "mass"]) == 2
+    from g1_stack.robustness import format_breaking_points
+
+    table = format_breaking_points({"full": res, "until_break": json.loads((tmp_path / "ub" / "robustness.json")
+                                                                           .read_text())})
+    assert "| torso_payload_kg | 5 | 5 |" in table and "| foot_friction | holds through 0.3 | not run |" in table
 
 
 def test_com_offset_joint_friction_and_the_camera_change_the_simulator_only():
