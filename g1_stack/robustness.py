@@ -58,6 +58,7 @@ PROFILES: dict[str, dict[str, float]] = {
                "armature_pct": 20.0, "torque_scale_pct": 10.0, "torque_limit_derate_pct": 20.0,
                "gain_scale_pct": 15.0, "camera_offset_m": 0.01},
 }
+NOMINAL_MAGNITUDE = {"foot_friction": 1.0}  # the model's value where it is not 0 (the plots start there)
 ERROR_KEYS = ("hand_pos_error_m", "goal_error_m", "vel_tracking_rms")
 BREAK_BELOW = 0.9
 
@@ -163,8 +164,8 @@ def _plot(res: dict, path: Path) -> None:
     fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 2.8 * rows), squeeze=False)
     for ax, key in zip(axes.ravel(), keys):
         r = res["perturbations"][key]["rows"]
-        ax.plot([0] + [x["magnitude"] for x in r], [res["nominal"]["success_rate"]] + [x["success_rate"] for x in r],
-                "o-")
+        ax.plot([NOMINAL_MAGNITUDE.get(key, 0)] + [x["magnitude"] for x in r],
+                [res["nominal"]["success_rate"]] + [x["success_rate"] for x in r], "o-")
         ax.axhline(BREAK_BELOW, color="r", ls="--", lw=0.8)
         ax.set(title=key, xlabel="magnitude", ylabel="success rate", ylim=(-0.05, 1.05))
     for ax in axes.ravel()[len(keys):]:
