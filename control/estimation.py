@@ -271,6 +271,7 @@ class LegOdometry:
             # the IMU is then taken as mounted as modelled
             if self.mount_tilt_rad <= MAX_MOUNT_TILT_RAD:
                 self.mount, self._mounted = M, True
+                self._mount_q_inv = pin.Quaternion(M.T)  # the base in the IMU frame, once: every reading turns by it
         quat, _, _ = self.imu_reading(state)
         q = joints_to_pin(self.table, q_m, np.zeros(3), quat)
         pin.framesForwardKinematics(self.model, self.data, q)
@@ -303,9 +304,8 @@ class LegOdometry:
         if not self._mounted:
             quat = np.array([w, x, y, z])
             return quat / np.linalg.norm(quat), gyro, acc
-        qb = pin.Quaternion(w, x, y, z).normalized() * pin.Quaternion(self.mount.T)
-        M = self.mount
-        return np.array([qb.w, qb.x, qb.y, qb.z]), M @ gyro, M @ acc
+        qb = pin.Quaternion(w, x, y, z).normalized() * self._mount_q_inv
+        return np.array([qb.w, qb.x, qb.y, qb.z]), self.mount @ gyro, self.mount @ acc
 
     def set_contacts(self, left: bool, right: bool) -> None:
         """Declare which soles are on the ground from now on (the contact schedule)."""

@@ -179,7 +179,7 @@ class MujocoRobot:
             # gyro and accelerometer in that frame (Rm^T times the pelvis frame's)
             Rm = pin.rpy.rpyToMatrix(*p.imu_tilt_bias_rad, 0.0)
             w, x, y, z = imu.quaternion.astype(float)
-            q = pin.Quaternion(pin.Quaternion(w, x, y, z).toRotationMatrix() @ Rm)
+            q = pin.Quaternion(w, x, y, z) * pin.Quaternion(Rm)
             imu.quaternion[:] = [q.w, q.x, q.y, q.z]
             imu.gyroscope[:] = Rm.T @ imu.gyroscope.astype(float)
             imu.accelerometer[:] = Rm.T @ imu.accelerometer.astype(float)
