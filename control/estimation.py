@@ -77,6 +77,8 @@ class ImuLegFilter:
         self.slipping = {"left": False, "right": False}
         self._sl = {"left": slice(6, 9), "right": slice(9, 12)}
         self._eye = np.eye(15)
+        self._F = np.eye(15)  # the prediction's transition matrix, its blocks set every predict
+        self._Q: dict[tuple, np.ndarray] = {}  # (dt, contacts) -> the process noise's diagonal, built once each
         self._meas: dict[tuple, tuple] = {}  # the sides in contact -> (H, diag(noise)), built once each
 
     def reset(self, p_imu: np.ndarray, contacts: dict[str, np.ndarray]) -> None:
@@ -108,16 +110,20 @@ class ImuLegFilter:
         a = R @ (np.asarray(acc, float) - x[12:15]) + self.G
         x[0:3] += x[3:6] * dt + 0.5 * a * dt * dt
         x[3:6] += a * dt
-        F = self._eye.copy()
+        F = self._F  # identity but for the blocks set here
         F[0:3, 3:6] = self._eye[:3, :3] * dt
         F[0:3, 12:15] = -0.5 * R * dt * dt
         F[3:6, 12:15] = -R * dt
-        Q = np.zeros(15)
-        Q[3:6] = c.acc_noise**2 * dt
-        Q[12:15] = c.acc_bias_walk**2 * dt
-        for side, on in self.on.items():
-            Q[self._sl[side]] = (c.contact_walk**2 if on else 1.0) * dt
-        self.P = F @ self.P @ F.T + np.diag(Q)
+        key = (dt, self.on["left"], self.on["right"])
+        Q = self._Q.get(key)
+        if Q is None:
+            Q = self._Q[key] = np.zeros(15)
+            Q[3:6] = c.acc_noise**2 * dt
+            Q[12:15] = c.acc_bias_walk**2 * dt
+            for side, on in self.on.items():
+                Q[self._sl[side]] = (c.contact_walk**2 if on else 1.0) * dt
+        self.P = F @ self.P @ F.T
+        self.P.flat[::16] += Q
 
     def correct(self, r_world: dict[str, np.ndarray], floor_z: float) -> None:
         """Update with each anchored sole's contact point from the IMU, ``r_world[side]`` (world axes)."""

@@ -301,3 +301,49 @@ def test_walking_bench_rung_that_fell_in_the_first_half_has_no_achieved_velocity
                                   "rungs": [ok, rung]}}
     text = format_walking_bench(json.loads(json.dumps(res, allow_nan=False)))
     assert "0.6->+0.58" in text and "0.7 fell at 3.8 s" in text and "nan" not in text
+
+
+def test_ik_solved_every_other_tick_keeps_the_every_tick_reference(flat_world):
+    """``walking.ik.period_ticks=2`` solves the reference IK on every other tick toward the targets one tick ahead.
+    Fed the same LowStates as a walk by the every-tick walker (1 s standing, 2.5 s at 0.3 m/s turning 0.3 rad/s),
+    its joint targets stay within 5 mrad of that walk's and its torques within 0.5 Nm at the median; the every-tick
+    walker fed them again repeats its own outputs exactly."""
+    import copy
+
+    from control.kinematics import build_pin_model
+    from control.locomotion.walking import WalkingConfig, WalkingController
+    from g1_stack.robot.mujoco_backend import MujocoRobot
+
+    robot = MujocoRobot(flat_world)
+    ctrl = WalkingController(build_pin_model(), flat_world.joints, 0.002)
+    start = robot.read()
+    ctrl.reset(start, flat_world.scene.robot_start_xy_yaw)
+    states, cmds, outs = [], [], []
+    while robot.time_s < 3.5:
+        cmd = (0.3, 0.0, 0.3) if robot.time_s >= 1.0 else (0.0, 0.0, 0.0)
+        ctrl.set_command(*cmd)
+        state = robot.read()
+        out = ctrl.step(state, robot.time_s)
+        states.append(copy.deepcopy(state))
+        cmds.append(cmd)
+        outs.append(np.stack([out.motor_cmd.q, out.motor_cmd.tau]).copy())
+        robot.write(out)
+        robot.advance(0.002)
+    assert ctrl.steps >= 3
+
+    def replay(period):
+        cfg = WalkingConfig()
+        cfg.ik.period_ticks = period
+        c = WalkingController(build_pin_model(), flat_world.joints, 0.002, cfg)
+        c.reset(start, flat_world.scene.robot_start_xy_yaw)
+        res = []
+        for st, cmd in zip(states, cmds):
+            c.set_command(*cmd)
+            o = c.step(st, 0.0)
+            res.append(np.stack([o.motor_cmd.q, o.motor_cmd.tau]).copy())
+        return np.abs(np.array(res) - np.array(outs))
+
+    assert replay(1).max() == 0.0
+    d = replay(2)
+    assert d[:, 0].max() < 5e-3, d[:, 0].max()
+    assert np.median(d[:, 1].max(axis=1)) < 0.5, np.median(d[:, 1].max(axis=1))

@@ -90,3 +90,24 @@ def test_zmp_preview_stays_on_the_support():
     # every sample lies on the segment hull of the footsteps: |y| <= half width
     assert np.all(np.abs(z[:, 1]) <= 0.1185 + 1e-9)
     assert np.all(np.diff(z[:, 0]) >= -1e-9)  # forward walking: the ZMP never goes back
+
+
+@pytest.mark.parametrize("cmd,t_in", [((0.3, 0.0, 0.0), 0.0), ((0.2, 0.1, 0.4), 0.037), ((0.0, 0.0, 0.0), 0.01)])
+def test_zmp_preview_is_the_schedule_sampled_one_by_one(cmd, t_in):
+    """The preview's samples per phase in one array operation against sampling ``zmp_at`` one time at a time and
+    stepping the phases by hand."""
+    cmd = np.asarray(cmd, float)
+    p, phases = _walk_schedule(cmd, 3)
+    dt, n = 0.01, 161
+    for ph in phases:
+        want, cur, t = [], ph, t_in
+        while len(want) < n:
+            if cur.kind == "stand":
+                want.append(cur.zmp0)
+            elif t < cur.dur - 1e-9:
+                want.append(cur.zmp_at(t))
+                t += dt
+            else:
+                t -= cur.dur
+                cur = G.next_phase(cur, G.feet_after(cur), cmd, p)
+        assert np.allclose(G.zmp_preview(ph, t_in, cmd, p, dt, n), np.array(want), atol=1e-12)

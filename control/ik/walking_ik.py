@@ -17,8 +17,9 @@ from dataclasses import dataclass
 import mink
 import mujoco
 import numpy as np
+import qpsolvers
 
-from models.config import Literal, NonNegative
+from models.config import Annotated, Literal, NonNegative, Range
 from models.g1 import constants as C
 
 
@@ -41,6 +42,11 @@ class WalkingIkConfig:
     angmom_arms_only: bool = False
     leg_posture_cost: NonNegative = 0.01  # a weak pull toward the standing legs (knee bend)
     damping: NonNegative = 1e-6
+    # the QP solved every this many control ticks, toward the targets where they will be by the next solve; the
+    # reference moves on along the solved velocity in between (1: every tick, toward the tick's own targets). The
+    # weak pulls (posture, leg posture, torso yaw) correct a share of their error per solve that goes with their
+    # cost squared: their costs are scaled by sqrt(period_ticks) so that they pull as fast per second
+    period_ticks: Annotated[int, Range(lo=1, hi=10)] = 1
     solver: Literal["daqp"] = "daqp"  # the QP solver mink calls; the one installed and tested
 
 
@@ -89,7 +95,9 @@ class WalkingIK:
         self.foot = {s: mink.FrameTask(C.FOOT_SITES[s], "site", cfg.foot_position_cost, cfg.foot_orientation_cost)
                      for s in ("left", "right")}
         self.pelvis = mink.FrameTask("pelvis", "body", 0.0, cfg.pelvis_orientation_cost)
-        self.torso = mink.FrameTask("torso_link", "body", 0.0, [cfg.torso_orientation_cost] * 2 + [cfg.torso_yaw_cost])
+        weak = np.sqrt(cfg.period_ticks)  # the weak pulls' cost scale for the solve's period
+        self.torso = mink.FrameTask("torso_link", "body", 0.0,
+                                    [cfg.torso_orientation_cost] * 2 + [cfg.torso_yaw_cost * weak])
         self.angmom = None
         if cfg.angmom_cost > 0:
             legs = np.zeros(model.nv, bool)
@@ -100,13 +108,22 @@ class WalkingIK:
         cost[:6] = 0.0
         for name in C.LEG_JOINTS:
             cost[model.joint(name).dofadr[0]] = cfg.leg_posture_cost
-        self.posture = mink.PostureTask(model, cost=cost)
+        self.posture = mink.PostureTask(model, cost=cost * weak)
         self.limits = [mink.ConfigurationLimit(model)]
         self._sole_offset = np.array(C.SOLE_CENTER_M)
         self.v = np.zeros(model.nv)
+        self._target_keys: dict = {}  # each frame task's last target inputs: a planted foot's is rebuilt only as it moves
+
+    def _set(self, name: str, key: tuple, targets: list, make) -> None:
+        if self._target_keys.get(name) != key:
+            self._target_keys[name] = key
+            target = make()
+            for task in targets:
+                task.set_target(target)
 
     def reset(self, qpos: np.ndarray, posture: np.ndarray | None = None) -> None:
         self.conf.update(np.asarray(qpos, float))
+        self._target_keys = {}
         self.posture.set_target(np.asarray(qpos if posture is None else posture, float))
         self.v = np.zeros(self.model.nv)
 
@@ -127,17 +144,28 @@ class WalkingIK:
 
     def step(self, dt: float, com_target: np.ndarray, soles: dict, heading: float) -> tuple[np.ndarray, np.ndarray]:
         """One IK step. ``soles``: side -> (sole centre (3,), yaw). Returns (q_ref, v_ref) MuJoCo order."""
+        self.solve(dt, com_target, soles, heading)
+        return self.advance(dt)
+
+    def advance(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """The reference ``dt`` further along the last solved velocity. Returns (q_ref, v_ref) MuJoCo order."""
+        self.conf.integrate_inplace(self.v, dt)
+        return self.conf.q.copy(), self.v.copy()
+
+    def solve(self, dt: float, com_target: np.ndarray, soles: dict, heading: float) -> None:
+        """The velocity that brings the reference onto the targets in ``dt`` (one QP step), kept in ``v``."""
         self.com.set_target(np.asarray(com_target, float))
         for s, (p, yaw) in soles.items():
-            self.foot[s].set_target(self.ankle_target(p, yaw))
-        up = mink.SE3.from_rotation_and_translation(_yaw_so3(heading), np.zeros(3))
-        self.pelvis.set_target(up)
-        self.torso.set_target(up)
+            self._set(s, (p[0], p[1], p[2], yaw), [self.foot[s]], lambda p=p, yaw=yaw: self.ankle_target(p, yaw))
+        self._set("up", (heading,), [self.pelvis, self.torso],
+                  lambda: mink.SE3.from_rotation_and_translation(_yaw_so3(heading), np.zeros(3)))
         tasks = [self.com, self.foot["left"], self.foot["right"], self.pelvis, self.torso, self.posture]
         if self.angmom is not None:
             self.angmom.v_fixed, self.angmom.dt = self.v, dt
             tasks.append(self.angmom)
-        v = mink.solve_ik(self.conf, tasks, dt, self.cfg.solver, damping=self.cfg.damping, limits=self.limits)
-        self.conf.integrate_inplace(v, dt)
-        self.v = v
-        return self.conf.q.copy(), v.copy()
+        # mink.solve_ik without its configuration-limit check, which only warns: the QP keeps the limits
+        problem = mink.build_ik(self.conf, tasks, dt, self.cfg.damping, self.limits)
+        result = qpsolvers.solve_problem(problem, solver=self.cfg.solver)
+        if not result.found:
+            raise mink.NoSolutionFound(self.cfg.solver)
+        self.v = result.x / dt

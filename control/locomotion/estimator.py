@@ -72,9 +72,9 @@ class WalkingEstimator:
         """(estimate, measured CoM (3,) [m], its low-passed velocity (3,) [m/s])."""
         est = self.odometry.update(state)
         m, d = self.m, self.d
-        pin.computeJointJacobians(m, d, est.q)
-        pin.framesForwardKinematics(m, d, est.q)
-        pin.centerOfMass(m, d, est.q, est.v)
+        pin.centerOfMass(m, d, est.q, est.v)  # the forward kinematics (positions, velocities) once, and the CoM
+        pin.computeJointJacobians(m, d)  # from those placements
+        pin.updateFramePlacements(m, d)
         self._yaw = {}
         c_meas = d.com[0].copy()
         a = 1.0 - np.exp(-2 * np.pi * self.cfg.com_vel_filter_hz * self.dt)

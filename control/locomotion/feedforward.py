@@ -53,12 +53,16 @@ class FeedForwardConfig:
 
 
 class ContactFeedForward:
-    def __init__(self, cop: CopConfig, ff: FeedForwardConfig, gait: G.GaitParams, estimator, table, dt_s: float):
+    def __init__(self, cop: CopConfig, ff: FeedForwardConfig, gait: G.GaitParams, estimator, table, dt_s: float,
+                 ref_period_ticks: int = 1):
         self.cop_cfg, self.cfg, self.gait, self.est, self.table, self.dt = cop, ff, gait, estimator, table, dt_s
+        self.ref_period = ref_period_ticks  # the reference velocity changes every this many ticks (the IK's solve)
 
     def reset(self) -> None:
         self.v_prev = np.zeros(C.NUM_MOTORS)
+        self.acc = np.zeros(C.NUM_MOTORS)
         self.acc_filt = np.zeros(C.NUM_MOTORS)
+        self.tick = 0
 
     def cop(self, zmp_ref, dcm) -> np.ndarray:
         """The commanded CoP (2,): the reference ZMP moved with the measured support (turned with the stance sole
@@ -76,10 +80,12 @@ class ContactFeedForward:
             contacts = [(self.est.sole[st], force, self.clip_to_sole(cop, st, command))]
         else:
             contacts = self.split(cop, force, command)
-        acc = (v_ref[self.table.mj_qvel] - self.v_prev) / self.dt
-        self.v_prev = v_ref[self.table.mj_qvel].copy()
+        if self.tick % self.ref_period == 0:  # the reference velocity's change over its period, held until the next
+            self.acc = (v_ref[self.table.mj_qvel] - self.v_prev) / (self.ref_period * self.dt)
+            self.v_prev = v_ref[self.table.mj_qvel].copy()
+        self.tick += 1
         a = 1.0 - np.exp(-2 * np.pi * self.cfg.acc_filter_hz * self.dt)
-        self.acc_filt += a * (acc - self.acc_filt)
+        self.acc_filt += a * (self.acc - self.acc_filt)
         ddq = None
         if self.cfg.swing_id and swing_side is not None:
             ddq = np.zeros(C.NUM_MOTORS)

@@ -206,13 +206,12 @@ def zmp_preview(ph: Phase, t_in: float, cmd: np.ndarray, p: GaitParams, dt: floa
         if cur.kind == "stand":
             out[k:] = cur.zmp0
             break
-        k0, ts = k, []
-        while k < n and t < cur.dur - 1e-9:
-            ts.append(t)
-            k += 1
-            t += dt
-        if ts:
-            out[k0:k] = cur.zmp_at_many(np.array(ts))
+        # the samples left in this phase: t, t + dt, ... while below its end (at most n - k)
+        m = min(n - k, max(0, int(np.ceil((cur.dur - 1e-9 - t) / dt)))) if np.isfinite(cur.dur) else n - k
+        if m > 0:
+            out[k:k + m] = cur.zmp_at_many(t + dt * np.arange(m))
+            k += m
+            t += dt * m
         if k >= n:
             break
         t -= cur.dur

@@ -38,7 +38,7 @@ from .dcm import DcmConfig, DcmTracker
 from .dcm_plan import ComPlanConfig, ComPlanner
 from .estimator import EstimatorConfig, WalkingEstimator
 from .feedforward import ContactFeedForward, CopConfig, FeedForwardConfig
-from .schedule import CaptureConfig, GaitSchedule
+from .schedule import CaptureConfig, GaitSchedule, heading_of
 from .step_adjust import StepAdjustConfig, StepAdjuster
 from .swing import SwingConfig, swing_point
 from .torso import TorsoConfig, TorsoStabiliser
@@ -141,7 +141,8 @@ class WalkingController:
         self.com_plan = ComPlanner(cfg.com, cfg.gait, control_dt_s)
         self.dcm = DcmTracker(cfg.dcm, control_dt_s)
         self.stepper = StepAdjuster(cfg.step_adjust, cfg.gait, self.com_plan.w, control_dt_s)
-        self.feedforward = ContactFeedForward(cfg.cop, cfg.feedforward, cfg.gait, self.estimator, table, control_dt_s)
+        self.feedforward = ContactFeedForward(cfg.cop, cfg.feedforward, cfg.gait, self.estimator, table, control_dt_s,
+                                              cfg.ik.period_ticks)
         self.torso = TorsoStabiliser(cfg.torso, self.estimator)
         kp = np.array(C.default_kp(), float)
         kd = np.array(C.default_kd(), float)
@@ -169,6 +170,7 @@ class WalkingController:
         self.posture_from, self.posture_to = q_mj.copy(), posture
         self.t_reset = 0.0
         self.ik.reset(q_mj, posture if self.cfg.arms.ramp_s <= 0 else q_mj)
+        self._ik_tick = 0
         self.stepper.offset = np.zeros(2)
 
     def set_command(self, vx: float, vy: float, wz: float) -> None:
@@ -229,10 +231,27 @@ class WalkingController:
         if self.stepper.active(ph, sched.t_in):
             sched.t_in = self.stepper.adjust(ph, sched.t_in, self.com_plan.plan, self.dcm.e_xi_filt, self.dcm.turn,
                                              self.command)
-        pos, yaw, _, _, _ = swing_point(ph.swing_from, ph.swing_to, sched.t_in, ph.dur, self.cfg.swing.height_m,
-                                        self.floor_z, lift_frac=self.cfg.swing.lift_frac)
-        soles[swing_side] = (pos, yaw)
+        soles[swing_side] = self._swing_at(ph, sched.t_in)
         return soles, swing_side
+
+    def _swing_at(self, ph: G.Phase, t_in: float) -> tuple[np.ndarray, float]:
+        pos, yaw, _, _, _ = swing_point(ph.swing_from, ph.swing_to, t_in, ph.dur, self.cfg.swing.height_m,
+                                        self.floor_z, lift_frac=self.cfg.swing.lift_frac)
+        return pos, yaw
+
+    def _reference(self, ph: G.Phase, t_in: float, c_ref, cd_ref, cdd_ref, soles: dict, swing_side: str | None):
+        """The reference robot this tick (q_ref, v_ref): every ``ik.period_ticks`` ticks the IK solves for the
+        targets as they will be at the last tick before its next solve (the CoM's plan by its rate and
+        acceleration, the swing along its trajectory), and the ticks between follow the solved velocity."""
+        n = self.cfg.ik.period_ticks
+        if self._ik_tick % n == 0:
+            lead = (n - 1) * self.dt
+            c = c_ref + cd_ref * lead + 0.5 * cdd_ref * lead * lead
+            if lead > 0 and swing_side is not None:
+                soles = {**soles, swing_side: self._swing_at(ph, t_in + lead)}
+            self.ik.solve(n * self.dt, np.array([c[0], c[1], self.com_plan.z]), soles, heading_of(ph, t_in + lead))
+        self._ik_tick += 1
+        return self.ik.advance(self.dt)
 
     def step(self, state: LowState, t_s: float) -> LowCmd:
         self._ramp_posture()
@@ -243,9 +262,8 @@ class WalkingController:
         ph = sched.phase
         c_ref, cd_ref, cdd_ref, zmp_ref = self.com_plan.update(ph, sched.t_in, self.command)
         soles, swing_side = self._feet(ph, sched)
-        heading = sched.heading
         self.dcm.update(ph, c_ref, cd_ref, c_meas, v_meas, self.com_plan.w, self.estimator)
-        q_ref, v_ref = self.ik.step(self.dt, np.array([c_ref[0], c_ref[1], self.com_plan.z]), soles, heading)
+        q_ref, v_ref = self._reference(ph, sched.t_in, c_ref, cd_ref, cdd_ref, soles, swing_side)
         cop = self.feedforward.cop(zmp_ref, self.dcm)
         tau = self.feedforward.torques(ph, cop, cdd_ref, v_ref, est, swing_side, self.command)
         q_des = q_ref[self.table.mj_qpos].copy()
