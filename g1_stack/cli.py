@@ -196,7 +196,7 @@ def _cmd_bench(a) -> int:
     if a.what == "bridge":
         from .bridge.bench import format_bridge_bench, run_bridge_bench
 
-        res = run_bridge_bench(Path(a.out), a.seconds, a.walking_s)
+        res = run_bridge_bench(Path(a.out), a.seconds, a.walking_s, a.set)
         print(format_bridge_bench(res))
         print(f"wrote {Path(a.out) / 'bridge_bench.json'}")
         return 0
@@ -502,7 +502,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--quick", action="store_true", help="walking: a short smoke version of the ladders")
     b.add_argument("--rungs", default="", help="walking: comma list of forward, lateral, yaw, push_standing, "
                    "push_walking, nominal (the default set), push_sweep, fast")
-    b.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="walking: override for every run")
+    b.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="walking: override for every run; bridge: a walking.* setting of the sim server's walker")
     b.add_argument("--jobs", type=int, default=None, help="walking: processes for push_sweep and fast")
     b.add_argument("--out", default="runs/bench")
     b.add_argument("--seconds", type=float, default=5.0, help="bridge: seconds of traffic per measurement")
@@ -523,6 +523,8 @@ def build_parser() -> argparse.ArgumentParser:
     ss.add_argument("--watchdog-s", type=float, default=0.1)
     ss.add_argument("--stats", default="", help="write loop and counter statistics to this JSON on exit")
     ss.add_argument("--quiet", action="store_true")
+    ss.add_argument("--set", action="append", default=[], metavar="walking.KEY=VALUE",
+                    help="a setting of the loco controller's walker, e.g. walking.ik.period_ticks=2")
     ss.set_defaults(fn=_cmd_sim_server)
     dr = sub.add_parser("doctor", help="preflight: interface, domain, publishers, mode_machine, FSM")
     dr.add_argument("--domain", type=int, default=0)

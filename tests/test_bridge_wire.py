@@ -158,3 +158,16 @@ def test_odometry_cdr_matches_cyclonedds():
     assert codec.encode_odometry(ns) == ref.serialize()
     back = idl.SportModeState_.deserialize(codec.encode_odometry(ns))
     np.testing.assert_allclose(back.position, np.float32(pos))
+
+
+def test_sim_server_walker_settings_take_walking_keys_only():
+    """``sim-server --set``: a walking.* setting reaches its walker's config; anything else is refused by name."""
+    from g1_stack.bridge.server_cli import walking_config
+    from models.config import ConfigError
+
+    assert walking_config([]).ik.period_ticks == 1
+    assert walking_config(["walking.ik.period_ticks=2"]).ik.period_ticks == 2
+    with pytest.raises(ConfigError, match="ik.com_cost"):
+        walking_config(["ik.com_cost=3"])
+    with pytest.raises(ConfigError, match="period_ticks"):
+        walking_config(["walking.ik.period_ticks=0"])

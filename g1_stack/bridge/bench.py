@@ -133,7 +133,7 @@ def _closed_loop(domain: int, seconds: float, out_dir: Path) -> dict:
             "robot_standing": standing}
 
 
-def _server_walking(domain: int, seconds: float, out_dir: Path, vx: float = 0.3) -> dict:
+def _server_walking(domain: int, seconds: float, out_dir: Path, vx: float = 0.3, walking: list[str] | None = None) -> dict:
     """The sim server with its loco controller walking at ``vx`` (SetVelocity, re-sent every 0.2 s as a G1 owner's
     script does) while a client reads every ``rt/lowstate`` sample: the server's loop over its last ``seconds``
     (rate, period, overruns over 1.5 periods), the samples the client received and the ticks it missed."""
@@ -143,7 +143,8 @@ def _server_walking(domain: int, seconds: float, out_dir: Path, vx: float = 0.3)
     stats = out_dir / "sim_server_walking_stats.json"
     warmup_s = 3.0  # connecting and starting to walk; the server's timer keeps the last 60 s of periods
     proc = subprocess.Popen([sys.executable, "-m", "g1_stack.cli", "sim-server", "--domain", str(domain), "--iface",
-                             "lo", "--duration", str(seconds + warmup_s), "--quiet", "--stats", str(stats)],
+                             "lo", "--duration", str(seconds + warmup_s), "--quiet", "--stats", str(stats)]
+                            + [f"--set={o}" for o in walking or []],
                             stdout=subprocess.DEVNULL)
     try:
         dp = participant(domain, "lo")
@@ -177,12 +178,18 @@ def _server_walking(domain: int, seconds: float, out_dir: Path, vx: float = 0.3)
             "command_limiter": server.get("command_limiter")}
 
 
-def run_bridge_bench(out_dir: Path, seconds: float = 5.0, walking_s: float = 60.0) -> dict:
+def run_bridge_bench(out_dir: Path, seconds: float = 5.0, walking_s: float = 60.0,
+                     walking: list[str] | None = None) -> dict:
+    """``walking``: ``walking.*`` settings of the sim server's walker for the walking measurement."""
+    from .server_cli import walking_config
+
+    walking_config(walking or [])  # a bad setting fails here, before any traffic
     out_dir.mkdir(parents=True, exist_ok=True)
     base = 150 + os.getpid() % 60
     res = {"codec": _codec_costs(), "round_trip": _round_trip(base), "closed_loop": _closed_loop(base + 1, seconds, out_dir)}
     if walking_s > 0:
-        res["server_walking"] = _server_walking(base + 2, walking_s, out_dir)
+        res["server_walking"] = {**_server_walking(base + 2, walking_s, out_dir, walking=walking),
+                                 "walking_settings": list(walking or [])}
     (out_dir / "bridge_bench.json").write_text(json.dumps(res, indent=2))
     return res
 
@@ -210,7 +217,8 @@ def format_bridge_bench(r: dict) -> str:
 def _walking_line(w: dict) -> str:
     sl, c = w["server_loop"], w["client"]
     pct = 100.0 * sl["overruns"] / max(sl["ticks"] - 1, 1)
-    return (f"  sim server walking {w['vx']} m/s (FSM {w['fsm']}, {w['walked_m']} m), {w['seconds']:.0f} s: "
+    settings = f" with {', '.join(w['walking_settings'])}" if w.get("walking_settings") else ""
+    return (f"  sim server walking {w['vx']} m/s{settings} (FSM {w['fsm']}, {w['walked_m']} m), {w['seconds']:.0f} s: "
             f"{sl['rate_hz']:.0f} Hz, period "
             f"p50 {sl['period_ms_p50']} ms p99 {sl['period_ms_p99']} ms max {sl['period_ms_max']} ms, overruns "
             f"{sl['overruns']} ({pct:.2f} %); a 0.10.2 client read {c['samples']} samples ({c['rate_hz']:.0f} Hz, "

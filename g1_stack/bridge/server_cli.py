@@ -18,11 +18,23 @@ def scenario_scene(scenario: str, seed: int):
     return generate_scene(scn.scene.kind, scn.scene.params_obj, seed)
 
 
+def walking_config(overrides: list[str]):
+    """The loco controller's walker: the defaults with ``walking.*`` overrides (``--set``)."""
+    from control.locomotion.walking import WalkingConfig
+    from models.config import ConfigError, apply_overrides, from_dict
+
+    bad = [o for o in overrides if not o.startswith("walking.")]
+    if bad:
+        raise ConfigError(f"--set {bad[0]!r}: the sim server takes walking.* settings only (its walker's)")
+    return from_dict(WalkingConfig, apply_overrides({}, overrides).get("walking", {}), "walking")
+
+
 def serve(a) -> int:
+    walking = walking_config(a.set)
     scene = scenario_scene(a.scenario, a.seed)
     world = build_world(scene)
     cfg = ServerConfig(watchdog_s=a.watchdog_s, start_fsm=a.start_fsm)
-    srv = SimServer(world, a.domain, a.iface or None, scene.robot_start_xy_yaw, cfg)
+    srv = SimServer(world, a.domain, a.iface or None, scene.robot_start_xy_yaw, cfg, walking=walking)
     if not a.quiet:
         print(f"[sim-server] serving the G1 ({a.scenario or 'flat floor'}, seed {a.seed}) on DDS domain {a.domain}, "
               f"interface {a.iface or 'auto'}: rt/lowstate at {cfg.rate_hz:.0f} Hz, rt/lowcmd + rt/arm_sdk (CRC "

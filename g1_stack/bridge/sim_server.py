@@ -196,10 +196,10 @@ def blend_arm_sdk(base: LowCmd, arm: LowCmd, w: float) -> LowCmd:
 
 class SimServer:
     def __init__(self, world: World, domain: int, iface: str | None, start_xy_yaw, config: ServerConfig | None = None,
-                 walker: bool = True):
+                 walker: bool = True, walking=None):
         self.cfg = config or ServerConfig()
         self.world = world
-        walker = WalkerService(world.joints, 1.0 / self.cfg.rate_hz) if walker else None
+        walker = WalkerService(world.joints, 1.0 / self.cfg.rate_hz, walking) if walker else None
         self.robot = MujocoRobot(world)
         dp = participant(domain, iface)
         self.dp = dp
