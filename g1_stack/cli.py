@@ -196,7 +196,7 @@ def _cmd_bench(a) -> int:
     if a.what == "bridge":
         from .bridge.bench import format_bridge_bench, run_bridge_bench
 
-        res = run_bridge_bench(Path(a.out), a.seconds, a.walking_s, a.set)
+        res = run_bridge_bench(Path(a.out), a.seconds, a.walking_s, a.set, a.rt_priority)
         print(format_bridge_bench(res))
         print(f"wrote {Path(a.out) / 'bridge_bench.json'}")
         return 0
@@ -509,6 +509,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--walking-s", type=float, default=60.0,
                    help="bridge: seconds of the sim server walking at 0.3 m/s with a client reading every sample "
                         "(0: skip)")
+    b.add_argument("--rt-priority", type=int, default=0, metavar="1-99",
+                   help="bridge: the walking sim server's loop under SCHED_FIFO at this priority (0: normal)")
     b.add_argument("--scenario", default="scenarios/pregrasp_table.yaml")
     b.add_argument("--seeds", type=int, default=3, help="reach runs for the real-time factor")
     b.set_defaults(fn=_cmd_bench)
@@ -525,6 +527,9 @@ def build_parser() -> argparse.ArgumentParser:
     ss.add_argument("--quiet", action="store_true")
     ss.add_argument("--set", action="append", default=[], metavar="walking.KEY=VALUE",
                     help="a setting of the loco controller's walker, e.g. walking.ik.period_ticks=2")
+    ss.add_argument("--rt-priority", type=int, default=0, metavar="1-99",
+                    help="run the physics loop under SCHED_FIFO at this priority, as a robot's control loop runs "
+                         "(needs CAP_SYS_NICE or root; 0, the default: the normal scheduler)")
     ss.set_defaults(fn=_cmd_sim_server)
     dr = sub.add_parser("doctor", help="preflight: interface, domain, publishers, mode_machine, FSM")
     dr.add_argument("--domain", type=int, default=0)

@@ -171,3 +171,31 @@ def test_sim_server_walker_settings_take_walking_keys_only():
         walking_config(["ik.com_cost=3"])
     with pytest.raises(ConfigError, match="period_ticks"):
         walking_config(["walking.ik.period_ticks=0"])
+
+
+def test_realtime_priority_sets_this_thread_only_or_says_it_was_refused():
+    """``--rt-priority``: the calling thread goes under SCHED_FIFO (others keep their scheduler), or, without the
+    privilege, stays and the answer says it was refused; out-of-range priorities are an error naming the flag."""
+    import os
+    import threading
+
+    from g1_stack.bridge.timing import realtime_priority
+
+    assert realtime_priority(0) == "normal"
+    for bad in (-1, 100):
+        with pytest.raises(ValueError, match="--rt-priority"):
+            realtime_priority(bad)
+    seen = {}
+
+    def loop_thread():
+        seen["answer"] = realtime_priority(10)
+        seen["policy"] = os.sched_getscheduler(0)
+
+    t = threading.Thread(target=loop_thread)
+    t.start()
+    t.join()
+    if seen["answer"] == "SCHED_FIFO 10":
+        assert seen["policy"] == os.SCHED_FIFO
+    else:
+        assert "refused" in seen["answer"] and seen["policy"] != os.SCHED_FIFO
+    assert os.sched_getscheduler(0) != os.SCHED_FIFO  # the test's own thread is untouched

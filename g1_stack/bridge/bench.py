@@ -133,7 +133,8 @@ def _closed_loop(domain: int, seconds: float, out_dir: Path) -> dict:
             "robot_standing": standing}
 
 
-def _server_walking(domain: int, seconds: float, out_dir: Path, vx: float = 0.3, walking: list[str] | None = None) -> dict:
+def _server_walking(domain: int, seconds: float, out_dir: Path, vx: float = 0.3, walking: list[str] | None = None,
+                    rt_priority: int = 0) -> dict:
     """The sim server with its loco controller walking at ``vx`` (SetVelocity, re-sent every 0.2 s as a G1 owner's
     script does) while a client reads every ``rt/lowstate`` sample: the server's loop over its last ``seconds``
     (rate, period, overruns over 1.5 periods), the samples the client received and the ticks it missed."""
@@ -144,7 +145,7 @@ def _server_walking(domain: int, seconds: float, out_dir: Path, vx: float = 0.3,
     warmup_s = 3.0  # connecting and starting to walk; the server's timer keeps the last 60 s of periods
     proc = subprocess.Popen([sys.executable, "-m", "g1_stack.cli", "sim-server", "--domain", str(domain), "--iface",
                              "lo", "--duration", str(seconds + warmup_s), "--quiet", "--stats", str(stats)]
-                            + [f"--set={o}" for o in walking or []],
+                            + [f"--set={o}" for o in walking or []] + ["--rt-priority", str(rt_priority)],
                             stdout=subprocess.DEVNULL)
     try:
         dp = participant(domain, "lo")
@@ -175,12 +176,15 @@ def _server_walking(domain: int, seconds: float, out_dir: Path, vx: float = 0.3,
             "walked_m": round(float(np.hypot(*server["base_xy_m"])), 2),  # ground truth, from the start at (0, 0)
             "client": {"samples": len(ticks), "bad_crc": bad, "rate_hz": round(len(ticks) / seconds, 1),
                        "ticks_missed": int(np.sum(np.maximum(steps // 2 - 1, 0))), "ticks_in_order": bool(np.all(steps > 0))},
-            "command_limiter": server.get("command_limiter")}
+            "command_limiter": server.get("command_limiter"), "scheduler": server.get("scheduler")}
 
 
 def run_bridge_bench(out_dir: Path, seconds: float = 5.0, walking_s: float = 60.0,
-                     walking: list[str] | None = None) -> dict:
-    """``walking``: ``walking.*`` settings of the sim server's walker for the walking measurement."""
+                     walking: list[str] | None = None, rt_priority: int = 0) -> dict:
+    """``walking``: ``walking.*`` settings of the sim server's walker for the walking measurement; ``rt_priority``:
+    its loop's SCHED_FIFO priority (0: the normal scheduler)."""
+    if not 0 <= rt_priority <= 99:
+        raise ValueError(f"--rt-priority: must be 1-99 (0: the normal scheduler), got {rt_priority}")
     from .server_cli import walking_config
 
     walking_config(walking or [])  # a bad setting fails here, before any traffic
@@ -188,7 +192,8 @@ def run_bridge_bench(out_dir: Path, seconds: float = 5.0, walking_s: float = 60.
     base = 150 + os.getpid() % 60
     res = {"codec": _codec_costs(), "round_trip": _round_trip(base), "closed_loop": _closed_loop(base + 1, seconds, out_dir)}
     if walking_s > 0:
-        res["server_walking"] = {**_server_walking(base + 2, walking_s, out_dir, walking=walking),
+        res["server_walking"] = {**_server_walking(base + 2, walking_s, out_dir, walking=walking,
+                                                   rt_priority=rt_priority),
                                  "walking_settings": list(walking or [])}
     (out_dir / "bridge_bench.json").write_text(json.dumps(res, indent=2))
     return res
@@ -218,6 +223,7 @@ def _walking_line(w: dict) -> str:
     sl, c = w["server_loop"], w["client"]
     pct = 100.0 * sl["overruns"] / max(sl["ticks"] - 1, 1)
     settings = f" with {', '.join(w['walking_settings'])}" if w.get("walking_settings") else ""
+    settings += f", its loop {w['scheduler']}" if w.get("scheduler") not in (None, "normal") else ""
     return (f"  sim server walking {w['vx']} m/s{settings} (FSM {w['fsm']}, {w['walked_m']} m), {w['seconds']:.0f} s: "
             f"{sl['rate_hz']:.0f} Hz, period "
             f"p50 {sl['period_ms_p50']} ms p99 {sl['period_ms_p99']} ms max {sl['period_ms_max']} ms, overruns "

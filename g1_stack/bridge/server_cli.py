@@ -31,9 +31,11 @@ def walking_config(overrides: list[str]):
 
 def serve(a) -> int:
     walking = walking_config(a.set)
+    if not 0 <= a.rt_priority <= 99:
+        raise ValueError(f"--rt-priority: must be 1-99 (0: the normal scheduler), got {a.rt_priority}")
     scene = scenario_scene(a.scenario, a.seed)
     world = build_world(scene)
-    cfg = ServerConfig(watchdog_s=a.watchdog_s, start_fsm=a.start_fsm)
+    cfg = ServerConfig(watchdog_s=a.watchdog_s, start_fsm=a.start_fsm, rt_priority=a.rt_priority)
     srv = SimServer(world, a.domain, a.iface or None, scene.robot_start_xy_yaw, cfg, walking=walking)
     if not a.quiet:
         print(f"[sim-server] serving the G1 ({a.scenario or 'flat floor'}, seed {a.seed}) on DDS domain {a.domain}, "

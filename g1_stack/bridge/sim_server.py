@@ -43,7 +43,7 @@ from .loco_rpc import (ERR_NOT_IMPL, ERR_PARAMETER, FSM_DAMP, FSM_START, FSM_STA
                        GET_FSM_ID, GET_FSM_MODE, LOCO_API_VERSION, LOCO_SERVICE, MOTION_SWITCHER_API_VERSION,
                        MOTION_SWITCHER_SERVICE, MS_CHECK_MODE, MS_RELEASE_MODE, MS_SELECT_MODE, OK, SET_FSM_ID,
                        SET_VELOCITY, RpcServer)
-from .timing import LoopTimer, Pacer
+from .timing import LoopTimer, Pacer, realtime_priority
 
 MOTORS = np.arange(C.NUM_MOTORS)
 ARM_SLOTS = np.arange(12, 29)  # waist + arms: what rt/arm_sdk drives
@@ -62,6 +62,7 @@ class ServerConfig:
     truth_hz: float = 500.0
     start_fsm: int = FSM_START  # balance, ready to walk: SetVelocity works at once, as on a started G1
     log_every_s: float = 5.0
+    rt_priority: int = 0  # the physics loop under SCHED_FIFO at this priority (0: the normal scheduler)
 
 
 @dataclass
@@ -219,6 +220,7 @@ class SimServer:
         self.n = Counters()
         self.timer = LoopTimer("sim-server", self.cfg.rate_hz)
         self._pacer = Pacer(self.cfg.rate_hz)
+        self.scheduler = "normal"
         self._lowcmd: LowCmd | None = None
         self._lowcmd_t = -1e9
         self._arm: LowCmd | None = None
@@ -370,10 +372,13 @@ class SimServer:
                 "counters": {**self.n.__dict__, "dropped": self.n.dropped,
                              "rejected_by_drivers": self.robot.rejected_cmds},
                 "lowstate_sent": self._state_w.sent, "rpc_handled": self.rpc.handled,
-                "loop": self.timer.summary(), "late_restarts": self._pacer.late,
+                "loop": self.timer.summary(), "late_restarts": self._pacer.late, "scheduler": self.scheduler,
                 "command_limiter": None if self.loco.walker is None else self.loco.walker.limiter.counters()}
 
     def run(self, duration_s: float | None = None, stats_path: Path | None = None, quiet: bool = False) -> dict:
+        self.scheduler = realtime_priority(self.cfg.rt_priority)  # this thread only: DDS's own threads stay normal
+        if self.cfg.rt_priority and not self.scheduler.startswith("SCHED_FIFO"):
+            print(f"[sim-server] WARNING the loop runs under the {self.scheduler}", flush=True)
         self._pacer = Pacer(self.cfg.rate_hz)
         k = 0
         next_log = time.perf_counter() + self.cfg.log_every_s

@@ -3,6 +3,7 @@ overruns, and ``warning`` says when the loop runs below its target rate."""
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -60,3 +61,18 @@ class Pacer:
             self.late += 1
             self.next = now
         self.next += self.period
+
+
+def realtime_priority(priority: int) -> str:
+    """Put the calling thread under SCHED_FIFO at ``priority`` (1-99), as a robot's control loop runs; 0 leaves the
+    normal scheduler. Needs CAP_SYS_NICE (or root): without it the thread stays where it was and the returned text
+    says so. Returns the scheduler the thread runs under."""
+    if priority == 0:
+        return "normal"
+    if not 1 <= priority <= 99:
+        raise ValueError(f"--rt-priority: must be 1-99 (0: the normal scheduler), got {priority}")
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except PermissionError:
+        return f"normal (SCHED_FIFO {priority} refused: needs CAP_SYS_NICE or root)"
+    return f"SCHED_FIFO {priority}"
