@@ -60,7 +60,7 @@ def _robot_opts(a):
     from .robot.factory import RobotOptions
 
     return RobotOptions(backend=a.robot, domain=a.domain, iface=a.iface or None, safety=not a.no_safety,
-                        mode=a.mode)
+                        mode=a.mode, rt_priority=a.rt_priority)
 
 
 def _add_robot_args(p, default_backend: str = "sim", default_domain: int = 1, default_iface: str = "lo") -> None:
@@ -72,6 +72,9 @@ def _add_robot_args(p, default_backend: str = "sim", default_domain: int = 1, de
     p.add_argument("--mode", default="lowlevel", choices=("lowlevel", "highlevel"),
                    help="with --robot dds: lowlevel: this stack commands the motors (rt/lowcmd); highlevel: the "
                         "robot's own loco controller walks (SetVelocity) and the arms reach through rt/arm_sdk")
+    p.add_argument("--rt-priority", type=int, default=0, metavar="1-99",
+                   help="with --robot dds: the control loop under SCHED_FIFO at this priority (needs CAP_SYS_NICE or "
+                        "root; 0, the default: the normal scheduler)")
 
 
 RUN_KEYS = ("success", "fell", "collisions", "min_clearance_m", "hand_pos_error_m", "hand_ori_error_rad",

@@ -199,3 +199,15 @@ def test_realtime_priority_sets_this_thread_only_or_says_it_was_refused():
     else:
         assert "refused" in seen["answer"] and seen["policy"] != os.SCHED_FIFO
     assert os.sched_getscheduler(0) != os.SCHED_FIFO  # the test's own thread is untouched
+
+
+def test_rt_priority_is_for_a_robot_over_dds_and_in_range():
+    """``run/deploy --rt-priority``: only with ``--robot dds`` (the in-process simulator keeps no wall-clock rate),
+    1-99; each refusal names the flag."""
+    from g1_stack.robot.factory import RobotOptions
+
+    assert RobotOptions(backend="dds", rt_priority=50).rt_priority == 50
+    with pytest.raises(ValueError, match="--rt-priority: a robot over DDS only"):
+        RobotOptions(backend="sim", rt_priority=50)
+    with pytest.raises(ValueError, match="--rt-priority: must be 1-99"):
+        RobotOptions(backend="dds", rt_priority=100)

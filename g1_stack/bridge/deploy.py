@@ -124,7 +124,8 @@ def _run(a, live: bool, out: Path, report: dict) -> int:
 
     highlevel = _highlevel(a)
     opts = RobotOptions(backend="dds", domain=a.domain, iface=a.iface, safety=True, dry_run=not live,
-                        arm_sdk=a.arm_sdk or highlevel, on_create=on_create, mode="highlevel" if highlevel else "lowlevel")
+                        arm_sdk=a.arm_sdk or highlevel, on_create=on_create, mode="highlevel" if highlevel else "lowlevel",
+                        rt_priority=a.rt_priority)
     # through rt/arm_sdk the legs and pelvis are the robot's: the reach is planned with the waist and arms only, and
     # corrected from the palm estimate where the robot's controller moved the pelvis under it
     arm = ["ik.body=arms_and_waist", "reach.max_corrections=2"] if opts.arm_sdk else []

@@ -23,6 +23,9 @@ class RobotOptions:
     # dds: "highlevel" walks through the robot's own loco controller (SetVelocity) and reaches through rt/arm_sdk,
     # whose weight stays 0 until the reach engages it; "lowlevel": this stack commands every motor (or arm_sdk)
     mode: str = "lowlevel"
+    # dds: this process's control loop (and the DDS and watchdog threads started after it) under SCHED_FIFO at this
+    # priority, as a robot's control loop runs (needs CAP_SYS_NICE or root; 0: the normal scheduler)
+    rt_priority: int = 0
 
     def __post_init__(self):
         if self.backend not in BACKENDS:
@@ -34,6 +37,11 @@ class RobotOptions:
                 raise ValueError("--mode highlevel: a robot over DDS only (--robot dds); the in-process simulator "
                                  "has no loco service")
             self.arm_sdk = True
+        if not 0 <= self.rt_priority <= 99:
+            raise ValueError(f"--rt-priority: must be 1-99 (0: the normal scheduler), got {self.rt_priority}")
+        if self.rt_priority and self.backend != "dds":
+            raise ValueError("--rt-priority: a robot over DDS only (--robot dds); the in-process simulator keeps no "
+                             "wall-clock rate")
         if self.backend != "sim" and not self.safety:
             raise ValueError("--no-safety: the simulator only; a robot over DDS always runs behind the safety layer")
 
@@ -51,7 +59,14 @@ def make_robot(world, opts: RobotOptions | None = None, safety: SafetyConfig | N
             world, acc_bias_mps2=ss.acc_bias_mps2, acc_noise_mps2=ss.acc_noise_mps2, noise_seed=ss.seed,
             perturb=sim_perturb)
     else:
+        import sys
+
         from ..bridge.dds_robot import DdsRobot
+        from ..bridge.timing import realtime_priority
+
+        scheduler = realtime_priority(opts.rt_priority)  # before the robot: its DDS and watchdog threads inherit it
+        if opts.rt_priority and not scheduler.startswith("SCHED_FIFO"):
+            print(f"WARNING the control loop runs under the {scheduler}", file=sys.stderr, flush=True)
         robot = DdsRobot(opts.domain, opts.iface, arm_sdk=opts.arm_sdk, world=world, dry_run=opts.dry_run,
                          arm_engage_at_first_write=opts.mode != "highlevel")
     robot = SafetyLayer(robot, safety) if opts.safety else robot
