@@ -95,7 +95,7 @@ def _cmd_run(a) -> int:
 
         live = argparse.Namespace(scenario=a.scenario, seed=a.seed, out=a.out, set=a.set, domain=a.domain,
                                   iface=a.iface, arm_sdk=False, takeover=False, gain_ramp_s=None, yes=a.yes, live=True,
-                                  mode=a.mode, log=a.log)
+                                  mode=a.mode, log=a.log, rt_priority=a.rt_priority)
         code = deploy(live, live=True)
         sys.stdout.flush()
         sys.stderr.flush()

@@ -80,6 +80,7 @@ def _check_client(res: dict, before: idl.SimTruth_, after: idl.SimTruth_) -> Non
     assert st["samples"] >= 50, res
     assert st["samples"] >= 0.98 * st["tick_span_s"] * 500, f"LowState lost between server and peer: {st}"
     assert st["bad_crc"] == 0 and st["mode_machine"] == C.MODE_MACHINE_G1_29DOF, st
+    assert st.get("crc_checked", st["samples"]) == st["samples"], st  # the Python peer: every sample's CRC
     assert res["get_fsm_id"]["code"] == OK and "500" in str(res["get_fsm_id"]["data"]), res["get_fsm_id"]
     assert res["arm_sdk"]["shoulder_err_rad"] < 0.1, f"rt/arm_sdk did not move the arm: {res['arm_sdk']}"
     sent = res["arm_sdk"]["sent"] + res["lowcmd"]["sent"]

@@ -70,31 +70,35 @@ GET_FSM_ID, SET_VELOCITY = 7001, 7105
 
 
 class StateLog:
-    """Every LowState heard: count, CRC check with Unitree's CRC, ticks, the newest sample."""
+    """Every LowState heard: count, ticks, the newest sample; the samples of a ``window`` are kept and their CRCs
+    checked with Unitree's CRC after it (in Python the CRC costs about as much as the 2 ms period, so checking it in
+    the callback would lose samples on a slow machine, which is the peer's cost, not the server's)."""
 
     def __init__(self):
         self.n = self.bad_crc = 0
         self.ticks: list[int] = []
         self.latest = None
+        self.kept: list | None = None  # the current window's samples
         self.lock = threading.Lock()
 
     def __call__(self, msg: LowState_) -> None:
-        ok = crc(msg) == msg.crc
         with self.lock:
             self.n += 1
-            self.bad_crc += not ok
             self.ticks.append(msg.tick)
             self.latest = msg
+            if self.kept is not None:
+                self.kept.append(msg)
 
     def window(self, seconds: float) -> dict:
         with self.lock:
-            n0, t0 = self.n, time.monotonic()
+            n0, t0, self.kept = self.n, time.monotonic(), []
         time.sleep(seconds)
         with self.lock:
-            n, ticks = self.n - n0, self.ticks[n0:]
+            n, ticks, kept, self.kept = self.n - n0, self.ticks[n0:], self.kept, None
         wall = time.monotonic() - t0
+        self.bad_crc += sum(crc(m) != m.crc for m in kept)
         span = (ticks[-1] - ticks[0]) / 1000.0 if len(ticks) > 1 else 0.0
-        return {"samples": n, "wall_s": round(wall, 3), "rate_hz": round(n / wall, 1),
+        return {"samples": n, "wall_s": round(wall, 3), "rate_hz": round(n / wall, 1), "crc_checked": len(kept),
                 "tick_span_s": round(span, 3), "ticks_increase": all(b > a for a, b in zip(ticks, ticks[1:]))}
 
 
