@@ -62,7 +62,6 @@ class ContactFeedForward:
         self.v_prev = np.zeros(C.NUM_MOTORS)
         self.acc = np.zeros(C.NUM_MOTORS)
         self.acc_filt = np.zeros(C.NUM_MOTORS)
-        self.tick = 0
 
     def cop(self, zmp_ref, dcm) -> np.ndarray:
         """The commanded CoP (2,): the reference ZMP moved with the measured support (turned with the stance sole
@@ -71,8 +70,8 @@ class ContactFeedForward:
             return dcm.off_meas + G.rot(dcm.turn) @ (zmp_ref - dcm.off_ref) + self.cop_cfg.k_dcm * dcm.e_xi
         return zmp_ref + (dcm.off_meas - dcm.off_ref) + self.cop_cfg.k_dcm * dcm.e_xi
 
-    def torques(self, ph: G.Phase, cop, cdd_ref, v_ref, est, swing_side, command) -> np.ndarray:
-        """Feed-forward torques (29,) in motor order."""
+    def torques(self, ph: G.Phase, cop, cdd_ref, v_ref, est, swing_side, command, v_ref_new: bool = True) -> np.ndarray:
+        """Feed-forward torques (29,) in motor order. ``v_ref_new``: the reference velocity was solved this tick."""
         mass = self.est.mass
         force = np.array([mass * cdd_ref[0], mass * cdd_ref[1], mass * GRAVITY])
         if ph.kind == "ss":
@@ -80,10 +79,9 @@ class ContactFeedForward:
             contacts = [(self.est.sole[st], force, self.clip_to_sole(cop, st, command))]
         else:
             contacts = self.split(cop, force, command)
-        if self.tick % self.ref_period == 0:  # the reference velocity's change over its period, held until the next
+        if v_ref_new:  # the reference velocity's change over its period, held until the next solve
             self.acc = (v_ref[self.table.mj_qvel] - self.v_prev) / (self.ref_period * self.dt)
             self.v_prev = v_ref[self.table.mj_qvel].copy()
-        self.tick += 1
         a = 1.0 - np.exp(-2 * np.pi * self.cfg.acc_filter_hz * self.dt)
         self.acc_filt += a * (self.acc - self.acc_filt)
         ddq = None

@@ -242,16 +242,18 @@ class WalkingController:
     def _reference(self, ph: G.Phase, t_in: float, c_ref, cd_ref, cdd_ref, soles: dict, swing_side: str | None):
         """The reference robot this tick (q_ref, v_ref): every ``ik.period_ticks`` ticks the IK solves for the
         targets as they will be at the last tick before its next solve (the CoM's plan by its rate and
-        acceleration, the swing along its trajectory), and the ticks between follow the solved velocity."""
+        acceleration, the swing along its trajectory), and the ticks between follow the solved velocity. Returns
+        (q_ref, v_ref, whether it solved this tick)."""
         n = self.cfg.ik.period_ticks
-        if self._ik_tick % n == 0:
+        solve = self._ik_tick % n == 0
+        if solve:
             lead = (n - 1) * self.dt
             c = c_ref + cd_ref * lead + 0.5 * cdd_ref * lead * lead
             if lead > 0 and swing_side is not None:
                 soles = {**soles, swing_side: self._swing_at(ph, t_in + lead)}
             self.ik.solve(n * self.dt, np.array([c[0], c[1], self.com_plan.z]), soles, heading_of(ph, t_in + lead))
         self._ik_tick += 1
-        return self.ik.advance(self.dt)
+        return (*self.ik.advance(self.dt), solve)
 
     def step(self, state: LowState, t_s: float) -> LowCmd:
         self._ramp_posture()
@@ -263,9 +265,9 @@ class WalkingController:
         c_ref, cd_ref, cdd_ref, zmp_ref = self.com_plan.update(ph, sched.t_in, self.command)
         soles, swing_side = self._feet(ph, sched)
         self.dcm.update(ph, c_ref, cd_ref, c_meas, v_meas, self.com_plan.w, self.estimator)
-        q_ref, v_ref = self._reference(ph, sched.t_in, c_ref, cd_ref, cdd_ref, soles, swing_side)
+        q_ref, v_ref, v_ref_new = self._reference(ph, sched.t_in, c_ref, cd_ref, cdd_ref, soles, swing_side)
         cop = self.feedforward.cop(zmp_ref, self.dcm)
-        tau = self.feedforward.torques(ph, cop, cdd_ref, v_ref, est, swing_side, self.command)
+        tau = self.feedforward.torques(ph, cop, cdd_ref, v_ref, est, swing_side, self.command, v_ref_new)
         q_des = q_ref[self.table.mj_qpos].copy()
         dq_des = v_ref[self.table.mj_qvel].copy()
         R_ref = self.ik.conf.get_transform_frame_to_world("pelvis", "body").rotation().as_matrix()

@@ -183,11 +183,11 @@ def run_bridge_bench(out_dir: Path, seconds: float = 5.0, walking_s: float = 60.
                      walking: list[str] | None = None, rt_priority: int = 0) -> dict:
     """``walking``: ``walking.*`` settings of the sim server's walker for the walking measurement; ``rt_priority``:
     its loop's SCHED_FIFO priority (0: the normal scheduler)."""
-    if not 0 <= rt_priority <= 99:
-        raise ValueError(f"--rt-priority: must be 1-99 (0: the normal scheduler), got {rt_priority}")
     from .server_cli import walking_config
+    from .timing import check_rt_priority
 
-    walking_config(walking or [])  # a bad setting fails here, before any traffic
+    check_rt_priority(rt_priority)  # bad settings fail here, before any traffic
+    walking_config(walking or [])
     out_dir.mkdir(parents=True, exist_ok=True)
     base = 150 + os.getpid() % 60
     res = {"codec": _codec_costs(), "round_trip": _round_trip(base), "closed_loop": _closed_loop(base + 1, seconds, out_dir)}

@@ -9,6 +9,7 @@ from ..scenario import load_scenario
 from ..sim.scene import FlatParams, generate_scene
 from ..sim.world import build_world
 from .sim_server import ServerConfig, SimServer
+from .timing import check_rt_priority
 
 
 def scenario_scene(scenario: str, seed: int):
@@ -31,8 +32,7 @@ def walking_config(overrides: list[str]):
 
 def serve(a) -> int:
     walking = walking_config(a.set)
-    if not 0 <= a.rt_priority <= 99:
-        raise ValueError(f"--rt-priority: must be 1-99 (0: the normal scheduler), got {a.rt_priority}")
+    check_rt_priority(a.rt_priority)
     scene = scenario_scene(a.scenario, a.seed)
     world = build_world(scene)
     cfg = ServerConfig(watchdog_s=a.watchdog_s, start_fsm=a.start_fsm, rt_priority=a.rt_priority)

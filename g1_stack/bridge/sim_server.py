@@ -377,8 +377,6 @@ class SimServer:
 
     def run(self, duration_s: float | None = None, stats_path: Path | None = None, quiet: bool = False) -> dict:
         self.scheduler = realtime_priority(self.cfg.rt_priority)  # this thread only: DDS's own threads stay normal
-        if self.cfg.rt_priority and not self.scheduler.startswith("SCHED_FIFO"):
-            print(f"[sim-server] WARNING the loop runs under the {self.scheduler}", flush=True)
         self._pacer = Pacer(self.cfg.rate_hz)
         k = 0
         next_log = time.perf_counter() + self.cfg.log_every_s

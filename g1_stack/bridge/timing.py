@@ -4,6 +4,7 @@ overruns, and ``warning`` says when the loop runs below its target rate."""
 from __future__ import annotations
 
 import os
+import sys
 import time
 
 import numpy as np
@@ -63,16 +64,23 @@ class Pacer:
         self.next += self.period
 
 
+def check_rt_priority(priority: int) -> int:
+    """``--rt-priority``: 1-99, or 0 for the normal scheduler."""
+    if not 0 <= priority <= 99:
+        raise ValueError(f"--rt-priority: must be 1-99 (0: the normal scheduler), got {priority}")
+    return priority
+
+
 def realtime_priority(priority: int) -> str:
     """Put the calling thread under SCHED_FIFO at ``priority`` (1-99), as a robot's control loop runs; 0 leaves the
-    normal scheduler. Needs CAP_SYS_NICE (or root): without it the thread stays where it was and the returned text
-    says so. Returns the scheduler the thread runs under."""
-    if priority == 0:
+    normal scheduler. Needs CAP_SYS_NICE (or root): without it the thread stays where it was, a warning says so, and
+    so does the returned text. Returns the scheduler the thread runs under."""
+    if check_rt_priority(priority) == 0:
         return "normal"
-    if not 1 <= priority <= 99:
-        raise ValueError(f"--rt-priority: must be 1-99 (0: the normal scheduler), got {priority}")
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
     except PermissionError:
-        return f"normal (SCHED_FIFO {priority} refused: needs CAP_SYS_NICE or root)"
+        text = f"normal (SCHED_FIFO {priority} refused: needs CAP_SYS_NICE or root)"
+        print(f"WARNING the control loop runs under the {text}", file=sys.stderr, flush=True)
+        return text
     return f"SCHED_FIFO {priority}"

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..bridge.timing import check_rt_priority, realtime_priority
 from .safety import SafetyConfig, SafetyLayer
 
 BACKENDS = ("sim", "dds")
@@ -37,9 +38,7 @@ class RobotOptions:
                 raise ValueError("--mode highlevel: a robot over DDS only (--robot dds); the in-process simulator "
                                  "has no loco service")
             self.arm_sdk = True
-        if not 0 <= self.rt_priority <= 99:
-            raise ValueError(f"--rt-priority: must be 1-99 (0: the normal scheduler), got {self.rt_priority}")
-        if self.rt_priority and self.backend != "dds":
+        if check_rt_priority(self.rt_priority) and self.backend != "dds":
             raise ValueError("--rt-priority: a robot over DDS only (--robot dds); the in-process simulator keeps no "
                              "wall-clock rate")
         if self.backend != "sim" and not self.safety:
@@ -59,14 +58,9 @@ def make_robot(world, opts: RobotOptions | None = None, safety: SafetyConfig | N
             world, acc_bias_mps2=ss.acc_bias_mps2, acc_noise_mps2=ss.acc_noise_mps2, noise_seed=ss.seed,
             perturb=sim_perturb)
     else:
-        import sys
-
         from ..bridge.dds_robot import DdsRobot
-        from ..bridge.timing import realtime_priority
 
-        scheduler = realtime_priority(opts.rt_priority)  # before the robot: its DDS and watchdog threads inherit it
-        if opts.rt_priority and not scheduler.startswith("SCHED_FIFO"):
-            print(f"WARNING the control loop runs under the {scheduler}", file=sys.stderr, flush=True)
+        realtime_priority(opts.rt_priority)  # before the robot: its DDS and watchdog threads inherit it
         robot = DdsRobot(opts.domain, opts.iface, arm_sdk=opts.arm_sdk, world=world, dry_run=opts.dry_run,
                          arm_engage_at_first_write=opts.mode != "highlevel")
     robot = SafetyLayer(robot, safety) if opts.safety else robot
