@@ -128,28 +128,35 @@ class ImuLegFilter:
     def correct(self, r_world: dict[str, np.ndarray], floor_z: float) -> None:
         """Update with each anchored sole's contact point from the IMU, ``r_world[side]`` (world axes)."""
         sides = tuple(s for s, on in self.on.items() if on)
-        H, R = self._measurement(sides)
-        y = np.concatenate([np.append(r_world[s], floor_z) for s in sides]) - H @ self.x
-        S = H @ self.P @ H.T + R
+        H, R, z, gate = self._measurement(sides)
+        for k, side in enumerate(sides):
+            z[4 * k:4 * k + 3] = r_world[side]
+            z[4 * k + 3] = floor_z
+        y = z - H @ self.x
+        HP = H @ self.P
+        S = HP @ H.T + R
         # slip: a contact point whose kinematics disagree with the body's (accelerometer-predicted) motion
         # beyond the gate has moved; its prior is widened by the disagreement so the contact takes it
         # (a contact's block of S does not depend on the other contact's prior, so one S serves every gate)
+        ya = y[gate]  # (contacts, 3): each contact point's innovation
+        d2 = np.einsum("ki,ki->k", ya, np.linalg.solve(S[gate[:, :, None], gate[:, None, :]], ya[:, :, None])[..., 0])
         self.slipping = {"left": False, "right": False}
         for k, side in enumerate(sides):
-            a = slice(4 * k, 4 * k + 3)
-            self.slipping[side] = float(y[a] @ np.linalg.solve(S[a, a], y[a])) > self.cfg.slip_gate
-            if self.slipping[side]:
+            if d2[k] > self.cfg.slip_gate:
+                self.slipping[side] = True
                 i = self._sl[side]
-                self.P[i, i] += self._eye[:3, :3] * float(y[a] @ y[a])
+                self.P[i, i] += self._eye[:3, :3] * float(ya[k] @ ya[k])
         if any(self.slipping.values()):
-            S = H @ self.P @ H.T + R
-        K = np.linalg.solve(S, H @ self.P).T
+            HP = H @ self.P
+            S = HP @ H.T + R
+        K = np.linalg.solve(S, HP).T
         self.x += K @ y
         IKH = self._eye - K @ H
         self.P = IKH @ self.P @ IKH.T + K @ R @ K.T  # Joseph form
 
-    def _measurement(self, sides: tuple) -> tuple[np.ndarray, np.ndarray]:
-        """(H, diag(noise)) for the contact points of ``sides``: each point relative to the IMU, and its height."""
+    def _measurement(self, sides: tuple) -> tuple:
+        """(H, diag(noise), the measurement vector to fill, each contact's three rows) for the contact points of
+        ``sides``: each point relative to the IMU, and its height."""
         if sides not in self._meas:
             c = self.cfg
             H = np.zeros((4 * len(sides), 15))
@@ -160,7 +167,8 @@ class ImuLegFilter:
                 H[r, i] = np.eye(3)
                 H[4 * k + 3, i.start + 2] = 1.0
                 noise += [c.kinematics_noise**2] * 3 + [c.floor_noise**2]
-            self._meas[sides] = (H, np.diag(noise))
+            gate = np.array([[4 * k, 4 * k + 1, 4 * k + 2] for k in range(len(sides))]).reshape(-1, 3)
+            self._meas[sides] = (H, np.diag(noise), np.zeros(4 * len(sides)), gate)
         return self._meas[sides]
 
     @property

@@ -111,3 +111,27 @@ def test_zmp_preview_is_the_schedule_sampled_one_by_one(cmd, t_in):
                 t -= cur.dur
                 cur = G.next_phase(cur, G.feet_after(cur), cmd, p)
         assert np.allclose(G.zmp_preview(ph, t_in, cmd, p, dt, n), np.array(want), atol=1e-12)
+
+
+def test_zmp_preview_kept_phases_follow_changes_of_the_phase_and_command():
+    """The phases kept between previews (``PhaseChain``) against a fresh preview: as the swing runs and step timing
+    shortens it, when step adjustment moves its target, when the command changes, and on the next phase."""
+    cmd = np.array([0.3, 0.0, 0.0])
+    p, phases = _walk_schedule(cmd, 6)
+    ss = next(ph for ph in phases if ph.kind == "ss")
+    chain, dt, n = G.PhaseChain(), 0.01, 161
+
+    def same(ph, t_in, c):
+        kept = G.zmp_preview(ph, t_in, c, p, dt, n, chain)
+        assert np.array_equal(kept, G.zmp_preview(ph, t_in, c, p, dt, n))
+        return kept
+
+    first = same(ss, 0.0, cmd)
+    same(ss, 0.05, cmd)
+    ss.dur -= 0.02  # step timing
+    same(ss, 0.1, cmd)
+    ss.swing_to = ss.swing_to + np.array([0.05, 0.02, 0.0])  # step adjustment
+    moved = same(ss, 0.0, cmd)
+    assert not np.allclose(moved[-40:], first[-40:])  # the later footholds moved with it
+    same(ss, 0.1, np.array([0.1, 0.1, 0.2]))
+    same(G.next_phase(ss, G.feet_after(ss), cmd, p), 0.0, cmd)

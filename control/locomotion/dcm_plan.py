@@ -92,6 +92,7 @@ class ComPlanner:
         self.w = omega(cfg.height_m)
         self.n_sub = max(1, int(round(cfg.dt_s / control_dt_s)))
         self.horizon_n = int(round(cfg.horizon_s / cfg.dt_s))
+        self._chain = G.PhaseChain()  # the preview's phases after the current one
 
     def reset(self, com: np.ndarray) -> None:
         self.plan = DcmPlan(self.cfg.dt_s, self.w, self.horizon_n, com[:2])
@@ -103,7 +104,7 @@ class ComPlanner:
         """(c_ref, cd_ref, cdd_ref, zmp_ref) (2,) each, horizontal [m, m/s, m/s^2, m]."""
         sub = self.tick % self.n_sub
         if sub == 0:
-            self.plan.step(G.zmp_preview(ph, t_in, command, self.gait, self.cfg.dt_s, self.plan.horizon + 1))
+            self.plan.step(G.zmp_preview(ph, t_in, command, self.gait, self.cfg.dt_s, self.plan.horizon + 1, self._chain))
         x = self.plan.sample(sub * self.dt)
         self.tick += 1
         c_ref, cd_ref, cdd_ref = x[0], x[1], x[2]

@@ -196,24 +196,70 @@ def feet_after(ph: Phase) -> dict:
     return feet
 
 
-def zmp_preview(ph: Phase, t_in: float, cmd: np.ndarray, p: GaitParams, dt: float, n: int) -> np.ndarray:
-    """ZMP reference (n, 2) at t_in, t_in + dt, ... following the schedule from ``ph``."""
-    out = np.zeros((n, 2))
-    k = 0
-    t = t_in
-    cur = ph
-    while k < n:
-        if cur.kind == "stand":
-            out[k:] = cur.zmp0
-            break
-        # the samples left in this phase: t, t + dt, ... while below its end (at most n - k)
-        m = min(n - k, max(0, int(np.ceil((cur.dur - 1e-9 - t) / dt)))) if np.isfinite(cur.dur) else n - k
-        if m > 0:
-            out[k:k + m] = cur.zmp_at_many(t + dt * np.arange(m))
-            k += m
-            t += dt * m
-        if k >= n:
-            break
-        t -= cur.dur
-        cur = next_phase(cur, feet_after(cur), cmd, p)
-    return out
+class PhaseChain:
+    """The phases after one phase as ``next_phase`` builds them, kept while that phase's footholds, swing target and
+    the command are unchanged: the ZMP preview runs every plan period and otherwise rebuilds the same phases each
+    time. ``next_phase`` reads nothing else of a phase (its ``dur``, which step timing shortens, is not read)."""
+
+    def __init__(self) -> None:
+        self._ph: Phase | None = None
+        self._key: tuple = ()
+        self._after: list[Phase] = []
+        self._rows: tuple | None = None  # _after's ZMP segments as arrays (``segments``)
+
+    def after(self, ph: Phase, i: int, cmd: np.ndarray, p: GaitParams) -> Phase:
+        """The ``i``-th phase after ``ph`` (0: the next one)."""
+        if i == 0:
+            key = (ph.kind, ph.to, ph.final, None if ph.swing_to is None else ph.swing_to.tobytes(),
+                   tuple(v.tobytes() for v in ph.feet.values()), np.asarray(cmd, float).tobytes(), id(p))
+            if ph is not self._ph or key != self._key:
+                self._ph, self._key, self._after, self._rows = ph, key, [], None
+        while len(self._after) <= i:
+            cur = self._after[-1] if self._after else self._ph
+            self._after.append(next_phase(cur, feet_after(cur), cmd, p))
+            self._rows = None
+        return self._after[i]
+
+    def segments(self, n: int) -> tuple:
+        """(dur, zmp0, zmp1, hold, ramps) of the first ``n`` phases after: arrays, one row each (``ramps``: the ZMP
+        moves, a ``ds`` of positive duration)."""
+        if self._rows is None or len(self._rows[0]) != len(self._after):
+            self._rows = _segments(self._after)
+        return tuple(r[:n] for r in self._rows)
+
+
+def _segments(phases: list[Phase]) -> tuple:
+    def col(f, shape):
+        return np.array([f(q) for q in phases], float).reshape(shape)
+
+    return (col(lambda q: q.dur, -1), col(lambda q: q.zmp0, (-1, 2)), col(lambda q: q.zmp1, (-1, 2)),
+            col(lambda q: q.hold, -1), col(lambda q: q.kind == "ds" and q.dur > 0, -1).astype(bool))
+
+
+def zmp_preview(ph: Phase, t_in: float, cmd: np.ndarray, p: GaitParams, dt: float, n: int,
+                chain: PhaseChain | None = None) -> np.ndarray:
+    """ZMP reference (n, 2) at t_in, t_in + dt, ... following the schedule from ``ph`` (``chain``: the phases after
+    ``ph``, kept from the last call). A sample belongs to the phase it is more than 1 ns before the end of
+    (``Phase.zmp_at`` of the time into it); a ``stand`` holds to the end."""
+    chain = chain if chain is not None else PhaseChain()
+    ts = t_in + dt * np.arange(n)
+    # the phases the horizon reaches: ph, then the chain's, up to the one holding the last sample
+    m, end, cur = 0, ph.dur if ph.kind != "stand" else np.inf, ph
+    while end - 1e-9 <= ts[-1]:
+        cur = chain.after(ph, m, cmd, p)
+        m += 1
+        end = end + cur.dur if cur.kind != "stand" else np.inf
+    dur, z0, z1, hold, ramps = chain.segments(m)
+    dur = np.concatenate([[ph.dur if ph.kind != "stand" else np.inf], dur])
+    if m and cur.kind == "stand":
+        dur[-1] = np.inf
+    ends = np.cumsum(dur)
+    j = np.searchsorted(ends - 1e-9, ts, side="right")
+    tl = ts - np.concatenate([[0.0], ends[:-1]])[j]  # the time into each sample's phase
+    z0 = np.concatenate([[ph.zmp0], z0])[j]
+    z1 = np.concatenate([[ph.zmp1], z1])[j]
+    hold = np.concatenate([[ph.hold], hold])[j]
+    dur = dur[j]
+    a = np.clip((tl - hold) / np.maximum(dur - hold, 1e-9), 0.0, 1.0)
+    a = np.where(np.concatenate([[ph.kind == "ds" and ph.dur > 0], ramps])[j], a, 0.0)[:, None]
+    return (1 - a) * z0 + a * z1
