@@ -69,6 +69,11 @@ class ReachController:
         self._path_q = None
         self._t_last = None
 
+    def set_collision_model(self, plan_model: mujoco.MjModel, obstacle_geoms: list[int]) -> None:
+        """The model the IK plans in and its geoms to keep clear of, for the next plan (what the robot measured
+        may be known only after its looks)."""
+        self.plan_model, self.obstacles = plan_model, list(obstacle_geoms)
+
     def plan_reach(self, p_target_world: np.ndarray, R_target_world: np.ndarray, hand: str,
                    t_now_s: float) -> IkResult:
         """Plan the whole-body path from the current estimate; execution starts now."""

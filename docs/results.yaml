@@ -14,5 +14,5 @@ rows:
   - {key: goal_nav_gt_attention, label: "... oracle: the true attention mask", scenario: scenarios/goal_nav.yaml, seeds: "5000:5020", set: ["nav.planner=gt_attention"]}
   - {key: goal_nav_straight, label: "... oracle: a straight line to the true goal", scenario: scenarios/goal_nav.yaml, seeds: "5000:5020", set: ["nav.planner=straight"]}
   - {key: ref_goal, label: "goal shown once in a reference image", scenario: scenarios/ref_goal.yaml, seeds: "5000:5020"}
-  - {key: explore, label: "exploration (success: no collision, no fall)", scenario: scenarios/explore.yaml, seeds: "5000:5020"}
+  - {key: explore, label: "exploration (success: no collision, no fall, walked >= 1.5 m)", scenario: scenarios/explore.yaml, seeds: "5000:5020"}
   - {key: walk_then_reach, label: "walk 2-4 m to a table, then the vision reach", scenario: scenarios/walk_then_reach.yaml, seeds: "5000:5020"}

@@ -225,6 +225,9 @@ class NavConfig:
     goal_filter_n: Annotated[int, Range(lo=1)] = 5  # the goal estimate: median of the last n planned goals
     stop_short_m: NonNegative = 0.2  # stop this far before the frozen goal estimate (the table is behind it)
     success_m: Positive = 0.5  # goal_nav success radius (truth), as in the paper
+    # explore success: no collision, no fall, and the base walked at least this far (standing still is not exploring)
+    explore_min_distance_m: NonNegative = 1.5
+    coverage_radius_m: Positive = 0.5  # explore's area covered: the floor within this of the base's path
     max_off_floor_m: Positive = 0.25  # plan check: lifted waypoints on the floor plane
     min_traversability: NonNegative = 0.5  # plan check: predicted traversable at each waypoint (> 1: none passes)
     # plan check: and this far either side of the path (the hands reach 0.28 m)

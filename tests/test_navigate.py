@@ -6,9 +6,11 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 from g1_stack.runner import run_one
 from g1_stack.scenario import NavConfig
+from g1_stack.tasks.navigate import area_covered_m2
 from g1_stack.tasks.phases.navigate import check_plan
 
 
@@ -67,6 +69,22 @@ def test_explore_closed_loop_walks_without_touching_the_scene():
     m = run_one("scenarios/explore.yaml", 100, None, ["nav.max_duration_s=4.0"])
     assert not m["fell"] and m["collisions"] == 0
     assert m["plans"] >= 25 and m["distance_m"] > 0.3
+    assert m["distance_m"] < 1.5 and not m["success"] and m["status"] == "walked_too_little", \
+        "4 s is too short to walk the 1.5 m an exploring run must"
+    assert m["area_covered_m2"] > np.pi * 0.5**2 and 0 < m["mean_clearance_m"] <= 1.0
+
+
+def test_area_covered_is_the_band_around_the_path():
+    """Closed forms: a point covers a disc; a straight path of length L a 2 r x L band with two half discs; a path
+    that doubles back covers nothing new."""
+    r = 0.5
+    assert area_covered_m2(np.zeros((1, 2)), r) == pytest.approx(np.pi * r**2, rel=0.03)
+    line = np.stack([np.linspace(0.0, 2.0, 300), np.zeros(300)], axis=1)
+    assert area_covered_m2(line, r) == pytest.approx(2 * r * 2.0 + np.pi * r**2, rel=0.03)
+    assert area_covered_m2(np.concatenate([line, line[::-1]]), r) == area_covered_m2(line, r)
+    bent = np.concatenate([line, np.stack([np.full(300, 2.0), np.linspace(0.0, 2.0, 300)], axis=1)])
+    # two such bands, less their overlap at the corner: an r x r square and three quarter discs
+    assert area_covered_m2(bent, r) == pytest.approx(2 * (4 * r + np.pi * r**2) - r**2 - 0.75 * np.pi * r**2, rel=0.03)
 
 
 def test_explore_with_no_usable_plan_turns_in_place_to_search():
@@ -78,6 +96,7 @@ def test_explore_with_no_usable_plan_turns_in_place_to_search():
     assert np.linalg.norm(end[:2] - start[:2]) < 0.15, "it stays where it is ..."
     turned = abs(np.arctan2(np.sin(end[2] - start[2]), np.cos(end[2] - start[2])))
     assert turned > 0.2, "... and turns to look for a usable plan"
+    assert not m["success"], "standing still is not exploring"
 
 
 class _ProjectingPlanner:

@@ -8,15 +8,18 @@ from __future__ import annotations
 import numpy as np
 
 from control.locomotion.gait import rot
-from models.g1.pregrasp import side_of
+from models.g1.pregrasp import PALM_ABOVE_TABLE_M, side_of
 
 from ..sim.scene import Scene, SceneGeom, SceneItem, make_table
 from .tabletop import TableTop
 
 
 # the perceived table and object around a pre-grasp approach point (see perceived_scene)
-TABLE_TOP_BELOW_POINT_M = 0.045  # approach points are >= 0.075 m above the top (labels); 3 cm of that is kept as margin for the looks' height error
-TABLE_EDGE_BEHIND_POINT_M = 0.14  # objects stand 0.06-0.12 m behind the edge (+ radius): the edge is assumed nearer
+# approach points are at least the palm's height above the top (labels). A margin for the point's own height error
+# does not fit: with the top 4.5 cm under the palm the hand's geoms cannot keep the IK's final clearance (the IK
+# stalled 10 cm short on 7 of 10 development seeds)
+TABLE_TOP_BELOW_POINT_M = PALM_ABOVE_TABLE_M
+TABLE_EDGE_BEHIND_POINT_M = 0.12  # objects stand 0.06-0.12 m behind the edge: the edge is assumed at the nearest
 OBJECT_RADIUS_M = 0.035
 
 
@@ -27,7 +30,7 @@ def perceived_scene(p_surface: np.ndarray, viewer_xy: np.ndarray, heading_yaw: f
     With a depth measurement (``measured``): the top at its measured height and near edge, the
     object a cylinder at its measured centre, half-width and height. From the planner's approach
     point alone: the top ``TABLE_TOP_BELOW_POINT_M`` under it, its front edge
-    ``TABLE_EDGE_BEHIND_POINT_M`` nearer (both on the safe side of the labels' ranges), and a
+    ``TABLE_EDGE_BEHIND_POINT_M`` nearer (the labels' bounds: the highest top, the nearest edge), and a
     cylinder of radius ``OBJECT_RADIUS_M`` just beyond the point along the palm's approach (the
     hand on the object's side, seen from ``viewer_xy``, reaches it from outside: the object lies
     toward the robot's mid-line)."""

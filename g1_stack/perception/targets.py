@@ -27,6 +27,9 @@ class VisionInfo:
     plan_ms: float
     depth_refined: bool = False  # the target from the depth stream's geometry (pregrasp.refine: depth)
     planner_surface_point_world: list | None = None  # the planner's own point, when refined
+    # the reach's collision model as measured: the table top's height [m] and the object's centre (3,) [m]
+    collision_top_z_m: float | None = None
+    collision_object_world: list | None = None
 
 
 def camera_pose(plan_model: mujoco.MjModel, table, q_est: np.ndarray, data: mujoco.MjData | None = None) -> np.ndarray:

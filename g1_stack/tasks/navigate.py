@@ -5,7 +5,8 @@ loop).
 
 Success: ``goal_nav`` / ``ref_goal``: the true base position within ``nav.success_m`` of the goal point (the goal
 table's or object's footprint ``GOAL_STANDOFF_M`` away, on the robot's side, as in the planner's labels), no
-collision, no fall; ``explore``: no collision, no fall. Baselines on the same scenes (``nav.planner``):
+collision, no fall; ``explore``: no collision, no fall, and the base walked at least ``nav.explore_min_distance_m``
+(its metrics also give the area covered and the clearance along the way). Baselines on the same scenes (``nav.planner``):
 ``gt_attention`` (the planner fed the true attention mask), ``straight`` (a straight line to the true goal).
 """
 
@@ -32,15 +33,46 @@ class PathLog:
     def __init__(self, ep: Episode):
         self.clearance = ep.obstacle_clearance()
         self.xy: list[np.ndarray] = []
+        self._clear_sum, self._n = 0.0, 0
 
     def __call__(self, ep: Episode, t: float) -> None:
-        self.clearance.update(ep.truth.data)
+        self._clear_sum += self.clearance.update(ep.truth.data)
+        self._n += 1
         self.xy.append(ep.truth.base_xy())
 
     @property
     def distance_m(self) -> float:
         xy = np.array(self.xy)
         return round(float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1))), 3) if len(xy) > 1 else 0.0
+
+    @property
+    def mean_clearance_m(self) -> float:
+        """The robot's mean clearance to obstacles, walls and tables over the episode [m] (each sample capped at
+        1 m)."""
+        return round(self._clear_sum / self._n, 4) if self._n else float("nan")
+
+    def area_covered_m2(self, radius_m: float, cell_m: float = 0.05) -> float:
+        return round(area_covered_m2(np.array(self.xy), radius_m, cell_m), 3)
+
+
+def area_covered_m2(xy: np.ndarray, radius_m: float, cell_m: float = 0.05) -> float:
+    """The floor area within ``radius_m`` of a path (n, 2) [m^2], counted on a grid of ``cell_m`` cells (each cell
+    by its centre); the path is taken at points at most a cell apart."""
+    xy = np.asarray(xy, float).reshape(-1, 2)
+    if len(xy) == 0:
+        return 0.0
+    seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    pts = np.stack([np.interp(np.arange(0.0, s[-1] + cell_m, cell_m), s, xy[:, i]) for i in (0, 1)], axis=1) \
+        if s[-1] > 0 else xy[:1]
+    lo, hi = pts.min(axis=0) - radius_m, pts.max(axis=0) + radius_m
+    gx, gy = (np.arange(a + cell_m / 2, b, cell_m) for a, b in zip(lo, hi))
+    cells = np.stack(np.meshgrid(gx, gy, indexing="ij"), axis=-1).reshape(-1, 2)
+    covered = np.zeros(len(cells), bool)
+    for k in range(0, len(pts), 64):  # in chunks: cells x points distances
+        d2 = ((cells[:, None, :] - pts[None, k:k + 64, :]) ** 2).sum(axis=-1)
+        covered |= (d2 <= radius_m**2).any(axis=1)
+    return float(covered.sum() * cell_m**2)
 
 
 def face_a_table(scene, seed: int):
@@ -168,16 +200,23 @@ def _metrics(ep: Episode, navigator: VisionNavigator, log: PathLog, goal_directe
         status = "stopped_no_plan"
     else:
         status = "timeout" if goal_directed else "explored"
+    nav = ep.scn.nav
     goal_err = float(np.linalg.norm(ep.truth.base_xy() - goal_true)) if goal_directed else None
     env_hits = ep.contacts.scene_collisions
+    walked = goal_directed or log.distance_m >= nav.explore_min_distance_m
+    if not walked and status == "explored":
+        status = "walked_too_little"
+    explore = {} if goal_directed else {"area_covered_m2": log.area_covered_m2(nav.coverage_radius_m),
+                                        "explore_min_distance_m": nav.explore_min_distance_m}
     return {
-        **ep.common_metrics(), "planner": ep.scn.nav.planner,
-        "success": bool(not fell and env_hits == 0 and (goal_err is None or goal_err <= ep.scn.nav.success_m)),
+        **ep.common_metrics(), "planner": nav.planner,
+        "success": bool(not fell and env_hits == 0 and walked and (goal_err is None or goal_err <= nav.success_m)),
         "status": status, "collisions": env_hits, "self_contacts": ep.contacts.self_contacts,
-        "min_clearance_m": round(log.clearance.min_clearance_m, 4),
+        "min_clearance_m": round(log.clearance.min_clearance_m, 4), "mean_clearance_m": log.mean_clearance_m,
+        **explore,
         "goal_error_m": None if goal_err is None else round(goal_err, 4),
         "goal_true_xy": None if goal_true is None else [float(v) for v in goal_true],
         "goal_item": goal_item.name if goal_item is not None else None,
-        "distance_m": log.distance_m, **navigator.report(), "plan_hz_sim": ep.scn.nav.plan_hz,
+        "distance_m": log.distance_m, **navigator.report(), "plan_hz_sim": nav.plan_hz,
         "start_xy_yaw": [float(v) for v in start], "end_xy_yaw": list(ep.truth.base_xy_yaw()),
     }

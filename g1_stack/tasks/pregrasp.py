@@ -3,7 +3,9 @@ one ``Reach`` phase from the scene's start pose.
 
 The target comes from the object's true pose (``pregrasp.target: truth``) or from the diffusion planner on the head
 camera (``vision``), optionally refined by the depth stream (``pregrasp.refine: depth``); success is measured
-against the pose from the truth. The IK's collision model is the scene's tables and objects (static).
+against the pose from the truth. The IK's collision model: with the true target, the scene's tables and objects
+(static); with vision, the table and object as the look measured them (``perception.scene_model.perceived_scene``),
+never the scene's truth.
 """
 
 from __future__ import annotations
@@ -16,9 +18,11 @@ from control.kinematics import base_yaw
 from models.g1 import constants as C
 from models.g1.pregrasp import pose_from_surface_point
 
+from ..perception.scene_model import perceived_scene
 from ..robot.factory import RobotOptions
 from ..scenario import PregraspScenario
 from ..sim.truth import scene_pregrasp_target
+from ..sim.world import build_world
 from .episode import Episode
 from .phases import Reach
 from .plots import plot_reach, run_title
@@ -31,9 +35,15 @@ class StandingReach(Reach):
         super().__init__(scn)
         self.planner, self.camera = planner, camera  # vision: the planner and the head camera
         self.vision_info = None
+        self.perceived = None  # vision: what the look measured, (approach point, viewer, heading, depth measurement)
 
     def collision_world(self, ep):
-        return ep.plan_world
+        if self.perceived is None:
+            return ep.plan_world
+        seen = perceived_scene(*self.perceived)
+        self.vision_info.collision_top_z_m = float(seen.item("table0").top_z_m)
+        self.vision_info.collision_object_world = [float(x) for x in seen.item("obj0").pos]
+        return build_world(seen, static_objects=True)
 
     def start_pose(self, ep, state):
         return ep.start_pose()
@@ -45,11 +55,12 @@ class StandingReach(Reach):
 
     def look(self, ep, t):
         if self.planner is not None:
-            self.target, self.vision_info = _look(self.planner, self.camera, ep, self.ctrl, self.scn)
+            self.target, self.vision_info, self.perceived = _look(self.planner, self.camera, ep, self.ctrl, self.scn)
 
 
 def _look(planner, camera, ep: Episode, ctrl, scn):
-    """Render the head camera, plan, lift with the estimated camera pose: the commanded target."""
+    """Render the head camera, plan, lift with the estimated camera pose: (the commanded target, the look's record,
+    ``perceived_scene``'s arguments for the collision model)."""
     from ..perception.tabletop import refine_with_depth
     from ..perception.targets import camera_pose, vision_pregrasp_target
 
@@ -60,6 +71,7 @@ def _look(planner, camera, ep: Episode, ctrl, scn):
     pg = scn.pregrasp
     target, info = vision_pregrasp_target(planner, rgb, T, camera.intrinsics.K, base_yaw(q), pg.standoff_m, ep.seed,
                                           pg.looks)
+    top = None
     if pg.refine == "depth":  # the head camera's depth stream measures the table and the object
         depth_cam = ep.camera(pg.depth.size_px)
         p, top = refine_with_depth(np.array(info.surface_point_world), depth_cam.depth(data), T,
@@ -69,7 +81,8 @@ def _look(planner, camera, ep: Episode, ctrl, scn):
         info.planner_surface_point_world = info.surface_point_world
         info.surface_point_world = [float(x) for x in p]
         target = pose_from_surface_point(p, T[:3, 3], base_yaw(q), pg.standoff_m)
-    return target, info
+    measured = top if top is not None and top.has_object else None
+    return target, info, (np.array(info.surface_point_world, float), T[:3, 3].copy(), base_yaw(q), measured)
 
 
 def run_pregrasp(scn: PregraspScenario, seed: int, out_dir: Path | None = None, video: bool = False,

@@ -19,7 +19,8 @@ from ..episode import Phase
 
 
 class Reach(Phase):
-    """``collision_world(ep)``: the controller's model of the scene (its tables and objects are what the IK avoids);
+    """``collision_world(ep)``: the controller's model of the scene (its tables and objects are what the IK avoids;
+    asked for after ``look``);
     ``start_pose(ep, state)``: where the controller's odometry starts; ``targets(ep, t)``: (the commanded palm target,
     the true one); ``look(ep, t)``: called once before the IK plans, may replace the commanded target. Subclasses
     fill these in; the loop, the planning and the metrics are here."""
@@ -59,10 +60,10 @@ class Reach(Phase):
         engage = getattr(ep.backend, "engage_arm_sdk", None)
         if engage is not None:  # high-level mode: the arms' rt/arm_sdk weight ramps in as the reach takes them
             engage()
-        world = self.collision_world(ep)
-        obstacles = [int(g) for k in ("table", "object") for g in world.scene_geoms.get(k, [])]
-        self.ctrl = ReachController(build_pin_model(), ep.world.joints, world.model, obstacles, ep.dt, self.scn.ik,
+        # the collision model is set when the first plan is made, after the looks (``_set_collision_model``)
+        self.ctrl = ReachController(build_pin_model(), ep.world.joints, ep.plan_world.model, [], ep.dt, self.scn.ik,
                                     self.scn.balance, self.scn.smoothing)
+        self._collision_set = False
         self.ctrl.reset(state, self.start_pose(ep, state))
         self.clearance = ep.clearance()
         self.target, self.truth_target = self.targets(ep, t)
@@ -82,14 +83,26 @@ class Reach(Phase):
             if tg is not None:
                 ep.mark("commanded target", tg.p_world, (1.0, 0.55, 0.0, 0.8), 0.015)  # orange: the controller's
             if ep.sim_clock:  # simulated time waits for the planner: plan in line, deterministic
+                self._set_collision_model(ep)
                 self.ik = self.ctrl.plan_reach(tg.p_world, tg.R_world, tg.hand, t)
-            elif self._planning is None:
-                self._planning = self._pool.submit(self.ctrl.solve_reach, tg.p_world, tg.R_world, tg.hand)
+            elif self._planning is None:  # the model is built in the planning thread too (a compile: ~0.4 s)
+                self._planning = self._pool.submit(self._solve, ep, tg)
             elif self._planning.done():
                 plan = self._planning.result()
                 self.ctrl.start_path(plan, t)
                 self.ik = plan[0]
         return self.ctrl.step(state, t)
+
+    def _set_collision_model(self, ep) -> None:
+        if not self._collision_set:
+            world = self.collision_world(ep)
+            self.ctrl.set_collision_model(world.model, [int(g) for k in ("table", "object")
+                                                        for g in world.scene_geoms.get(k, [])])
+            self._collision_set = True
+
+    def _solve(self, ep, tg):
+        self._set_collision_model(ep)
+        return self.ctrl.solve_reach(tg.p_world, tg.R_world, tg.hand)
 
     def sample(self, ep, t):
         data = ep.truth_data()
