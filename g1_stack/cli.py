@@ -244,7 +244,7 @@ def _cmd_planner_data(a) -> int:
     if bad:
         raise ValueError(f"--tasks {bad}: allowed {', '.join(SUBSETS)}")
     m = generate(Path(a.out), {t: range(a.first_seed, a.first_seed + a.scenes) for t in tasks},
-                 {t: a.views for t in tasks}, workers=a.jobs or default_jobs())
+                 {t: a.views for t in tasks}, workers=a.jobs or default_jobs(), family=a.family)
     print(json.dumps(m, indent=2))
     return 0
 
@@ -277,11 +277,11 @@ def _cmd_planner_eval(a) -> int:
     ck = Path(a.checkpoint) if a.checkpoint else DEFAULT_CHECKPOINT
     abl = dict(x.split("=", 1) for x in a.ablation) if a.ablation else None
     s = evaluate(ck, parse_seeds(a.seeds), Path(a.out), a.views, not a.no_baselines,
-                 {k: Path(v) for k, v in abl.items()} if abl else None, a.device)
+                 {k: Path(v) for k, v in abl.items()} if abl else None, a.device, a.family)
     b = bench_subprocess(ck, device=a.device)
     s["plan_hz"], s["peak_rss_mb"] = b["plan_hz"], b["peak_rss_mb"]  # the planner alone, 2 threads
     (Path(a.out) / "summary.json").write_text(json.dumps(s, indent=2))
-    keys = ("explore", "goal_nav", "ref_goal", "pregrasp", "plan_hz", "peak_rss_mb")
+    keys = ("family", "explore", "goal_nav", "ref_goal", "pregrasp", "plan_hz", "peak_rss_mb")
     print(json.dumps({k: s[k] for k in keys}, indent=2))
     print(f"wrote {Path(a.out) / 'summary.json'} and {Path(a.out) / 'examples.png'}")
     return 0
@@ -580,6 +580,8 @@ def build_parser() -> argparse.ArgumentParser:
     pd.add_argument("--tasks", default="", help="comma list of subsets (explore, goal_nav, goal_table, pregrasp, "
                     "pregrasp_far); default: explore, goal_nav, goal_table, pregrasp")
     pd.add_argument("--jobs", type=int, default=None, help="worker processes (default: the cores)")
+    pd.add_argument("--family", choices=("plain", "train"), default="plain",
+                    help="scenes: plain (flat-shaded) or train (randomised appearance, clutter); novel is held out")
     pd.set_defaults(fn=_cmd_planner_data)
     pt = psub.add_parser("train", help="train (or fine-tune with --init) a planner checkpoint")
     pt.add_argument("--data", default="data/planner")
@@ -602,6 +604,8 @@ def build_parser() -> argparse.ArgumentParser:
     pe.add_argument("--views", type=int, default=2, help="views per scene and task")
     pe.add_argument("--no-baselines", action="store_true")
     pe.add_argument("--ablation", action="append", default=[], metavar="NAME=CHECKPOINT")
+    pe.add_argument("--family", choices=("plain", "train", "novel"), default="plain",
+                    help="the scenes: plain, train (the training ranges, untouched seeds) or novel (held out)")
     _add_device_arg(pe)
     pe.set_defaults(fn=_cmd_planner_eval)
     pb = psub.add_parser("bench", help="plans per second with 2 threads and peak memory")

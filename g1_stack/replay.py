@@ -33,10 +33,9 @@ def load_run(run_dir: Path) -> tuple[object, int, dict, dict]:
 
 
 def replay_world(scn, seed: int):
-    from .sim.scene import generate_scene
     from .sim.world import build_world
 
-    return build_world(generate_scene(scn.scene.kind, scn.scene.params_obj, seed))
+    return build_world(scn.scene.build(seed))
 
 
 def _markers_by_tick(log: dict) -> dict[int, list]:

@@ -23,7 +23,7 @@ from models.g1.pregrasp import PALM_ABOVE_TABLE_M, STANDOFF_M
 
 from .robot.safety import SafetyConfig
 from .sim.perturb import PerturbConfig
-from .sim.scene import GENERATORS
+from .sim.scene import GENERATORS, generate_scene
 
 
 class ScenarioError(ConfigError):
@@ -39,6 +39,8 @@ class SceneConfig:
 
     kind: str = "table"
     params: dict = field(default_factory=dict)
+    # the look (``sim.appearance``): plain (flat-shaded), train (the planner's training ranges), novel (held out)
+    appearance: Literal["plain", "train", "novel"] = "plain"
 
     def validate(self, path: str) -> None:
         if self.kind not in GENERATORS:
@@ -52,6 +54,10 @@ class SceneConfig:
     def params_obj(self):
         """The generator's parameters (its dataclass), checked."""
         return from_dict(GENERATORS[self.kind][0], self.params, "scene.params")
+
+    def build(self, seed: int):
+        """The scene of ``seed``."""
+        return generate_scene(self.kind, self.params_obj, seed, self.appearance)
 
 
 @dataclass

@@ -46,10 +46,22 @@ class Path3D:
         return cls(np.asarray(pts), np.concatenate([[0.0], np.cumsum(seg)]) / speed_m_s)
 
 
+def _footprint_reach(item) -> float:
+    """The largest |x| or |y| of an item's footprint (its first geom's, as ``Occupancy`` reads it) [m]."""
+    g = item.geoms[0]
+    hx, hy = (g.size[0], g.size[0]) if g.shape != "box" else (g.size[0], g.size[1])
+    c, s = np.cos(item.yaw_rad), np.sin(item.yaw_rad)
+    corners = np.array([[c * x - s * y, s * x + c * y] for x in (-hx, hx) for y in (-hy, hy)]) + np.asarray(item.pos[:2])
+    return float(np.abs(corners).max())
+
+
 class Occupancy:
     """2D occupancy of a scene's footprints (tables, obstacles, walls) on a grid."""
 
-    def __init__(self, scene, half_size_m: float = 5.0, res_m: float = 0.05):
+    def __init__(self, scene, half_size_m: float | None = None, res_m: float = 0.05):
+        """``half_size_m``: the grid's extent about the origin (default: 5 m, or more to hold every item)."""
+        if half_size_m is None:
+            half_size_m = max([5.0] + [_footprint_reach(it) + 0.5 for it in scene.items])
         self.res = res_m
         self.half = half_size_m
         n = int(2 * half_size_m / res_m)

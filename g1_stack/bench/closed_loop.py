@@ -22,11 +22,10 @@ CLOSED_LOOP_RUNS = (  # (scenario, seed, overrides): each as a user runs it, sho
 def _bare_physics_rtf(scenario: str, seed: int) -> float:
     from ..robot.mujoco_backend import MujocoRobot
     from ..scenario import load_scenario
-    from ..sim.scene import generate_scene
     from ..sim.world import build_world
 
     scn = load_scenario(scenario)
-    robot = MujocoRobot(build_world(generate_scene(scn.scene.kind, scn.scene.params_obj, seed)))
+    robot = MujocoRobot(build_world(scn.scene.build(seed)))
     return 0.002 / (timeit(robot.step, 1000)["median_us"] * 1e-6)
 
 

@@ -25,14 +25,13 @@ def run_bench(out_dir: Path, scenario: str = "scenarios/pregrasp_table.yaml", se
     from ..robot.mujoco_backend import MujocoRobot
     from ..scenario import load_scenario
     from ..sim.camera import HeadCamera
-    from ..sim.scene import generate_scene
     from ..sim.world import build_world, place_robot
     from ..sim.truth import scene_pregrasp_target
     from ..tasks.pregrasp import run_pregrasp
 
     scn = load_scenario(scenario)
     res: dict = {"scenario": scenario}
-    scene = generate_scene(scn.scene.kind, scn.scene.params_obj, 0)
+    scene = scn.scene.build(0)
     world = build_world(scene)
 
     # bare physics: mj_step alone, and the robot backend (motor law + mj_step) holding a stand

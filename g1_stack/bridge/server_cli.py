@@ -16,7 +16,7 @@ def scenario_scene(scenario: str, seed: int):
     if not scenario:
         return generate_scene("flat", FlatParams(), seed)
     scn = load_scenario(scenario)
-    return generate_scene(scn.scene.kind, scn.scene.params_obj, seed)
+    return scn.scene.build(seed)
 
 
 def walking_config(overrides: list[str]):

@@ -44,13 +44,28 @@ def intrinsics(model: mujoco.MjModel, camera: str = C.HEAD_CAMERA, width: int = 
     return Intrinsics(width, height, fy, fy, (width - 1) / 2, (height - 1) / 2)
 
 
+SHADOW_MAP_PX = 128  # the head camera's shadow map: at MuJoCo's 4096 a 64 px frame takes ~80 ms, here ~11
+
+
 class HeadCamera:
-    """Renders the head camera. ``draw_robot_meshes`` shows group 2 (slow on software GL)."""
+    """Renders the head camera. ``draw_robot_meshes`` shows group 2 (slow on software GL). ``appearance``
+    (``sim.appearance.Appearance``): its shadows are rendered and its camera effects applied to every RGB image
+    (drawn from ``seed``'s stream); None: no shadows, the exact render."""
 
     def __init__(self, model: mujoco.MjModel, width: int = C.HEAD_CAMERA_SIZE_PX,
-                 height: int = C.HEAD_CAMERA_SIZE_PX, draw_robot_meshes: bool = False):
+                 height: int = C.HEAD_CAMERA_SIZE_PX, draw_robot_meshes: bool = False, appearance=None,
+                 seed: int = 0):
         self.model = model
-        self.renderer = mujoco.Renderer(model, height=height, width=width)
+        self.shadows = bool(appearance is not None and appearance.shadows)
+        self.effects = appearance.camera if appearance is not None else None
+        self._fx_rng = np.random.default_rng([seed, 0xCA3E])
+        size = model.vis.quality.shadowsize
+        if self.shadows:  # read when the renderer's context is made
+            model.vis.quality.shadowsize = SHADOW_MAP_PX
+        try:
+            self.renderer = mujoco.Renderer(model, height=height, width=width)
+        finally:
+            model.vis.quality.shadowsize = size
         self.option = mujoco.MjvOption()
         mujoco.mjv_defaultOption(self.option)
         if not draw_robot_meshes:
@@ -67,11 +82,16 @@ class HeadCamera:
         scn = self.renderer.scene
         for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION, mujoco.mjtRndFlag.mjRND_SKYBOX):
             scn.flags[flag] = 0
+        scn.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = self.shadows
 
     def rgb(self, data: mujoco.MjData) -> np.ndarray:
-        """(H, W, 3) uint8."""
+        """(H, W, 3) uint8, as the camera gives it (with the appearance's effects)."""
         self._update(data)
         img = self.renderer.render().copy()
+        if self.effects is not None:
+            from .appearance import apply_camera_effects
+
+            img = apply_camera_effects(img, self.effects, self._fx_rng)
         if self.on_frame is not None:
             self.on_frame(img)
         return img

@@ -20,7 +20,7 @@ class SceneRenderer:
         self.world = build_world(scene, static_objects=True)
         self.model = self.world.model
         self.data = mujoco.MjData(self.model)
-        self.cam = HeadCamera(self.model)
+        self.cam = HeadCamera(self.model, appearance=scene.appearance, seed=scene.seed)
         self.key = self.model.key_qpos[self.model.key("stand").id].copy()
         self.cam_id = self.model.camera(C.HEAD_CAMERA).id
 
@@ -31,9 +31,10 @@ class SceneRenderer:
         if rng is not None:  # camera-pose randomisation through the waist (as the robot would move)
             q[self.model.joint("waist_pitch_joint").qposadr[0]] = rng.uniform(-0.08, 0.08)
             q[self.model.joint("waist_yaw_joint").qposadr[0]] = rng.uniform(-0.08, 0.08)
-            self.model.vis.headlight.diffuse[:] = rng.uniform(0.3, 0.8)
-            self.model.vis.headlight.ambient[:] = rng.uniform(0.05, 0.3)
-            self.model.light_diffuse[0] = rng.uniform(0.3, 0.9, 3)
+            if self.scene.appearance is None:  # the plain look's lighting varied per view (an appearance has its own)
+                self.model.vis.headlight.diffuse[:] = rng.uniform(0.3, 0.8)
+                self.model.vis.headlight.ambient[:] = rng.uniform(0.05, 0.3)
+                self.model.light_diffuse[0] = rng.uniform(0.3, 0.9, 3)
         self.data.qpos[:] = q
         mujoco.mj_forward(self.model, self.data)
         T = np.eye(4)

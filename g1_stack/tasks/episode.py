@@ -31,7 +31,7 @@ from ..robot.factory import RobotOptions, make_robot
 from ..sim.monitors import ClearanceMonitor, ContactMonitor
 from ..sim.perturb import perturb_world
 from ..sim.runlog import RunLog
-from ..sim.scene import Scene, generate_scene
+from ..sim.scene import Scene
 from ..sim.truth import SimTruth
 from ..sim.world import World, build_world
 
@@ -74,7 +74,7 @@ class Episode:
         self.out_dir = Path(out_dir) if out_dir is not None else None
         self.video, self.viewer_wanted = video, viewer
         self.robot_opts = robot_opts or RobotOptions()
-        self.scene = scene if scene is not None else generate_scene(scn.scene.kind, scn.scene.params_obj, seed)
+        self.scene = scene if scene is not None else scn.scene.build(seed)
         sensors = scn.sim.sensors
         self.sim_sensors = dataclasses.replace(sensors, seed=sensors.seed + seed)  # each run its own sensor noise
         self.video_offset = np.asarray(video_offset_m, float)
@@ -145,7 +145,8 @@ class Episode:
     def camera(self, size_px: int | None = None):
         """A head camera on this world (closed with the episode); ``size_px``: a square image of that size."""
         from ..sim.camera import HeadCamera
-        cam = HeadCamera(self.world.model) if size_px is None else HeadCamera(self.world.model, size_px, size_px)
+        size = {} if size_px is None else {"width": size_px, "height": size_px}
+        cam = HeadCamera(self.world.model, **size, appearance=self.scene.appearance, seed=self.seed + len(self._cameras))
         if self.runlog is not None:
             cam.on_frame = lambda rgb, log=self.runlog: log.frame(self.time_s, cam.camera, rgb)
         self._cameras.append(cam)

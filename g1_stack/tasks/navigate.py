@@ -21,7 +21,6 @@ from planner.geometry import Occupancy
 
 from ..robot.factory import RobotOptions
 from ..scenario import NavScenario
-from ..sim.scene import generate_scene
 from .episode import Episode
 from .phases import Navigate, VisionNavigator, Walker
 from .plots import plot_navigation, run_title
@@ -152,7 +151,7 @@ def run_navigate(scn: NavScenario, seed: int, out_dir: Path | None = None, video
                  robot_opts: RobotOptions | None = None, log: bool = False) -> dict:
     _sim_only(scn, robot_opts)
     nav = scn.nav
-    scene = generate_scene(scn.scene.kind, scn.scene.params_obj, seed)
+    scene = scn.scene.build(seed)
     goal_directed = scn.task in ("goal_nav", "ref_goal")
     reference = None
     if scn.task == "ref_goal":

@@ -78,7 +78,8 @@ def plot_navigation(scene, xy, plans, goal, frames, path: Path, measured=None, g
                 c, s = np.cos(it.yaw_rad), np.sin(it.yaw_rad)
                 px = it.pos[0] + c * g.pos[0] - s * g.pos[1]
                 py = it.pos[1] + s * g.pos[0] + c * g.pos[1]
-                a.add_patch(Rectangle((px - hx, py - hy), 2 * hx, 2 * hy, angle=0.0, color="0.6"))
+                a.add_patch(Rectangle((px - hx, py - hy), 2 * hx, 2 * hy, angle=float(np.degrees(it.yaw_rad)),
+                                      rotation_point="center", color="0.6"))
     if len(xy):
         a.plot(xy[:, 0], xy[:, 1], "b-", label="base (truth)")
     if len(plans):

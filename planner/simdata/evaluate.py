@@ -63,7 +63,8 @@ def _common(plan, s, K, pts) -> dict:
 
 
 def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, with_baselines: bool = True,
-             ablation_checkpoints: dict[str, Path] | None = None, device: str = "cpu") -> dict:
+             ablation_checkpoints: dict[str, Path] | None = None, device: str = "cpu", family: str = "plain") -> dict:
+    """The planner on ``seeds`` (offset by ``EVAL_SEED_OFFSET``) of the scene ``family`` (``labels.scene_for``)."""
     from tqdm import tqdm
 
     planner = DiffusionPlanner(checkpoint, device=device)
@@ -81,7 +82,7 @@ def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, 
             # any visible object, its attention matched from a reference image (ref_goal)
             task, pviews = SUBSETS[subset]
             rng = np.random.default_rng([eseed, 7] + {"far": [1], "table": [2]}.get(pviews, []))
-            scene = scene_for(task, eseed)
+            scene = scene_for(task, eseed, family)
             r = SceneRenderer(scene)
             occ = Occupancy(scene) if task != "pregrasp" else None
             K = r.cam.intrinsics.K
@@ -140,13 +141,15 @@ def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, 
     summary["plan_hz"] = float(1.0 / np.mean(plan_times)) if plan_times else 0.0
     summary["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     summary["checkpoint"] = str(checkpoint)
+    summary["family"] = family
     summary["seeds"] = [EVAL_SEED_OFFSET + seeds[0], EVAL_SEED_OFFSET + seeds[-1] + 1]
     if with_baselines:
         summary["baselines"] = {k: _summarise(v) for k, v in base_rows.items()}
     if ablation_checkpoints:
         summary["ablations"] = {}
         for name, path in ablation_checkpoints.items():
-            summary["ablations"][name] = evaluate(path, seeds, out_dir / f"ablation_{name}", views, False)
+            summary["ablations"][name] = evaluate(path, seeds, out_dir / f"ablation_{name}", views, False,
+                                                  device=device, family=family)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     _plot_examples(examples, out_dir / "examples.png")

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from g1_stack.sim.scene import RoomParams, TableParams, generate_scene
+from g1_stack.sim.scene import PRIMITIVES, CorridorParams, LRoomParams, RoomParams, TableParams, generate_scene
 from g1_stack.sim.truth import scene_pregrasp_target
 from g1_stack.sim.views import SceneRenderer
 from models.g1.pregrasp import STANDOFF_M
@@ -192,20 +192,34 @@ def pregrasp_sample(r: SceneRenderer, rng, seed: int, view: int, views: str = "n
                   seed, view, ids, r.scene.target)
 
 
-def scene_for(task: str, seed: int):
+FAMILIES = ("plain", "train", "novel")
+
+
+def scene_for(task: str, seed: int, family: str = "plain"):
+    """The scene of a task's sample. ``plain``: the flat-shaded rooms and tables; ``train``: the same generators
+    with randomised appearance, blocks of random aspect on the tables and clutter on the floors (what the planner
+    trains on); ``novel``, for evaluation only: corridors and L-shaped rooms with chairs and shelves, mugs and bottles
+    on the tables, the held-out appearance (``g1_stack.sim.appearance.NOVEL``)."""
+    if family not in FAMILIES:
+        raise ValueError(f"scene family {family!r}: allowed {', '.join(FAMILIES)}")
+    look = family
     if task == "pregrasp":  # one object on the table: the target is the object the camera sees
-        return generate_scene("table", TableParams(n_distractors=(0, 0)), seed)
-    return generate_scene("room", RoomParams(), seed)
+        shapes = {"plain": TableParams().object_shapes, "train": PRIMITIVES + ("block",), "novel": ("mug", "bottle")}
+        return generate_scene("table", TableParams(n_distractors=(0, 0), object_shapes=shapes[family]), seed, look)
+    if family == "novel":
+        return (generate_scene("corridor", CorridorParams(), seed, look) if seed % 2 == 0
+                else generate_scene("lroom", LRoomParams(), seed, look))
+    return generate_scene("room", RoomParams(n_clutter=(1, 4)) if family == "train" else RoomParams(), seed, look)
 
 
-def samples_from_scene(subset: str, seed: int, n_views: int) -> list[Sample]:
+def samples_from_scene(subset: str, seed: int, n_views: int, family: str = "plain") -> list[Sample]:
     """Up to ``n_views`` labelled samples of a subset (a task, see ``SUBSETS``) from scene
-    ``seed`` (deterministic)."""
+    ``seed`` of ``family`` (``scene_for``; deterministic)."""
     if subset not in SUBSETS:
         raise ValueError(f"dataset subset {subset!r}: allowed {', '.join(SUBSETS)}")
     task, views = SUBSETS[subset]
     rng = np.random.default_rng([seed, TASKS.index(task)] + ([] if views in (None, "near") else [1]))
-    scene = scene_for(task, seed)
+    scene = scene_for(task, seed, family)
     r = SceneRenderer(scene)
     occ = Occupancy(scene) if task != "pregrasp" else None
     out = []
