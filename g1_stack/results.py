@@ -72,11 +72,14 @@ def run_results(spec_path: Path, runs_dir: Path, out_md: Path, jobs: int | None 
     from .runner import parse_seeds, validate
     from .report import _rows
 
+    from .eval_sets import require
+
     spec = load_spec(spec_path)
     out_rows = []
     for row in spec.rows:
         out = Path(runs_dir) / row.key
         seeds = parse_seeds(row.seeds)
+        require(seeds, "reporting", f"{spec_path}: row {row.key}")
         if (only is None or row.key in only) and (rerun or not _fresh(out, row, seeds)):
             validate(row.scenario, seeds, out, row.set, jobs, force=True)  # stale or --rerun: start again
         if not (out / "summary.json").is_file():

@@ -314,7 +314,11 @@ def split_values(text: str) -> list:
 
 def sweep(scenario_path: str, grid: list[str], seeds: list[int], out_dir: Path, base_overrides: list[str] | None = None,
           workers: int | None = None, resume: bool = False, force: bool = False) -> list[dict]:
-    """Cartesian product of ``key=v1,v2,...`` settings; one validate per setting."""
+    """Cartesian product of ``key=v1,v2,...`` settings; one validate per setting. A sweep chooses settings, so it
+    runs on development seeds only (``eval_sets``)."""
+    from .eval_sets import require
+
+    require(seeds, "development", "sweep")
     axes = []
     for g in grid:
         if "=" not in g:

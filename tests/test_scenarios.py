@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from g1_stack.scenario import ScenarioError, load_scenario
+from models.config import ConfigError
 from g1_stack.sim.scene import generate_scene
 
 SCENARIOS = sorted(Path(__file__).resolve().parents[1].joinpath("scenarios").glob("*.yaml"))
@@ -276,7 +277,7 @@ def test_results_table_gives_each_row_its_wilson_interval_and_reuses_fresh_runs(
 
     def fake(scn, seed, out_dir, **kw):
         calls.append(seed)
-        m = {"seed": seed, "success": seed != 3, "fell": False, "collisions": 0, "hand_pos_error_m": 0.01 * seed,
+        m = {"seed": seed, "success": seed != 5003, "fell": False, "collisions": 0, "hand_pos_error_m": 0.01 * seed,
              "scenario": scn.name}
         out_dir.mkdir(parents=True, exist_ok=True)
         (out_dir / "metrics.json").write_text(__import__("json").dumps(m))
@@ -284,8 +285,9 @@ def test_results_table_gives_each_row_its_wilson_interval_and_reuses_fresh_runs(
 
     monkeypatch.setitem(runner.TASK_RUNNERS, "pregrasp", fake)
     spec = tmp_path / "results.yaml"
-    spec.write_text("rows:\n  - {key: a, label: row a, scenario: scenarios/pregrasp_table.yaml, seeds: '0:20'}\n"
-                    "  - {key: b, label: row b, scenario: scenarios/pregrasp_table.yaml, seeds: '0:2', set: [ik.com_cost=5]}\n")
+    spec.write_text("rows:\n  - {key: a, label: row a, scenario: scenarios/pregrasp_table.yaml, seeds: '5000:5020'}\n"
+                    "  - {key: b, label: row b, scenario: scenarios/pregrasp_table.yaml, seeds: '5000:5002', "
+                    "set: [ik.com_cost=5]}\n")
     out = tmp_path / "results.md"
     readme = tmp_path / "README.md"
     readme.write_text("# x\n<!-- results: generated -->\nold\n<!-- /results -->\nafter\n")
@@ -295,7 +297,7 @@ def test_results_table_gives_each_row_its_wilson_interval_and_reuses_fresh_runs(
     assert "old" not in filled and "| row a |" in filled and filled.endswith("<!-- /results -->\nafter\n")
     assert wilson_interval(19, 20) == pytest.approx((0.7639, 0.9911), abs=1e-4)
     text = out.read_text()
-    assert "| row a | `scenarios/pregrasp_table.yaml` | 0:20 | 19/20 = 0.95 [0.76, 0.99] |" in text
+    assert "| row a | `scenarios/pregrasp_table.yaml` | 5000:5020 | 19/20 = 0.95 [0.76, 0.99] |" in text
     assert "`--set ik.com_cost=5`" in text
     n = len(calls)
     run_results(spec, tmp_path / "runs", out, jobs=1)
@@ -303,6 +305,27 @@ def test_results_table_gives_each_row_its_wilson_interval_and_reuses_fresh_runs(
     spec.write_text(spec.read_text().replace("ik.com_cost=5", "ik.com_cost=6"))
     run_results(spec, tmp_path / "runs", out, jobs=1)
     assert len(calls) == n + 2  # row b's overrides changed: run again
+
+
+def test_results_run_only_reporting_seeds_and_sweeps_only_development_seeds(tmp_path):
+    """scenarios/eval_sets.yaml: a results row on development seeds and a sweep on reporting seeds are refused
+    before anything runs, naming the set; a seed-sets file whose sets overlap is refused."""
+    from g1_stack import eval_sets
+    from g1_stack.results import run_results
+    from g1_stack.runner import sweep
+
+    spec = tmp_path / "results.yaml"
+    spec.write_text("rows:\n  - {key: a, label: a, scenario: scenarios/pregrasp_table.yaml, seeds: '4990:5010'}\n")
+    with pytest.raises(ValueError, match=r"row a: seeds \[4990, .*not reporting seeds; reporting.closed_loop is 5000:10000"):
+        run_results(spec, tmp_path / "runs", tmp_path / "r.md", jobs=1)
+    with pytest.raises(ValueError, match="sweep: seeds .*not development seeds"):
+        sweep("scenarios/pregrasp_table.yaml", ["ik.com_cost=1,2"], [5000], tmp_path / "sw")
+    assert not (tmp_path / "runs").exists() and not (tmp_path / "sw").exists()
+    bad = tmp_path / "sets.yaml"
+    bad.write_text("development: {closed_loop: '0:6000', planner_scenes: '0:10'}\n"
+                   "reporting: {closed_loop: '5000:10000', planner_scenes: '10:20'}\n")
+    with pytest.raises(ConfigError, match="overlap"):
+        eval_sets.load(bad)
 
 
 def test_compare_finds_a_changed_metric_or_trace_and_ignores_timings_and_additions(tmp_path):
