@@ -105,12 +105,20 @@ class PregraspConfig:
     hand: Literal["auto", "left", "right"] = "auto"  # auto: the hand on the target's side
     standoff_m: Annotated[float, Range(0.0, 0.5, lo_open=True, hi_open=True)] = STANDOFF_M
     palm_above_table_m: float = PALM_ABOVE_TABLE_M  # lowest palm-centre height above the table top
-    target: Literal["truth", "vision"] = "truth"  # truth: the object's true pose; vision: the planner's look
+    # truth: the object's true pose; vision: the planner's look; heuristic: the planner-free baseline, a fixed point
+    # ahead (heuristic_point_m) for the depth stream to measure the table and object around
+    target: Literal["truth", "vision", "heuristic"] = "truth"
     looks: Annotated[int, Range(lo=1)] = 1  # vision: plans of the image whose median approach point is the target
     # vision: "depth": the depth stream measures the table top and the object around the planner's approach point
     # and the target is built from that geometry; "none": the planner's approach point alone
     refine: Literal["none", "depth"] = "none"
     depth: DepthCameraConfig = field(default_factory=DepthCameraConfig)
+    heuristic_point_m: tuple[float, float, float] = (0.35, 0.0, 0.72)  # (ahead, left, height) from the base
+
+    def validate(self, path: str) -> None:
+        if self.target == "heuristic" and self.refine != "depth":
+            raise ConfigError(f"{path}.refine: target heuristic needs refine: depth (the fixed point is only where "
+                              "the depth stream looks)")
 
 
 @dataclass
@@ -216,7 +224,10 @@ class PathSpec:
 class NavConfig:
     """Vision navigation (goal_nav, ref_goal, explore, walk_then_reach): the planner in the loop."""
 
-    planner: Literal["diffusion", "gt_attention", "straight"] = "diffusion"  # the last two: baselines
+    # baselines: gt_attention and straight (oracles: they read the truth); heuristic (planner-free: a straight line
+    # to heuristic_ahead_m in front of the start, then as nav.goal_refine says)
+    planner: Literal["diffusion", "gt_attention", "straight", "heuristic"] = "diffusion"
+    heuristic_ahead_m: Positive = 2.5
     plan_hz: Annotated[float, Range(0.5, 50.0)] = 10.0  # of robot time
     stand_before_s: NonNegative = 1.0  # standing before the first plan
     max_duration_s: Positive = 30.0

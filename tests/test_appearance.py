@@ -88,3 +88,19 @@ def test_training_data_are_never_drawn_from_the_held_out_family(tmp_path):
 
     with pytest.raises(ValueError, match="novel is held out"):
         generate(tmp_path, {"explore": range(0, 1)}, {"explore": 1}, family="novel")
+
+
+def test_a_data_folder_holds_one_family(tmp_path):
+    """A new folder takes any training family; one that holds plain scenes refuses train ones (and the reverse)."""
+    import json
+
+    from planner.simdata.generate import generate
+
+    for d in ("t", "p"):  # the one shard already there: nothing is rendered, the bookkeeping alone runs
+        (tmp_path / d).mkdir()
+        np.savez(tmp_path / d / "explore_0000.npz", task=np.zeros(0))
+    generate(tmp_path / "t", {"explore": range(0, 1)}, {"explore": 1}, family="train", workers=1)
+    assert json.loads((tmp_path / "t" / "manifest.json").read_text())["family"] == "train"
+    generate(tmp_path / "p", {"explore": range(0, 1)}, {"explore": 1}, workers=1)
+    with pytest.raises(ValueError, match="holds plain scenes"):
+        generate(tmp_path / "p", {"explore": range(0, 1)}, {"explore": 1}, family="train", workers=1)

@@ -7,7 +7,8 @@ Success: ``goal_nav`` / ``ref_goal``: the true base position within ``nav.succes
 table's or object's footprint ``GOAL_STANDOFF_M`` away, on the robot's side, as in the planner's labels), no
 collision, no fall; ``explore``: no collision, no fall, and the base walked at least ``nav.explore_min_distance_m``
 (its metrics also give the area covered and the clearance along the way). Baselines on the same scenes (``nav.planner``):
-``gt_attention`` (the planner fed the true attention mask), ``straight`` (a straight line to the true goal).
+``gt_attention`` (the planner fed the true attention mask), ``straight`` (a straight line to the true goal), both
+oracles; ``heuristic`` (planner-free: a straight line to a fixed point ahead, the depth stream measuring the goal).
 """
 
 from __future__ import annotations
@@ -161,7 +162,7 @@ def run_navigate(scn: NavScenario, seed: int, out_dir: Path | None = None, video
     with Episode(scn, seed, out_dir, video, viewer, robot_opts, scene=scene, log=log) as ep:
         from planner.policy import DiffusionPlanner
         # one torch thread: beside the controller (numpy/BLAS, pinocchio) two threads starve each other on 2 cores
-        planner = DiffusionPlanner(threads=1) if nav.planner != "straight" else None
+        planner = DiffusionPlanner(threads=1) if nav.planner not in ("straight", "heuristic") else None
         cam = ep.camera()
         start = ep.start_pose()
         goal_true = goal_point(scene, goal_item, start[:2]) if goal_directed else None
@@ -171,7 +172,7 @@ def run_navigate(scn: NavScenario, seed: int, out_dir: Path | None = None, video
         navigator = VisionNavigator(scn, "goal_nav" if goal_directed else "explore", planner, cam,
                                     ep.plan_world.model, ep.world.joints, seed,
                                     nav_attention(scn, planner, cam, ep.world, goal_item, reference),
-                                    goal_true if nav.planner == "straight" else None, depth_cam)
+                                    _line_goal(nav, goal_true, start), depth_cam)
         log = PathLog(ep)
         walker = Walker(ep, scn.walking, scn.command_limits)
         ep.run([Navigate(walker, navigator, nav)], nav.max_duration_s, samplers=[log])
@@ -186,6 +187,17 @@ def run_navigate(scn: NavScenario, seed: int, out_dir: Path | None = None, video
                             Path(out_dir) / "nav.png", np.array(navigator.goal_measured),
                             scn.nav.success_m if goal_directed else None, run_title(m))
     return m
+
+
+def _line_goal(nav, goal_true, start):
+    """The straight line's end for the line baselines: the true goal (``straight``, an oracle) or the point
+    ``nav.heuristic_ahead_m`` ahead of the start pose (``heuristic``, planner-free); None for the planner."""
+    if nav.planner == "straight":
+        return goal_true
+    if nav.planner == "heuristic":
+        x, y, yaw = start
+        return np.array([x + nav.heuristic_ahead_m * np.cos(yaw), y + nav.heuristic_ahead_m * np.sin(yaw)])
+    return None
 
 
 def _metrics(ep: Episode, navigator: VisionNavigator, log: PathLog, goal_directed: bool, goal_true, goal_item,

@@ -2,7 +2,8 @@
 one ``Reach`` phase from the scene's start pose.
 
 The target comes from the object's true pose (``pregrasp.target: truth``) or from the diffusion planner on the head
-camera (``vision``), optionally refined by the depth stream (``pregrasp.refine: depth``); success is measured
+camera (``vision``), optionally refined by the depth stream (``pregrasp.refine: depth``), or, the planner-free
+baseline, from the depth stream around a fixed point ahead (``heuristic``); success is measured
 against the pose from the truth. The IK's collision model: with the true target, the scene's tables and objects
 (static); with vision, the table and object as the look measured them (``perception.scene_model.perceived_scene``),
 never the scene's truth.
@@ -16,7 +17,7 @@ import numpy as np
 
 from control.kinematics import base_yaw
 from models.g1 import constants as C
-from models.g1.pregrasp import pose_from_surface_point
+from models.g1.pregrasp import pose_from_surface_point, side_of
 
 from ..perception.scene_model import perceived_scene
 from ..robot.factory import RobotOptions
@@ -54,7 +55,7 @@ class StandingReach(Reach):
         return truth, truth
 
     def look(self, ep, t):
-        if self.planner is not None:
+        if self.scn.pregrasp.target in ("vision", "heuristic"):
             self.target, self.vision_info, self.perceived = _look(self.planner, self.camera, ep, self.ctrl, self.scn)
 
 
@@ -62,21 +63,30 @@ def _look(planner, camera, ep: Episode, ctrl, scn):
     """Render the head camera, plan, lift with the estimated camera pose: (the commanded target, the look's record,
     ``perceived_scene``'s arguments for the collision model)."""
     from ..perception.tabletop import refine_with_depth
-    from ..perception.targets import camera_pose, vision_pregrasp_target
+    from ..perception.targets import VisionInfo, camera_pose, vision_pregrasp_target
 
     data = ep.truth_data()
-    rgb = camera.rgb(data)  # the robot's camera image (the simulator renders what the sensor sees)
     q = ctrl.estimate.q
     T = camera_pose(ep.plan_world.model, ep.world.joints, q)
     pg = scn.pregrasp
-    target, info = vision_pregrasp_target(planner, rgb, T, camera.intrinsics.K, base_yaw(q), pg.standoff_m, ep.seed,
-                                          pg.looks)
+    yaw = base_yaw(q)
+    if planner is not None:
+        rgb = camera.rgb(data)  # the robot's camera image (the simulator renders what the sensor sees)
+        target, info = vision_pregrasp_target(planner, rgb, T, camera.intrinsics.K, yaw, pg.standoff_m, ep.seed,
+                                              pg.looks)
+    else:  # the planner-free baseline: a fixed point ahead of the robot, for the depth stream to measure around
+        a, b, h = pg.heuristic_point_m
+        hint = np.array([q[0] + a * np.cos(yaw) - b * np.sin(yaw), q[1] + a * np.sin(yaw) + b * np.cos(yaw), h])
+        info = VisionInfo(None, [float(x) for x in hint], 0.0)  # no plan
+        target = pose_from_surface_point(hint, T[:3, 3], yaw, pg.standoff_m)
     top = None
     if pg.refine == "depth":  # the head camera's depth stream measures the table and the object
         depth_cam = ep.camera(pg.depth.size_px)
         p, top = refine_with_depth(np.array(info.surface_point_world), depth_cam.depth(data), T,
-                                   depth_cam.intrinsics.K, base_yaw(q), pg.depth, pg.palm_above_table_m,
+                                   depth_cam.intrinsics.K, yaw, pg.depth, pg.palm_above_table_m,
                                    np.random.default_rng(ep.seed + 7_000_000))
+        if planner is None and top is not None and top.has_object:  # the side of the object it found
+            p = top.surface_point(side_of(top.object_center, T[:3, 3], yaw), yaw, pg.palm_above_table_m)
         info.depth_refined = top is not None and top.has_object
         info.planner_surface_point_world = info.surface_point_world
         info.surface_point_world = [float(x) for x in p]

@@ -21,7 +21,7 @@ def generate(out_dir: Path, seeds_per_task: dict[str, range], views_per_scene: d
         raise ValueError(f"--family {family!r}: training data come from plain or train scenes; novel is held out "
                          "for evaluation")
     old = json.loads((out_dir / "manifest.json").read_text()) if (out_dir / "manifest.json").is_file() else {}
-    if old.get("family", "plain") != family:
+    if old and old.get("family", "plain") != family:
         raise ValueError(f"{out_dir} holds {old.get('family', 'plain')} scenes; write {family} ones elsewhere")
     from concurrent.futures import ProcessPoolExecutor
     import multiprocessing as mp
