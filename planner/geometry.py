@@ -80,7 +80,7 @@ class Occupancy:
                 hx, hy = g.size[0], g.size[1]
                 occ |= (np.abs(lx) <= hx) & (np.abs(ly) <= hy)
                 self.shapes.append(("box", it.pos[:2], it.yaw_rad, (hx, hy)))
-            elif g.shape == "cylinder":
+            elif g.shape in ("cylinder", "sphere", "capsule"):  # upright: a disc
                 occ |= lx**2 + ly**2 <= g.size[0] ** 2
                 self.shapes.append(("circle", it.pos[:2], 0.0, (g.size[0],)))
             else:

@@ -52,6 +52,20 @@ def test_the_novel_family_shares_no_range_with_training():
     assert {scene_for("explore", s, "novel").kind for s in range(4)} == {"corridor", "lroom"}
 
 
+def test_every_familys_rooms_have_footprints_the_occupancy_reads():
+    """Clutter of every primitive, chairs, shelves and rotated walls: the occupancy grid holds each item's footprint
+    centre, and the start is free."""
+    from planner.geometry import Occupancy
+
+    for family in ("plain", "train", "novel"):
+        for seed in range(8):
+            scene = scene_for("explore", seed, family)
+            occ = Occupancy(scene)
+            centres = np.array([it.pos[:2] for it in scene.items if it.kind in ("obstacle", "table")])
+            assert np.all(occ.clearance(centres) == 0.0)
+            assert occ.clearance(np.zeros((1, 2)))[0] > 0.3
+
+
 def test_an_appearance_changes_the_look_not_the_geometry():
     for kind, params in (("room", RoomParams()), ("table", TableParams())):
         plain, train = generate_scene(kind, params, 7), generate_scene(kind, params, 7, "train")
