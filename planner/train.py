@@ -1,5 +1,6 @@
 """Training: L = L_diff + 0.1 L_depth + 0.5 L_trav + 0.3 L_attn, DDPM epsilon loss, EMA weights,
-normalisation statistics stored in the checkpoint, a progress bar and a loss-curve plot."""
+normalisation statistics stored in the checkpoint, a progress bar, a validation loss on held-out scenes (the EMA
+weights on a fixed draw of noise), mid-run checkpoints and a loss-curve plot."""
 
 from __future__ import annotations
 
@@ -34,6 +35,10 @@ class TrainConfig:
     threads: int = 2
     device: str = "cpu"  # cpu, cuda, cuda:N, auto (planner.device)
     model: PlannerConfig = field(default_factory=PlannerConfig)
+    val_every_scene: int = 20  # scenes whose seed is a multiple of this are held out for the validation loss (0: none)
+    val_every: int = 250  # steps between validation losses (of the EMA weights, on a fixed draw)
+    val_samples: int = 256
+    checkpoint_every: int = 1000  # steps between mid-run checkpoints (OUT.partial.pt, for --init after a stop)
 
 
 def to_tensors(d: dict[str, np.ndarray], idx: np.ndarray, norm: Normaliser = NORM) -> dict[str, torch.Tensor]:
@@ -89,6 +94,12 @@ def train(data_dir: Path, out_path: Path, cfg: TrainConfig, init_checkpoint: Pat
     if tasks:
         keep = np.isin(d["task"], [TASKS.index(t) for t in tasks])
         d = {k: v[keep] for k, v in d.items()}
+    held = (d["scene_seed"] % cfg.val_every_scene == 0) if cfg.val_every_scene > 0 else np.zeros(len(d["task"]), bool)
+    if held.all():
+        raise ValueError(f"{data_dir}: every scene is a validation scene (val_every_scene {cfg.val_every_scene})")
+    d_val = {k: v[held] for k, v in d.items()}
+    d = {k: v[~held] for k, v in d.items()}
+    val_idx = np.random.default_rng(cfg.seed + 1).permutation(len(d_val["task"]))[:cfg.val_samples]
     n = len(d["task"])
     init_meta, norm = None, NORM
     if init_checkpoint is not None:
@@ -104,10 +115,32 @@ def train(data_dir: Path, out_path: Path, cfg: TrainConfig, init_checkpoint: Pat
     warm = max(1, cfg.steps // 20)
     lr_sched = torch.optim.lr_scheduler.LambdaLR(  # linear warm-up, then cosine decay
         opt, lambda k: min(1.0, (k + 1) / warm) * 0.5 * (1 + np.cos(np.pi * min(k, cfg.steps) / max(cfg.steps, 1))))
-    history = []
+    history, val_history = [], []
+
+    def validate(step: int) -> None:
+        if len(val_idx) == 0:
+            return
+        with torch.no_grad(), torch.random.fork_rng(devices=[]):
+            torch.manual_seed(cfg.seed + 2)  # the same noise and diffusion steps at every validation
+            parts = [losses(ema, sched, {k: v.to(dev) for k, v in to_tensors(d_val, val_idx[i:i + 64], norm).items()},
+                            use_gt_attn=True) for i in range(0, len(val_idx), 64)]
+        val_history.append({"step": step, **{k: float(np.mean([float(p[k]) for p in parts])) for k in parts[0]}})
+
+    def meta_now(step: int) -> dict:
+        return {"train_steps": step, "batch": cfg.batch, "samples": n, "val_samples": int(len(val_idx)),
+                "val_scenes": int(len(np.unique(d_val["scene_seed"]))), "train_time_s": round(time.time() - t0, 1),
+                "tasks": list(tasks or TASKS), "data_dir": str(data_dir), "device": str(dev),
+                "val_loss": val_history[-1] if val_history else None,
+                "subsets": {k: int(v) for k, v in zip(*np.unique(d["subset"], return_counts=True))} if "subset" in d
+                else None}
+
     t0 = time.time()
     bar = tqdm(range(cfg.steps), desc="train planner", unit="step")
     for step in bar:
+        if cfg.val_every > 0 and step % cfg.val_every == 0:
+            validate(step)
+        if cfg.checkpoint_every > 0 and step and step % cfg.checkpoint_every == 0:
+            save_checkpoint(out_path.with_suffix(".partial.pt"), copy.deepcopy(ema).cpu(), meta_now(step), history, norm)
         idx = rng.integers(0, n, cfg.batch)
         b = {k: v.to(dev) for k, v in to_tensors(d, idx, norm).items()}
         ls = losses(net, sched, b, use_gt_attn=rng.uniform() < cfg.teacher_forcing)
@@ -122,20 +155,22 @@ def train(data_dir: Path, out_path: Path, cfg: TrainConfig, init_checkpoint: Pat
         if step % 10 == 0:
             history.append({"step": step, **{k: float(v.detach()) for k, v in ls.items()}})
             bar.set_postfix(loss=f"{float(ls['total'].detach()):.3f}")
+    validate(cfg.steps)
     train_s = time.time() - t0
-    meta = {"train_steps": cfg.steps, "batch": cfg.batch, "samples": n, "train_time_s": round(train_s, 1),
-            "tasks": list(tasks or TASKS), "data_dir": str(data_dir), "device": str(dev),
-            "subsets": {k: int(v) for k, v in zip(*np.unique(d["subset"], return_counts=True))} if "subset" in d else None}
+    meta = meta_now(cfg.steps)
+    meta["val_history"] = val_history
     if init_meta:  # fine-tuned: the lineage and the totals
         meta["continued_from"] = init_meta
         meta["total_train_steps"] = int(init_meta.get("total_train_steps", init_meta["train_steps"])) + cfg.steps
         meta["total_train_time_s"] = round(float(init_meta.get("total_train_time_s", init_meta["train_time_s"])) + train_s, 1)
     save_checkpoint(out_path, ema.cpu(), meta, history, norm)
-    _plot_losses(history, out_path.with_suffix(".losses.png"))
+    out_path.with_suffix(".partial.pt").unlink(missing_ok=True)
+    out_path.with_suffix(".partial.json").unlink(missing_ok=True)
+    _plot_losses(history, out_path.with_suffix(".losses.png"), val_history)
     return meta
 
 
-def _plot_losses(history: list[dict], path: Path) -> None:
+def _plot_losses(history: list[dict], path: Path, val_history: list[dict] | None = None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -149,6 +184,8 @@ def _plot_losses(history: list[dict], path: Path) -> None:
         v = np.array([h[k] for h in history])
         sm = np.convolve(v, np.ones(10) / 10, mode="valid") if len(v) > 20 else v
         ax.plot(steps[len(steps) - len(sm):], sm, label=k)
+    if val_history:
+        ax.plot([h["step"] for h in val_history], [h["total"] for h in val_history], "k.-", label="total, validation")
     ax.set(xlabel="step", ylabel="loss", yscale="log", title="planner training losses (10-point mean)")
     ax.legend()
     fig.tight_layout()

@@ -1,6 +1,8 @@
 """The planner: labels against scene geometry, FiLM, lifting, a tiny overfit, the shipped checkpoint."""
 
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -170,6 +172,30 @@ def test_tiny_overfit_loss_falls(tmp_path, pregrasp_samples, explore_samples):
     net = DiffusionPlanner(tmp_path / "ck.pt")
     p = net.plan(pregrasp_samples[0].rgb, "pregrasp")
     assert p.waypoints_px.shape == (K_WAYPOINTS, 2) and np.all(np.isfinite(p.depths_m))
+
+
+def test_training_holds_out_scenes_for_a_validation_loss_and_writes_mid_run_checkpoints(tmp_path, monkeypatch,
+                                                                                        explore_samples):
+    """Scene 4's views are the validation set (every 4th scene): never trained on, a loss at every val_every steps
+    on the same draw (a model that does not change scores the same), mid-run checkpoints at checkpoint_every, the
+    partial one gone when training ends; a folder of validation scenes only is refused."""
+    import planner.train as PT
+
+    write_shard(tmp_path / "explore_0000.npz", explore_samples + samples_from_scene("explore", 4, 2))
+    saved = []
+    real = PT.save_checkpoint
+    monkeypatch.setattr(PT, "save_checkpoint", lambda path, *a, **k: (saved.append(Path(path).name), real(path, *a, **k)))
+    meta = PT.train(tmp_path, tmp_path / "ck.pt", PT.TrainConfig(steps=20, batch=4, threads=2, val_every_scene=4,
+                                                                  val_every=5, checkpoint_every=10))
+    assert meta["samples"] == 3 and meta["val_samples"] == 2 and meta["val_scenes"] == 1
+    assert [h["step"] for h in meta["val_history"]] == [0, 5, 10, 15, 20]
+    assert all(np.isfinite(h["total"]) for h in meta["val_history"])
+    assert saved == ["ck.partial.pt", "ck.pt"] and not (tmp_path / "ck.partial.pt").exists()
+    frozen = PT.TrainConfig(steps=2, batch=4, lr=0.0, threads=2, val_every_scene=4, val_every=1)
+    v = [h["total"] for h in PT.train(tmp_path, tmp_path / "f.pt", frozen, tmp_path / "ck.pt")["val_history"]]
+    assert v[0] == pytest.approx(v[-1], rel=1e-6), "the fixed draw: an unchanged model scores the same"
+    with pytest.raises(ValueError, match="every scene is a validation scene"):
+        PT.train(tmp_path, tmp_path / "x.pt", PT.TrainConfig(steps=1, val_every_scene=1))
 
 
 def test_shipped_checkpoint_loads_and_plans(explore_samples):
