@@ -1,4 +1,4 @@
-"""The seed discipline (``scenarios/eval_sets.yaml``): development seeds for tuning, reporting seeds for results.
+"""The seed discipline (``g1_stack/eval_sets.yaml``): development seeds for tuning, reporting seeds for results.
 ``require`` raises where a command would read seeds of the wrong kind."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import yaml
 
 from models.config import ConfigError, from_dict
 
-EVAL_SETS = Path(__file__).parent / "scenarios" / "eval_sets.yaml"  # the repository's scenarios/ (a link; in the wheel)
+EVAL_SETS = Path(__file__).parent / "eval_sets.yaml"
 
 
 @dataclass

@@ -263,7 +263,8 @@ def test_the_schema_describes_choices_ranges_and_defaults():
     assert sa["k_across"]["minimum"] == 0.0 and sa["k_across"]["default"] == 0.5 and "0: k" in sa["k_across"]["description"]
     cop = walk["properties"]["walking"]["properties"]["cop"]["properties"]
     assert cop["corner_cut"]["maximum"] == 1.0
-    assert walk["properties"]["scene"]["properties"]["kind"]["enum"] == ["flat", "table", "room", "course"]
+    assert walk["properties"]["scene"]["properties"]["kind"]["enum"] == ["flat", "table", "room", "course", "corridor",
+                                                                        "lroom"]
 
 
 def test_results_table_gives_each_row_its_wilson_interval_and_reuses_fresh_runs(tmp_path, monkeypatch):
@@ -308,7 +309,7 @@ def test_results_table_gives_each_row_its_wilson_interval_and_reuses_fresh_runs(
 
 
 def test_results_run_only_reporting_seeds_and_sweeps_only_development_seeds(tmp_path):
-    """scenarios/eval_sets.yaml: a results row on development seeds and a sweep on reporting seeds are refused
+    """g1_stack/eval_sets.yaml: a results row on development seeds and a sweep on reporting seeds are refused
     before anything runs, naming the set; a seed-sets file whose sets overlap is refused."""
     from g1_stack import eval_sets
     from g1_stack.results import run_results

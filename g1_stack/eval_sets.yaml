@@ -1,4 +1,4 @@
-# The seed sets. Settings are chosen on development seeds only; results are reported on the reporting seeds, which
+# The seed sets (read by g1_stack/eval_sets.py). Settings are chosen on development seeds only; results are reported on the reporting seeds, which
 # no tuning ever reads. `g1-stack results` runs only reporting seeds, `g1-stack sweep` (tuning) refuses them.
 # Each set is A:B (A included, B excluded).
 development:
