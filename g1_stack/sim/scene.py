@@ -418,7 +418,8 @@ def _room_scene(p: RoomParams, rng: np.random.Generator, seed: int) -> Scene:
                                              [SceneGeom(shape, size, (0, 0, h), rgba)]))
                 free.append((x, y, s))
                 break
-    for k in range(_ui(rng, p.n_clutter)):  # drawn last: the rest of the room is as without clutter
+    # drawn last, and nothing drawn without clutter: the rest of the room (and the floor colour after it) as before
+    for k in range(_ui(rng, p.n_clutter) if p.n_clutter[1] > 0 else 0):
         for _ in range(100):
             x, y = rng.uniform(-L / 2 + 0.3, L / 2 - 0.3, 2)
             s = _u(rng, p.clutter_size_m)
