@@ -118,3 +118,12 @@ def test_a_data_folder_holds_one_family(tmp_path):
     generate(tmp_path / "p", {"explore": range(0, 1)}, {"explore": 1}, workers=1)
     with pytest.raises(ValueError, match="holds plain scenes"):
         generate(tmp_path / "p", {"explore": range(0, 1)}, {"explore": 1}, family="train", workers=1)
+
+
+def test_plain_scenes_stay_the_same_seed_for_seed():
+    """Pinned from the generator before the families existed: a plain room's and table's floor colour (drawn after
+    everything else in the scene, so any new draw before it shows here)."""
+    assert generate_scene("room", RoomParams(), 3).floor_rgba == pytest.approx(
+        (0.4144130527183108, 0.43269294350434584, 0.4710229002404803, 1.0), abs=1e-12)
+    assert generate_scene("table", TableParams(), 3).floor_rgba == pytest.approx(
+        (0.42405399916753883, 0.40332607406878757, 0.3742477100236875, 1.0), abs=1e-12)
