@@ -69,10 +69,9 @@ def run_results(spec_path: Path, runs_dir: Path, out_md: Path, jobs: int | None 
                 only: list[str] | None = None, readme: Path | None = None) -> list[dict]:
     """Run (or reuse) every row of the spec, write the Markdown table (and into ``readme``'s results block); returns
     the rows."""
-    from .runner import parse_seeds, validate
-    from .report import _rows
-
     from .eval_sets import require
+    from .report import _rows
+    from .runner import parse_seeds, validate
 
     spec = load_spec(spec_path)
     out_rows = []

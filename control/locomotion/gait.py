@@ -223,7 +223,7 @@ class PhaseChain:
     def segments(self, n: int) -> tuple:
         """(dur, zmp0, zmp1, hold, ramps) of the first ``n`` phases after: arrays, one row each (``ramps``: the ZMP
         moves, a ``ds`` of positive duration)."""
-        if self._rows is None or len(self._rows[0]) != len(self._after):
+        if self._rows is None:
             self._rows = _segments(self._after)
         return tuple(r[:n] for r in self._rows)
 
@@ -250,9 +250,7 @@ def zmp_preview(ph: Phase, t_in: float, cmd: np.ndarray, p: GaitParams, dt: floa
         m += 1
         end = end + cur.dur if cur.kind != "stand" else np.inf
     dur, z0, z1, hold, ramps = chain.segments(m)
-    dur = np.concatenate([[ph.dur if ph.kind != "stand" else np.inf], dur])
-    if m and cur.kind == "stand":
-        dur[-1] = np.inf
+    dur = np.concatenate([[ph.dur if ph.kind != "stand" else np.inf], dur])  # a chain's stand is built with inf
     ends = np.cumsum(dur)
     j = np.searchsorted(ends - 1e-9, ts, side="right")
     tl = ts - np.concatenate([[0.0], ends[:-1]])[j]  # the time into each sample's phase

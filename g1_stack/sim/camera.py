@@ -20,6 +20,8 @@ import numpy as np
 
 from models.g1 import constants as C
 
+from .appearance import apply_camera_effects
+
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 
@@ -80,7 +82,7 @@ class HeadCamera:
     def _update(self, data):
         self.renderer.update_scene(data, camera=self.camera, scene_option=self.option)
         scn = self.renderer.scene
-        for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION, mujoco.mjtRndFlag.mjRND_SKYBOX):
+        for flag in (mujoco.mjtRndFlag.mjRND_REFLECTION, mujoco.mjtRndFlag.mjRND_SKYBOX):
             scn.flags[flag] = 0
         scn.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = self.shadows
 
@@ -89,8 +91,6 @@ class HeadCamera:
         self._update(data)
         img = self.renderer.render().copy()
         if self.effects is not None:
-            from .appearance import apply_camera_effects
-
             img = apply_camera_effects(img, self.effects, self._fx_rng)
         if self.on_frame is not None:
             self.on_frame(img)

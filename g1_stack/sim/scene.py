@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, fields
 from typing import Callable
 
+import cv2
 import mujoco
 import numpy as np
 
@@ -312,8 +313,6 @@ def _add_wall_polygon(scene: Scene, corners: np.ndarray) -> None:
 
 def _inside(corners: np.ndarray, x: float, y: float, margin: float) -> bool:
     """(x, y) inside the polygon and at least ``margin`` from its edges."""
-    import cv2
-
     return cv2.pointPolygonTest(corners.astype(np.float32).reshape(-1, 1, 2), (float(x), float(y)), True) >= margin
 
 
@@ -339,7 +338,8 @@ def _furniture(name: str, kind: str, xy, yaw: float, rng: np.random.Generator) -
 
 
 def _furnish(scene: Scene, corners: np.ndarray, rng, n_furniture, n_tables, keep_clear_m: float) -> None:
-    """Tables and furniture at random free places inside the walls (furniture backed against them, facing in)."""
+    """Tables and furniture at random free places and headings inside the walls, clear of the start and of each
+    other."""
     lo, hi = corners.min(axis=0), corners.max(axis=0)
     free: list[tuple[float, float, float]] = []
 

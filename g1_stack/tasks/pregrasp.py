@@ -36,15 +36,10 @@ class StandingReach(Reach):
         super().__init__(scn)
         self.planner, self.camera = planner, camera  # vision: the planner and the head camera
         self.vision_info = None
-        self.perceived = None  # vision: what the look measured, (approach point, viewer, heading, depth measurement)
+        self.perceived = None  # vision: the table and object as the look measured them (``perceived_scene``)
 
     def collision_world(self, ep):
-        if self.perceived is None:
-            return ep.plan_world
-        seen = perceived_scene(*self.perceived)
-        self.vision_info.collision_top_z_m = float(seen.item("table0").top_z_m)
-        self.vision_info.collision_object_world = [float(x) for x in seen.item("obj0").pos]
-        return build_world(seen, static_objects=True)
+        return ep.plan_world if self.perceived is None else build_world(self.perceived, static_objects=True)
 
     def start_pose(self, ep, state):
         return ep.start_pose()
@@ -56,7 +51,10 @@ class StandingReach(Reach):
 
     def look(self, ep, t):
         if self.scn.pregrasp.target in ("vision", "heuristic"):
-            self.target, self.vision_info, self.perceived = _look(self.planner, self.camera, ep, self.ctrl, self.scn)
+            self.target, self.vision_info, seen = _look(self.planner, self.camera, ep, self.ctrl, self.scn)
+            self.perceived = perceived_scene(*seen)
+            self.vision_info.collision_top_z_m = float(self.perceived.item("table0").top_z_m)
+            self.vision_info.collision_object_world = [float(x) for x in self.perceived.item("obj0").pos]
 
 
 def _look(planner, camera, ep: Episode, ctrl, scn):
@@ -77,8 +75,7 @@ def _look(planner, camera, ep: Episode, ctrl, scn):
     else:  # the planner-free baseline: a fixed point ahead of the robot, for the depth stream to measure around
         a, b, h = pg.heuristic_point_m
         hint = np.array([q[0] + a * np.cos(yaw) - b * np.sin(yaw), q[1] + a * np.sin(yaw) + b * np.cos(yaw), h])
-        info = VisionInfo(None, [float(x) for x in hint], 0.0)  # no plan
-        target = pose_from_surface_point(hint, T[:3, 3], yaw, pg.standoff_m)
+        info = VisionInfo(None, [float(x) for x in hint], 0.0)  # no plan; the target comes from the depth below
     top = None
     if pg.refine == "depth":  # the head camera's depth stream measures the table and the object
         depth_cam = ep.camera(pg.depth.size_px)
@@ -90,9 +87,9 @@ def _look(planner, camera, ep: Episode, ctrl, scn):
         info.depth_refined = top is not None and top.has_object
         info.planner_surface_point_world = info.surface_point_world
         info.surface_point_world = [float(x) for x in p]
-        target = pose_from_surface_point(p, T[:3, 3], base_yaw(q), pg.standoff_m)
+        target = pose_from_surface_point(p, T[:3, 3], yaw, pg.standoff_m)
     measured = top if top is not None and top.has_object else None
-    return target, info, (np.array(info.surface_point_world, float), T[:3, 3].copy(), base_yaw(q), measured)
+    return target, info, (np.array(info.surface_point_world, float), T[:3, 3].copy(), yaw, measured)
 
 
 def run_pregrasp(scn: PregraspScenario, seed: int, out_dir: Path | None = None, video: bool = False,

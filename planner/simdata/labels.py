@@ -202,14 +202,13 @@ def scene_for(task: str, seed: int, family: str = "plain"):
     on the tables, the held-out appearance (``g1_stack.sim.appearance.NOVEL``)."""
     if family not in FAMILIES:
         raise ValueError(f"scene family {family!r}: allowed {', '.join(FAMILIES)}")
-    look = family
     if task == "pregrasp":  # one object on the table: the target is the object the camera sees
         shapes = {"plain": TableParams().object_shapes, "train": PRIMITIVES + ("block",), "novel": ("mug", "bottle")}
-        return generate_scene("table", TableParams(n_distractors=(0, 0), object_shapes=shapes[family]), seed, look)
+        return generate_scene("table", TableParams(n_distractors=(0, 0), object_shapes=shapes[family]), seed, family)
     if family == "novel":
-        return (generate_scene("corridor", CorridorParams(), seed, look) if seed % 2 == 0
-                else generate_scene("lroom", LRoomParams(), seed, look))
-    return generate_scene("room", RoomParams(n_clutter=(1, 4)) if family == "train" else RoomParams(), seed, look)
+        return (generate_scene("corridor", CorridorParams(), seed, family) if seed % 2 == 0
+                else generate_scene("lroom", LRoomParams(), seed, family))
+    return generate_scene("room", RoomParams(n_clutter=(1, 4)) if family == "train" else RoomParams(), seed, family)
 
 
 def samples_from_scene(subset: str, seed: int, n_views: int, family: str = "plain") -> list[Sample]:
