@@ -207,3 +207,47 @@ def test_the_palm_speed_of_a_reach_follows_the_truth_and_ignores_a_gyro_bias(fla
     assert max(speeds) > 0.05  # the palm moved
     assert np.percentile(errs, 90) < 1.0, np.percentile(errs, 90)  # within 3 mm/s + 5 % of the speed
     assert ctrl.palm_estimate("right")[2] < 0.003  # still at the end
+
+
+def test_compiled_kalman_kernels_match_the_filter_equations_in_numpy():
+    """``kalman_kernels`` against the equations written out in numpy (prediction with the bias-corrected specific
+    force, a correction with one contact slipping, Joseph form), both contacts anchored, a turned body."""
+    import pinocchio as pin
+
+    from control.kalman_kernels import kf_correct, kf_predict
+
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(15, 15))
+    x, P = rng.normal(size=15), A @ A.T * 1e-7 + np.eye(15) * 1e-8
+    R, acc, dt = pin.rpy.rpyToMatrix(0.1, -0.05, 0.7), np.array([0.3, -0.1, 9.7]), 0.002
+    Q = rng.uniform(1e-9, 1e-6, 15)
+    xk, Pk = x.copy(), P.copy()
+    kf_predict(xk, Pk, np.eye(15), dt, R, acc, Q)
+    a = R @ (acc - x[12:15]) + np.array([0, 0, -9.81])
+    F = np.eye(15)
+    F[0:3, 3:6], F[0:3, 12:15], F[3:6, 12:15] = np.eye(3) * dt, -0.5 * R * dt**2, -R * dt
+    x_ref = x.copy()
+    x_ref[0:3] += x[3:6] * dt + 0.5 * a * dt**2
+    x_ref[3:6] += a * dt
+    P_ref = F @ P @ F.T + np.diag(Q)
+    np.testing.assert_allclose(xk, x_ref, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(Pk, P_ref, rtol=1e-10, atol=1e-16)
+
+    H = np.zeros((8, 15))
+    for k, b in enumerate((6, 9)):
+        H[4 * k:4 * k + 3, 0:3], H[4 * k:4 * k + 3, b:b + 3], H[4 * k + 3, b + 2] = -np.eye(3), np.eye(3), 1.0
+    Rn = np.diag([2.5e-7] * 3 + [4e-6] + [2.5e-7] * 3 + [4e-6])
+    z = H @ x_ref + np.r_[0.02, 0, 0, 0, 1e-5, 0, 0, 0]  # the left contact 2 cm off: a slip; the right agrees
+    rows, blocks, slipping = np.array([[0, 1, 2], [4, 5, 6]]), np.array([6, 9]), np.zeros(2, bool)
+    kf_correct(xk, Pk, H, Rn, z, rows, blocks, 4.0, slipping)
+    y = z - H @ x_ref
+    S = H @ P_ref @ H.T + Rn
+    d2 = [y[r] @ np.linalg.solve(S[np.ix_(r, r)], y[r]) for r in rows]
+    assert list(slipping) == [d > 4.0 for d in d2] == [True, False]
+    P_w = P_ref.copy()
+    P_w[6:9, 6:9] += np.eye(3) * float(y[0:3] @ y[0:3])
+    S = H @ P_w @ H.T + Rn
+    K = P_w @ H.T @ np.linalg.inv(S)
+    I_KH = np.eye(15) - K @ H
+    np.testing.assert_allclose(xk, x_ref + K @ y, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(Pk, I_KH @ P_w @ I_KH.T + K @ Rn @ K.T, rtol=1e-7, atol=1e-14)
