@@ -258,9 +258,12 @@ def _cmd_planner_train(a) -> int:
     bad = [x for x in a.ablate if x not in allowed]
     if bad:
         raise ValueError(f"--ablate {bad[0]!r}: allowed {', '.join(allowed)}")
+    from planner.label_noise import LabelNoiseConfig
+
     model = PlannerConfig(**{x: False for x in a.ablate})
     meta = train(Path(a.data), Path(a.out), TrainConfig(steps=a.steps, batch=a.batch, lr=a.lr, model=model,
-                                                                 threads=a.threads, device=a.device),
+                                                        threads=a.threads, device=a.device,
+                                                        label_noise=LabelNoiseConfig() if a.label_noise else None),
                  Path(a.init) if a.init else None, tuple(a.tasks.split(",")) if a.tasks else None)
     print(json.dumps(meta, indent=2))
     print(f"wrote {a.out} and {Path(a.out).with_suffix('.losses.png')}")
@@ -595,6 +598,9 @@ def build_parser() -> argparse.ArgumentParser:
     pt.add_argument("--tasks", default="", help="train on these tasks only (comma list)")
     pt.add_argument("--ablate", action="append", default=[], help="switch a component off (repeatable): "
                     "spatial_film, depth_scale_conditioning, attention, learned_scale_weights")
+    pt.add_argument("--label-noise", action="store_true", help="label-quality ablation: train on labels degraded as "
+                    "foundation models would give them (mask boundaries, holes, a 5-15 %% depth scale error; "
+                    "planner.label_noise)")
     _add_device_arg(pt)
     pt.set_defaults(fn=_cmd_planner_train)
     pe = psub.add_parser("eval", help="held-out evaluation; writes OUT/summary.json")

@@ -5,6 +5,7 @@ weights on a fixed draw of noise), mid-run checkpoints and a loss-curve plot."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +19,7 @@ from .checkpoint import Normaliser, load_checkpoint, save_checkpoint
 from .data import GIVEN_ATTENTION_SUBSETS, load_dir
 from .device import resolve_device
 from .diffusion import Schedule
+from .label_noise import LabelNoiseConfig, degrade_labels
 from .model import PlannerConfig, PlannerNet
 
 NORM = Normaliser()  # what new checkpoints are trained in (a fine-tuned one keeps its own)
@@ -39,6 +41,9 @@ class TrainConfig:
     val_every: int = 250  # steps between validation losses (of the EMA weights, on a fixed draw)
     val_samples: int = 256
     checkpoint_every: int = 1000  # steps between mid-run checkpoints (OUT.partial.pt, for --init after a stop)
+    # the training split's labels degraded as foundation models would give them (label-quality ablation; the
+    # validation split keeps the exact ones); None: exact labels
+    label_noise: LabelNoiseConfig | None = None
 
 
 def to_tensors(d: dict[str, np.ndarray], idx: np.ndarray, norm: Normaliser = NORM) -> dict[str, torch.Tensor]:
@@ -99,6 +104,8 @@ def train(data_dir: Path, out_path: Path, cfg: TrainConfig, init_checkpoint: Pat
         raise ValueError(f"{data_dir}: every scene is a validation scene (val_every_scene {cfg.val_every_scene})")
     d_val = {k: v[held] for k, v in d.items()}
     d = {k: v[~held] for k, v in d.items()}
+    if cfg.label_noise is not None:
+        d, _ = degrade_labels(d, cfg.label_noise, cfg.seed + 3)
     val_idx = np.random.default_rng(cfg.seed + 1).permutation(len(d_val["task"]))[:cfg.val_samples]
     n = len(d["task"])
     init_meta, norm = None, NORM
@@ -131,6 +138,7 @@ def train(data_dir: Path, out_path: Path, cfg: TrainConfig, init_checkpoint: Pat
                 "val_scenes": int(len(np.unique(d_val["scene_seed"]))), "train_time_s": round(time.time() - t0, 1),
                 "tasks": list(tasks or TASKS), "data_dir": str(data_dir), "device": str(dev),
                 "val_loss": val_history[-1] if val_history else None,
+                "label_noise": None if cfg.label_noise is None else dataclasses.asdict(cfg.label_noise),
                 "subsets": {k: int(v) for k, v in zip(*np.unique(d["subset"], return_counts=True))} if "subset" in d
                 else None}
 
