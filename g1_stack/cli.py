@@ -270,22 +270,34 @@ def _cmd_planner_train(a) -> int:
     return 0
 
 
+def _cmd_planner_train_nomad(a) -> int:
+    from planner.nomad import train_nomad
+
+    meta = train_nomad([Path(p) for p in a.data], Path(a.out), steps=a.steps, batch=a.batch, lr=a.lr,
+                       threads=a.threads)
+    print(json.dumps(meta, indent=2))
+    print(f"wrote {a.out}")
+    return 0
+
+
 def _cmd_planner_eval(a) -> int:
     from planner.bench import bench_subprocess
     from planner.simdata.evaluate import evaluate
+    from planner.nomad import DEFAULT_NOMAD
     from planner.policy import DEFAULT_CHECKPOINT
 
     from .runner import parse_seeds
 
     ck = Path(a.checkpoint) if a.checkpoint else DEFAULT_CHECKPOINT
     abl = dict(x.split("=", 1) for x in a.ablation) if a.ablation else None
+    nomad = Path(a.nomad) if a.nomad else (DEFAULT_NOMAD if DEFAULT_NOMAD.is_file() and not a.no_baselines else None)
     s = evaluate(ck, parse_seeds(a.seeds), Path(a.out), a.views, not a.no_baselines,
-                 {k: Path(v) for k, v in abl.items()} if abl else None, a.device, a.family)
+                 {k: Path(v) for k, v in abl.items()} if abl else None, a.device, a.family, nomad)
     b = bench_subprocess(ck, device=a.device)
     s["plan_hz"], s["peak_rss_mb"] = b["plan_hz"], b["peak_rss_mb"]  # the planner alone, 2 threads
     (Path(a.out) / "summary.json").write_text(json.dumps(s, indent=2))
-    keys = ("family", "explore", "goal_nav", "ref_goal", "pregrasp", "plan_hz", "peak_rss_mb")
-    print(json.dumps({k: s[k] for k in keys}, indent=2))
+    keys = ("family", "explore", "goal_nav", "ref_goal", "pregrasp", "plan_hz", "peak_rss_mb", "nomad")
+    print(json.dumps({k: s[k] for k in keys if k in s}, indent=2))
     print(f"wrote {Path(a.out) / 'summary.json'} and {Path(a.out) / 'examples.png'}")
     return 0
 
@@ -603,6 +615,14 @@ def build_parser() -> argparse.ArgumentParser:
                     "planner.label_noise)")
     _add_device_arg(pt)
     pt.set_defaults(fn=_cmd_planner_train)
+    pn = psub.add_parser("train-nomad", help="train the NoMaD-style baseline on the navigation subsets")
+    pn.add_argument("--data", nargs="+", default=["data/planner"], help="data folders (planner data)")
+    pn.add_argument("--out", default="planner/checkpoints/nomad.pt")
+    pn.add_argument("--steps", type=int, default=4000)
+    pn.add_argument("--batch", type=int, default=64)
+    pn.add_argument("--lr", type=float, default=1e-4)
+    pn.add_argument("--threads", type=int, default=2)
+    pn.set_defaults(fn=_cmd_planner_train_nomad)
     pe = psub.add_parser("eval", help="held-out evaluation; writes OUT/summary.json")
     pe.add_argument("--checkpoint", default="")
     pe.add_argument("--seeds", required=True)
@@ -610,6 +630,8 @@ def build_parser() -> argparse.ArgumentParser:
     pe.add_argument("--views", type=int, default=2, help="views per scene and task")
     pe.add_argument("--no-baselines", action="store_true")
     pe.add_argument("--ablation", action="append", default=[], metavar="NAME=CHECKPOINT")
+    pe.add_argument("--nomad", default="", help="NoMaD-style baseline checkpoint (default: the shipped one, "
+                    "planner/checkpoints/nomad.pt, unless --no-baselines)")
     pe.add_argument("--family", choices=("plain", "train", "novel"), default="plain",
                     help="the scenes: plain, train (the training ranges, untouched seeds) or novel (held out)")
     _add_device_arg(pe)

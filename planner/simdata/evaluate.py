@@ -63,15 +63,25 @@ def _common(plan, s, K, pts) -> dict:
 
 
 def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, with_baselines: bool = True,
-             ablation_checkpoints: dict[str, Path] | None = None, device: str = "cpu", family: str = "plain") -> dict:
-    """The planner on ``seeds`` (offset by ``EVAL_SEED_OFFSET``) of the scene ``family`` (``labels.scene_for``)."""
+             ablation_checkpoints: dict[str, Path] | None = None, device: str = "cpu", family: str = "plain",
+             nomad_checkpoint: Path | None = None) -> dict:
+    """The planner on ``seeds`` (offset by ``EVAL_SEED_OFFSET``) of the scene ``family`` (``labels.scene_for``);
+    with ``nomad_checkpoint`` the NoMaD-style baseline (``planner.nomad``) on the same navigation views: exploring
+    (no goal) on explore views, and given the reference crop of the target on the goal views (``goal_nav``: the
+    table; ``ref_goal``: any object, the crop the planner's reference matching gets)."""
     from tqdm import tqdm
 
     planner = DiffusionPlanner(checkpoint, device=device)
+    nomad = None
+    if nomad_checkpoint is not None:
+        from ..nomad import NomadPolicy
+
+        nomad = NomadPolicy(nomad_checkpoint)
     rows: dict[str, list[dict]] = {"explore": [], "goal_nav": [], "goal_nav_any_object": [], "ref_goal": [],
                                    "pregrasp": [], "pregrasp_far": []}
     base_rows: dict[str, dict[str, list[dict]]] = {"straight_line": {k: [] for k in rows},
                                                     "gt_attention": {k: [] for k in rows}}
+    nomad_rows: dict[str, list[dict]] = {k: [] for k in rows}
     plan_times = []
     examples = []
     for seed in tqdm(seeds, desc="planner eval", unit="seed"):
@@ -100,6 +110,22 @@ def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, 
                     ref = reference_crop(r, scene.item(s.target_item), rng)
                     if ref is not None:
                         variants.append(("ref_goal", planner.attention_from_reference(s.rgb, ref)))
+                if nomad is not None and task != "pregrasp":
+                    goal_img = None
+                    if subset == "goal_table":  # its own draws: the planner's samples stay those without nomad
+                        with r.aside():
+                            goal_img = reference_crop(r, scene.item(s.target_item),
+                                                      np.random.default_rng([eseed, 7, 3, v]))
+                    elif subset == "goal_nav":
+                        goal_img = ref
+                    if subset == "explore" or goal_img is not None:
+                        pts_n = nomad.plan(s.rgb, s.T_world_cam, goal_img, seed=v)
+                        mn = _nav_metrics(occ, pts_n, s.goal_world)
+                        mn["success"] = (not mn["collision"]) and (task == "explore" or mn["goal_error_m"] <= NAV_SUCCESS_M)
+                        gt_n = lift(s.traj_px[:K_WAYPOINTS], s.wp_depth, s.T_world_cam, K)
+                        mn["ade_m"] = float(np.linalg.norm(pts_n[:, :2] - gt_n[:, :2], axis=1).mean())
+                        mn["fde_m"] = float(np.linalg.norm(pts_n[-1, :2] - gt_n[-1, :2]))
+                        nomad_rows[{"goal_table": "goal_nav", "goal_nav": "ref_goal"}.get(subset, subset)].append(mn)
                 for name, att in variants:
                     t0 = time.perf_counter()
                     plan = planner.plan(s.rgb, "goal_nav" if name == "ref_goal" else task, attention=att, seed=v)
@@ -145,6 +171,9 @@ def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, 
     summary["seeds"] = [EVAL_SEED_OFFSET + seeds[0], EVAL_SEED_OFFSET + seeds[-1] + 1]
     if with_baselines:
         summary["baselines"] = {k: _summarise(v) for k, v in base_rows.items()}
+    if nomad is not None:
+        summary["nomad"] = {**{k: v for k, v in _summarise(nomad_rows).items() if v["n"]},
+                            "checkpoint": str(nomad_checkpoint)}
     if ablation_checkpoints:
         summary["ablations"] = {}
         for name, path in ablation_checkpoints.items():

@@ -1,0 +1,74 @@
+"""The NoMaD-style baseline: its heading frame against the camera, its labels against the planner's, a short
+training run that plans on the floor with and without a goal image."""
+
+import numpy as np
+import pytest
+import torch
+
+from planner.data import write_shard
+from planner.nomad import (NomadConfig, NomadNet, NomadPolicy, head_camera_K, to_heading, to_world,
+                           train_nomad, training_arrays)
+from planner.simdata.labels import samples_from_scene
+
+
+@pytest.fixture(scope="module")
+def nav_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("nomad_data")
+    write_shard(d / "explore_0000.npz", samples_from_scene("explore", 3, 3) + samples_from_scene("explore", 4, 2))
+    write_shard(d / "goal_table_0000.npz", samples_from_scene("goal_table", 3, 3))
+    write_shard(d / "pregrasp_0000.npz", samples_from_scene("pregrasp", 3, 2))
+    return d
+
+
+def test_heading_frame_round_trip_and_points_ahead_are_positive_x():
+    from g1_stack.sim.views import SceneRenderer
+    from planner.simdata.labels import scene_for
+
+    r = SceneRenderer(scene_for("explore", 3))
+    try:
+        T = r.set_view(0.3, -0.2, 0.7)
+    finally:
+        r.close()
+    ahead = np.array([[0.3 + np.cos(0.7) * 2.0, -0.2 + np.sin(0.7) * 2.0, 0.0]])
+    h = to_heading(ahead, T)
+    # the heading is the robot's yaw; the origin the camera, a few centimetres ahead of the pelvis
+    assert 1.85 < h[0, 0] < 2.0 and abs(h[0, 1]) < 0.02, h
+    pts = np.random.default_rng(0).uniform(-3, 3, (8, 3))
+    pts[:, 2] = 0
+    np.testing.assert_allclose(to_world(to_heading(pts, T), T), pts, atol=1e-12)
+    assert head_camera_K()[0, 0] == pytest.approx(0.5 * 64 / np.tan(np.deg2rad(29.0)))
+
+
+def test_training_arrays_are_the_navigation_views_with_goal_crops(nav_dir):
+    from planner.data import load_dir
+
+    a = training_arrays(load_dir(nav_dir))
+    assert len(a["wp"]) == 8  # 5 explore + 3 goal_table; pre-grasp is not a NoMaD task
+    assert a["has_goal"].sum() == 3 and (a["goal"][~a["has_goal"]] == 0).all()
+    assert (a["wp"][:, :, 0] > 0).all()  # the paths lead ahead of the camera
+    assert a["goal"][a["has_goal"]].std() > 0
+
+
+def test_nomad_trains_and_plans_on_the_floor_with_and_without_a_goal(nav_dir, tmp_path):
+    meta = train_nomad([nav_dir], tmp_path / "n.pt", steps=30, batch=4, cfg=NomadConfig(), threads=2,
+                       val_every_scene=4)
+    assert meta["samples"] == 6 and meta["val_samples"] == 2  # scene 4 is held out
+    assert np.isfinite(meta["val_history"][-1]["diff"])
+    with pytest.raises(ValueError, match="every scene is a validation scene"):
+        train_nomad([nav_dir], tmp_path / "x.pt", steps=1, val_every_scene=1)
+    pol = NomadPolicy(tmp_path / "n.pt")
+    s = samples_from_scene("goal_table", 4, 1)[0]
+    p0 = pol.plan(s.rgb, s.T_world_cam, None, seed=0)
+    p1 = pol.plan(s.rgb, s.T_world_cam, s.rgb, seed=0)
+    assert p0.shape == (8, 3) and (p0[:, 2] == 0).all() and np.isfinite(p0).all()
+    assert not np.allclose(p0, p1), "the goal image changes the plan"
+    np.testing.assert_array_equal(p0, pol.plan(s.rgb, s.T_world_cam, None, seed=0))
+
+
+def test_goal_masking_removes_the_goal_tokens_influence():
+    net = NomadNet(NomadConfig()).eval()
+    obs, g1, g2 = torch.rand(1, 3, 64, 64), torch.rand(1, 3, 64, 64), torch.rand(1, 3, 64, 64)
+    masked = torch.tensor([True])
+    with torch.no_grad():
+        np.testing.assert_allclose(net.context(obs, g1, masked), net.context(obs, g2, masked), atol=1e-6)
+        assert not torch.allclose(net.context(obs, g1, ~masked), net.context(obs, g2, ~masked))
