@@ -42,7 +42,7 @@ NAV_SUBSETS = ("explore", "goal_nav", "goal_table")  # the navigation subsets of
 @dataclass
 class NomadConfig:
     token_dim: int = 128
-    cnn_channels: tuple[int, ...] = (32, 64, 96, 128)  # the compact encoder's stages (stride 2 each)
+    cnn_channels: tuple[int, ...] = (16, 32, 64, 96)  # the compact encoder's stages (stride 2 each; the planner's widths)
     unet_channels: tuple[int, ...] = (64, 128)  # the temporal U-Net's levels (the horizon halves between them)
     diffusion_steps: int = 100
     goal_mask_prob: float = 0.5  # goal samples trained without their goal this often (NoMaD's goal masking)
@@ -53,8 +53,8 @@ class ConvEncoder(nn.Module):
         super().__init__()
         layers, c = [], in_ch
         for ch in channels:
-            layers += [nn.Conv2d(c, ch, 3, stride=2, padding=1), nn.GroupNorm(8, ch), nn.SiLU(),
-                       nn.Conv2d(ch, ch, 3, padding=1), nn.GroupNorm(8, ch), nn.SiLU()]
+            layers += [nn.Conv2d(c, ch, 3, stride=2, padding=1), nn.GroupNorm(4, ch), nn.SiLU(),
+                       nn.Conv2d(ch, ch, 3, padding=1), nn.GroupNorm(4, ch), nn.SiLU()]
             c = ch
         self.net = nn.Sequential(*layers)
         self.out = nn.Linear(c, out_dim)
