@@ -194,6 +194,12 @@ def test_training_holds_out_scenes_for_a_validation_loss_and_writes_mid_run_chec
     frozen = PT.TrainConfig(steps=2, batch=4, lr=0.0, threads=2, val_every_scene=4, val_every=1)
     v = [h["total"] for h in PT.train(tmp_path, tmp_path / "f.pt", frozen, tmp_path / "ck.pt")["val_history"]]
     assert v[0] == pytest.approx(v[-1], rel=1e-6), "the fixed draw: an unchanged model scores the same"
+    from planner.label_noise import LabelNoiseConfig
+
+    noisy = PT.TrainConfig(steps=2, batch=4, threads=2, val_every_scene=4, val_every=1, label_noise=LabelNoiseConfig())
+    m = PT.train(tmp_path, tmp_path / "n.pt", noisy, tmp_path / "ck.pt")
+    assert tuple(m["label_noise"]["depth_scale_error"]) == (0.05, 0.15)
+    assert m["val_history"][0]["total"] == pytest.approx(v[0], rel=1e-6), "the validation split keeps exact labels"
     with pytest.raises(ValueError, match="every scene is a validation scene"):
         PT.train(tmp_path, tmp_path / "x.pt", PT.TrainConfig(steps=1, val_every_scene=1))
 
