@@ -1,7 +1,9 @@
 """The IMU-leg Kalman filter's prediction and correction as compiled kernels (numba): the same equations as numpy
 ops on 15x15 matrices, without the ~1 us of interpreter overhead each of those ~40 small operations cost per tick.
 State order: IMU position (0:3), velocity (3:6), left and right contact points (6:9, 9:12), accelerometer bias
-(12:15). Compiled on first use and cached beside this file (or numba's user cache where that is read-only)."""
+(12:15). Compiled for these exact types when this module is first imported (before any control loop starts; a
+call with other types is a TypeError, never a compile in the loop), and cached beside this file (or in numba's user
+cache where that is read-only)."""
 
 from __future__ import annotations
 
@@ -11,7 +13,8 @@ from numba import njit
 GRAVITY = np.array([0.0, 0.0, -9.81])
 
 
-@njit(cache=True)
+@njit("void(float64[::1], float64[:, ::1], float64[:, ::1], float64, float64[:, ::1], float64[::1], float64[::1])",
+      cache=True)
 def kf_predict(x, P, F, dt, R, acc, Q):
     """x, P in place: constant acceleration from the bias-corrected specific force turned by R (3x3), plus
     gravity; F (15x15, identity but for the blocks set here) is scratch; Q: the process noise's diagonal (15,)."""
@@ -29,7 +32,8 @@ def kf_predict(x, P, F, dt, R, acc, Q):
         P[i, i] += Q[i]
 
 
-@njit(cache=True)
+@njit("void(float64[::1], float64[:, ::1], float64[:, ::1], float64[:, ::1], float64[::1], int64[:, ::1], int64[::1], "
+      "float64, boolean[::1])", cache=True)
 def kf_correct(x, P, H, Rn, z, rows, blocks, slip_gate, slipping):
     """x, P in place from the measurement z = H x + noise (covariance Rn). ``rows[k]``: contact k's three position
     rows of z, ``blocks[k]``: its state block's first index. A contact whose innovation's Mahalanobis distance

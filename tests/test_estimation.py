@@ -219,7 +219,7 @@ def test_compiled_kalman_kernels_match_the_filter_equations_in_numpy():
     rng = np.random.default_rng(3)
     A = rng.normal(size=(15, 15))
     x, P = rng.normal(size=15), A @ A.T * 1e-7 + np.eye(15) * 1e-8
-    R, acc, dt = pin.rpy.rpyToMatrix(0.1, -0.05, 0.7), np.array([0.3, -0.1, 9.7]), 0.002
+    R, acc, dt = np.ascontiguousarray(pin.rpy.rpyToMatrix(0.1, -0.05, 0.7)), np.array([0.3, -0.1, 9.7]), 0.002
     Q = rng.uniform(1e-9, 1e-6, 15)
     xk, Pk = x.copy(), P.copy()
     kf_predict(xk, Pk, np.eye(15), dt, R, acc, Q)
