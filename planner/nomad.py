@@ -17,6 +17,7 @@ Pre-grasp is not a NoMaD task and has no row.
 from __future__ import annotations
 
 import copy
+import json
 import math
 import time
 from dataclasses import asdict, dataclass
@@ -214,7 +215,8 @@ def _images(a: np.ndarray) -> torch.Tensor:
 def train_nomad(data_dirs: list[Path], out_path: Path, steps: int = 4000, batch: int = 64, lr: float = 1e-4,
                 cfg: NomadConfig | None = None, seed: int = 0, threads: int = 2, val_every_scene: int = 20) -> dict:
     """Train on the navigation samples of ``data_dirs``; scenes whose seed is a multiple of ``val_every_scene``
-    are held out for a validation loss. Writes ``out_path`` (weights in half precision, config, metadata)."""
+    are held out for a validation loss. Writes ``out_path`` (weights in half precision, config, metadata) and the
+    metadata beside it (``.json``)."""
     from tqdm import tqdm
 
     cfg = cfg or NomadConfig()
@@ -280,6 +282,7 @@ def train_nomad(data_dirs: list[Path], out_path: Path, steps: int = 4000, batch:
     out_path.parent.mkdir(parents=True, exist_ok=True)
     torch.save({"cfg": asdict(cfg), "state": {k: v.half() for k, v in ema.state_dict().items()}, "meta": meta,
                 "history": history[-2000:]}, out_path)
+    out_path.with_suffix(".json").write_text(json.dumps({"cfg": asdict(cfg), **meta}, indent=2))
     return meta
 
 

@@ -72,3 +72,16 @@ def test_goal_masking_removes_the_goal_tokens_influence():
     with torch.no_grad():
         np.testing.assert_allclose(net.context(obs, g1, masked), net.context(obs, g2, masked), atol=1e-6)
         assert not torch.allclose(net.context(obs, g1, ~masked), net.context(obs, g2, ~masked))
+
+
+def test_shipped_nomad_explores_ahead_on_an_untouched_scene():
+    """The shipped baseline's exploration waypoints on an evaluation scene (never trained on) lie ahead of the
+    camera, on the floor, and within the 3 m its paths were trained on."""
+    from planner.nomad import DEFAULT_NOMAD
+
+    pol = NomadPolicy(DEFAULT_NOMAD)
+    assert pol.meta["steps"] > 0 and pol.meta["samples"] > 1000
+    s = samples_from_scene("explore", 100_003, 1)[0]
+    pts = pol.plan(s.rgb, s.T_world_cam, None, seed=0)
+    h = to_heading(pts, s.T_world_cam)
+    assert (h[:, 0] > -0.1).all() and h[-1, 0] > 0.5 and np.linalg.norm(h, axis=1).max() < 3.5, h
