@@ -85,3 +85,22 @@ def test_shipped_nomad_explores_ahead_on_an_untouched_scene():
     pts = pol.plan(s.rgb, s.T_world_cam, None, seed=0)
     h = to_heading(pts, s.T_world_cam)
     assert (h[:, 0] > -0.1).all() and h[-1, 0] > 0.5 and np.linalg.norm(h, axis=1).max() < 3.5, h
+
+
+def test_planner_eval_with_the_baselines_and_the_same_planner_rows_without_nomad(tmp_path):
+    """``planner eval`` on one untouched scene of the randomised family: the NoMaD rows are there (explore without
+    a goal, goal_nav and ref_goal with the target's crop), and the planner's own rows are exactly those of an
+    evaluation without the baseline (its reference views are rendered after the planner's)."""
+    from planner.nomad import DEFAULT_NOMAD
+    from planner.policy import DEFAULT_CHECKPOINT
+    from planner.simdata.evaluate import evaluate
+
+    with_n = evaluate(DEFAULT_CHECKPOINT, [7], tmp_path / "a", views=2, with_baselines=True, family="train",
+                      nomad_checkpoint=DEFAULT_NOMAD)
+    without = evaluate(DEFAULT_CHECKPOINT, [7], tmp_path / "b", views=2, with_baselines=True, family="train")
+    assert with_n["nomad"]["explore"]["n"] == with_n["explore"]["n"] >= 1
+    assert with_n["nomad"]["goal_nav"]["n"] >= 1 and "collision_rate" in with_n["nomad"]["goal_nav"]
+    for task in ("explore", "goal_nav", "ref_goal", "pregrasp", "pregrasp_far"):
+        assert with_n[task] == without[task], task
+    assert with_n["baselines"] == without["baselines"]
+    assert (tmp_path / "a" / "summary.json").is_file()

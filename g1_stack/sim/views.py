@@ -3,8 +3,6 @@ its evaluation and the reference images of ``ref_goal`` (a picture of the target
 
 from __future__ import annotations
 
-from contextlib import contextmanager
-
 import mujoco
 import numpy as np
 
@@ -46,16 +44,6 @@ class SceneRenderer:
 
     def render(self):
         return self.cam.rgb(self.data), self.cam.depth(self.data), self.cam.segmentation(self.data)
-
-    @contextmanager
-    def aside(self):
-        """Views rendered inside leave the camera-effects stream where it was: the views after are those without
-        them (e.g. a baseline's own reference image)."""
-        state = self.cam._fx_rng.bit_generator.state
-        try:
-            yield self
-        finally:
-            self.cam._fx_rng.bit_generator.state = state
 
     def close(self):
         self.cam.close()

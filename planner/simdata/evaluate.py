@@ -97,6 +97,8 @@ def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, 
             occ = Occupancy(scene) if task != "pregrasp" else None
             K = r.cam.intrinsics.K
             got = 0
+            nomad_pending: list = []  # goal_table samples whose reference view the baseline still needs
+            ref = None
             for v in range(views * 4):
                 if got >= views:
                     break
@@ -111,21 +113,10 @@ def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, 
                     if ref is not None:
                         variants.append(("ref_goal", planner.attention_from_reference(s.rgb, ref)))
                 if nomad is not None and task != "pregrasp":
-                    goal_img = None
-                    if subset == "goal_table":  # its own draws: the planner's samples stay those without nomad
-                        with r.aside():
-                            goal_img = reference_crop(r, scene.item(s.target_item),
-                                                      np.random.default_rng([eseed, 7, 3, v]))
-                    elif subset == "goal_nav":
-                        goal_img = ref
-                    if subset == "explore" or goal_img is not None:
-                        pts_n = nomad.plan(s.rgb, s.T_world_cam, goal_img, seed=v)
-                        mn = _nav_metrics(occ, pts_n, s.goal_world)
-                        mn["success"] = (not mn["collision"]) and (task == "explore" or mn["goal_error_m"] <= NAV_SUCCESS_M)
-                        gt_n = lift(s.traj_px[:K_WAYPOINTS], s.wp_depth, s.T_world_cam, K)
-                        mn["ade_m"] = float(np.linalg.norm(pts_n[:, :2] - gt_n[:, :2], axis=1).mean())
-                        mn["fde_m"] = float(np.linalg.norm(pts_n[-1, :2] - gt_n[-1, :2]))
-                        nomad_rows[{"goal_table": "goal_nav", "goal_nav": "ref_goal"}.get(subset, subset)].append(mn)
+                    if subset == "goal_table":  # its reference view rendered after the planner's views (below)
+                        nomad_pending.append((s, v))
+                    elif subset == "explore" or ref is not None:
+                        _nomad_row(nomad, nomad_rows, subset, s, occ, K, None if subset == "explore" else ref, v)
                 for name, att in variants:
                     t0 = time.perf_counter()
                     plan = planner.plan(s.rgb, "goal_nav" if name == "ref_goal" else task, attention=att, seed=v)
@@ -162,6 +153,10 @@ def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, 
                             mm = _nav_metrics(occ, pts2, s.goal_world)
                             mm["success"] = (not mm["collision"]) and (task == "explore" or mm["goal_error_m"] <= NAV_SUCCESS_M)
                             base_rows["gt_attention"][name].append(mm)
+            for s, v in nomad_pending:  # after the planner's views: its renders stay exactly as without the baseline
+                goal_img = reference_crop(r, scene.item(s.target_item), np.random.default_rng([eseed, 7, 3, v]))
+                if goal_img is not None:
+                    _nomad_row(nomad, nomad_rows, subset, s, occ, K, goal_img, v)
             r.close()
     summary = _summarise(rows)
     summary["plan_hz"] = float(1.0 / np.mean(plan_times)) if plan_times else 0.0
@@ -183,6 +178,19 @@ def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, 
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     _plot_examples(examples, out_dir / "examples.png")
     return summary
+
+
+def _nomad_row(nomad, nomad_rows: dict, subset: str, s, occ: Occupancy, K: np.ndarray, goal_img, v: int) -> None:
+    """The NoMaD-style baseline on one navigation view, into its row (goal_table views: goal_nav; goal_nav views,
+    any object: ref_goal)."""
+    task = "explore" if subset == "explore" else "goal_nav"
+    pts = nomad.plan(s.rgb, s.T_world_cam, goal_img, seed=v)
+    m = _nav_metrics(occ, pts, s.goal_world)
+    m["success"] = (not m["collision"]) and (task == "explore" or m["goal_error_m"] <= NAV_SUCCESS_M)
+    gt = lift(s.traj_px[:K_WAYPOINTS], s.wp_depth, s.T_world_cam, K)
+    m["ade_m"] = float(np.linalg.norm(pts[:, :2] - gt[:, :2], axis=1).mean())
+    m["fde_m"] = float(np.linalg.norm(pts[-1, :2] - gt[-1, :2]))
+    nomad_rows[{"goal_table": "goal_nav", "goal_nav": "ref_goal"}.get(subset, subset)].append(m)
 
 
 def _summarise(rows: dict[str, list[dict]]) -> dict:
