@@ -28,7 +28,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from models.g1 import constants as C
+from models.g1.camera import head_camera_K
 
 from . import K_WAYPOINTS, TASKS
 from .data import load_dir
@@ -156,12 +156,6 @@ def _crop(rgb: np.ndarray, mask: np.ndarray, size: int = 64) -> np.ndarray | Non
     u0, u1 = int(max(0, c_u - half)), int(min(64, c_u + half + 1))
     v0, v1 = int(max(0, c_v - half)), int(min(64, c_v + half + 1))
     return cv2.resize(rgb[v0:v1, u0:u1], (size, size), interpolation=cv2.INTER_LINEAR)
-
-
-def head_camera_K() -> np.ndarray:
-    from g1_stack.sim.camera import intrinsics_for_fovy
-
-    return intrinsics_for_fovy(C.HEAD_CAMERA_FOVY_DEG).K
 
 
 def heading_frame(T_world_cam: np.ndarray) -> tuple[np.ndarray, float]:

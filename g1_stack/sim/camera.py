@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 
 from models.g1 import constants as C
+from models.g1.camera import pinhole
 
 from .appearance import apply_camera_effects
 
@@ -39,15 +40,9 @@ class Intrinsics:
         return np.array([[self.fx, 0, self.cx], [0, self.fy, self.cy], [0, 0, 1.0]])
 
 
-def intrinsics_for_fovy(fovy_deg: float, width: int = C.HEAD_CAMERA_SIZE_PX,
-                        height: int = C.HEAD_CAMERA_SIZE_PX) -> Intrinsics:
-    fy = 0.5 * height / np.tan(0.5 * np.deg2rad(fovy_deg))
-    return Intrinsics(width, height, fy, fy, (width - 1) / 2, (height - 1) / 2)
-
-
 def intrinsics(model: mujoco.MjModel, camera: str = C.HEAD_CAMERA, width: int = C.HEAD_CAMERA_SIZE_PX,
                height: int = C.HEAD_CAMERA_SIZE_PX) -> Intrinsics:
-    return intrinsics_for_fovy(float(model.cam_fovy[model.camera(camera).id]), width, height)
+    return Intrinsics(width, height, *pinhole(float(model.cam_fovy[model.camera(camera).id]), width, height))
 
 
 SHADOW_MAP_PX = 128  # the head camera's shadow map: at MuJoCo's 4096 a 64 px frame takes ~80 ms, here ~11
