@@ -17,7 +17,6 @@ from models.config import Positive
 from models.g1 import constants as C
 from models.g1.joint_table import JointTable
 
-from .kalman_kernels import GRAVITY, kf_correct, kf_predict
 from .kinematics import SOLE_FRAMES, joints_to_pin
 from .numeric import cross3
 
@@ -68,7 +67,7 @@ class ImuLegFilter:
     slowly.
     """
 
-    G = GRAVITY
+    G = np.array([0.0, 0.0, -9.81])
 
     def __init__(self, cfg: ImuFusionConfig):
         self.cfg = cfg
@@ -77,6 +76,7 @@ class ImuLegFilter:
         self.on = {"left": False, "right": False}
         self.slipping = {"left": False, "right": False}
         self._sl = {"left": slice(6, 9), "right": slice(9, 12)}
+        self._eye = np.eye(15)
         self._F = np.eye(15)  # the prediction's transition matrix, its blocks set every predict
         self._Q: dict[tuple, np.ndarray] = {}  # (dt, contacts) -> the process noise's diagonal, built once each
         self._meas: dict[tuple, tuple] = {}  # the sides in contact -> (H, diag(noise)), built once each
@@ -105,35 +105,58 @@ class ImuLegFilter:
         self.on[side] = False
 
     def predict(self, dt: float, R: np.ndarray, acc: np.ndarray) -> None:
+        c = self.cfg
+        x = self.x
+        a = R @ (np.asarray(acc, float) - x[12:15]) + self.G
+        x[0:3] += x[3:6] * dt + 0.5 * a * dt * dt
+        x[3:6] += a * dt
+        F = self._F  # identity but for the blocks set here
+        F[0:3, 3:6] = self._eye[:3, :3] * dt
+        F[0:3, 12:15] = -0.5 * R * dt * dt
+        F[3:6, 12:15] = -R * dt
         key = (dt, self.on["left"], self.on["right"])
         Q = self._Q.get(key)
         if Q is None:
-            c = self.cfg
             Q = self._Q[key] = np.zeros(15)
             Q[3:6] = c.acc_noise**2 * dt
             Q[12:15] = c.acc_bias_walk**2 * dt
             for side, on in self.on.items():
                 Q[self._sl[side]] = (c.contact_walk**2 if on else 1.0) * dt
-        kf_predict(self.x, self.P, self._F, float(dt), np.ascontiguousarray(R, float), np.asarray(acc, float), Q)
+        self.P = F @ self.P @ F.T
+        self.P.flat[::16] += Q
 
     def correct(self, r_world: dict[str, np.ndarray], floor_z: float) -> None:
-        """Update with each anchored sole's contact point from the IMU, ``r_world[side]`` (world axes). A contact
-        point whose kinematics disagree with the body's (accelerometer-predicted) motion beyond the gate has moved:
-        its prior is widened by the disagreement so the contact takes it (``kalman_kernels.kf_correct``)."""
+        """Update with each anchored sole's contact point from the IMU, ``r_world[side]`` (world axes)."""
         sides = tuple(s for s, on in self.on.items() if on)
-        H, R, z, rows, blocks, slipping = self._measurement(sides)
+        H, R, z, gate = self._measurement(sides)
         for k, side in enumerate(sides):
             z[4 * k:4 * k + 3] = r_world[side]
             z[4 * k + 3] = floor_z
-        kf_correct(self.x, self.P, H, R, z, rows, blocks, self.cfg.slip_gate, slipping)
+        y = z - H @ self.x
+        HP = H @ self.P
+        S = HP @ H.T + R
+        # slip: a contact point whose kinematics disagree with the body's (accelerometer-predicted) motion
+        # beyond the gate has moved; its prior is widened by the disagreement so the contact takes it
+        # (a contact's block of S does not depend on the other contact's prior, so one S serves every gate)
+        ya = y[gate]  # (contacts, 3): each contact point's innovation
+        d2 = np.einsum("ki,ki->k", ya, np.linalg.solve(S[gate[:, :, None], gate[:, None, :]], ya[:, :, None])[..., 0])
         self.slipping = {"left": False, "right": False}
         for k, side in enumerate(sides):
-            self.slipping[side] = bool(slipping[k])
+            if d2[k] > self.cfg.slip_gate:
+                self.slipping[side] = True
+                i = self._sl[side]
+                self.P[i, i] += self._eye[:3, :3] * float(ya[k] @ ya[k])
+        if any(self.slipping.values()):
+            HP = H @ self.P
+            S = HP @ H.T + R
+        K = np.linalg.solve(S, HP).T
+        self.x += K @ y
+        IKH = self._eye - K @ H
+        self.P = IKH @ self.P @ IKH.T + K @ R @ K.T  # Joseph form
 
     def _measurement(self, sides: tuple) -> tuple:
-        """(H, diag(noise), the measurement vector to fill, each contact's three rows, each contact's state block,
-        the slip flags to fill) for the contact points of ``sides``: each point relative to the IMU, and its
-        height."""
+        """(H, diag(noise), the measurement vector to fill, each contact's three rows) for the contact points of
+        ``sides``: each point relative to the IMU, and its height."""
         if sides not in self._meas:
             c = self.cfg
             H = np.zeros((4 * len(sides), 15))
@@ -144,10 +167,8 @@ class ImuLegFilter:
                 H[r, i] = np.eye(3)
                 H[4 * k + 3, i.start + 2] = 1.0
                 noise += [c.kinematics_noise**2] * 3 + [c.floor_noise**2]
-            rows = np.array([[4 * k, 4 * k + 1, 4 * k + 2] for k in range(len(sides))], np.int64).reshape(-1, 3)
-            blocks = np.array([self._sl[s].start for s in sides], np.int64)
-            self._meas[sides] = (H, np.diag(noise), np.zeros(4 * len(sides)), rows, blocks,
-                                 np.zeros(len(sides), np.bool_))
+            gate = np.array([[4 * k, 4 * k + 1, 4 * k + 2] for k in range(len(sides))]).reshape(-1, 3)
+            self._meas[sides] = (H, np.diag(noise), np.zeros(4 * len(sides)), gate)
         return self._meas[sides]
 
     @property

@@ -320,7 +320,7 @@ runpy.run_module("g1_stack.cli", run_name="__main__")
 
 def _deploy(domain: int, tmp_path, *extra, raise_after: int | None = None) -> subprocess.Popen:
     head = ["-m", "g1_stack.cli"] if raise_after is None else ["-c", _RAISING]
-    env = {**os.environ, "MUJOCO_GL": "egl"}
+    env = {**os.environ, "MUJOCO_GL": "egl", "PYTHONFAULTHANDLER": "1"}  # a crash prints every thread's stack
     if raise_after is not None:
         env["G1_TEST_RAISE_AFTER"] = str(raise_after)
     return subprocess.Popen([sys.executable, *head, "deploy", "scenarios/pregrasp_table.yaml",
