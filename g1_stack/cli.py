@@ -618,8 +618,8 @@ def build_parser() -> argparse.ArgumentParser:
     pn = psub.add_parser("train-nomad", help="train the NoMaD-style baseline on the navigation subsets")
     pn.add_argument("--data", nargs="+", default=["data/planner"], help="data folders (planner data)")
     pn.add_argument("--out", default="planner/checkpoints/nomad.pt")
-    pn.add_argument("--steps", type=int, default=4000)
-    pn.add_argument("--batch", type=int, default=64)
+    pn.add_argument("--steps", type=int, default=6000)  # the shipped baseline's
+    pn.add_argument("--batch", type=int, default=32)
     pn.add_argument("--lr", type=float, default=1e-4)
     pn.add_argument("--threads", type=int, default=2)
     pn.set_defaults(fn=_cmd_planner_train_nomad)

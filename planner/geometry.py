@@ -1,4 +1,5 @@
-"""Camera projection and lifting, and the top-down occupancy used for labels and metrics.
+"""Camera projection and lifting, the square image crop around a mask, and the top-down occupancy used for labels
+and metrics.
 
 Camera convention: MuJoCo's camera looks along its -z axis with +y up. Pixel (u, v) has u to
 the right and v down; depth is the distance along the optical axis [m]. With intrinsics
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 
@@ -30,6 +32,18 @@ def lift(pixels: np.ndarray, depths_m: np.ndarray, T_world_cam: np.ndarray, K: n
     y = -(pixels[:, 1] - K[1, 2]) * d / K[1, 1]
     pc = np.stack([x, y, -d], axis=1)
     return pc @ T_world_cam[:3, :3].T + T_world_cam[:3, 3]
+
+
+def square_crop(rgb: np.ndarray, mask: np.ndarray, size: int) -> np.ndarray:
+    """The square around ``mask``'s pixels (2 px margin, clipped to the image) of ``rgb``, resized to ``size``: the
+    object-centred picture a reference image is."""
+    vs, us = np.nonzero(mask)
+    c_u, c_v = (us.min() + us.max()) / 2, (vs.min() + vs.max()) / 2
+    half = max(us.max() - us.min(), vs.max() - vs.min()) / 2 + 2
+    h, w = mask.shape
+    u0, u1 = int(max(0, c_u - half)), int(min(w, c_u + half + 1))
+    v0, v1 = int(max(0, c_v - half)), int(min(h, c_v + half + 1))
+    return cv2.resize(rgb[v0:v1, u0:u1], (size, size), interpolation=cv2.INTER_LINEAR)
 
 
 @dataclass

@@ -23,17 +23,19 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
 from models.g1.camera import head_camera_K
+from models.g1.pregrasp import camera_heading_yaw
 
 from . import K_WAYPOINTS, TASKS
 from .data import load_dir
 from .diffusion import Schedule
-from .geometry import lift
+from .geometry import lift, square_crop
 
 DEFAULT_NOMAD = Path(__file__).resolve().parent / "checkpoints" / "nomad.pt"
 WAYPOINT_SCALE_M = 3.0  # waypoints are trained divided by this
@@ -144,24 +146,8 @@ class NomadNet(nn.Module):
         return (h * keep).sum(1) / keep.sum(1)
 
 
-def _crop(rgb: np.ndarray, mask: np.ndarray, size: int = 64) -> np.ndarray | None:
-    """A square crop around ``mask`` of ``rgb`` resized to ``size`` (as ``g1_stack.sim.views.reference_crop``)."""
-    import cv2
-
-    vs, us = np.nonzero(mask)
-    if len(vs) < 4:
-        return None
-    c_u, c_v = (us.min() + us.max()) / 2, (vs.min() + vs.max()) / 2
-    half = max(us.max() - us.min(), vs.max() - vs.min()) / 2 + 2
-    u0, u1 = int(max(0, c_u - half)), int(min(64, c_u + half + 1))
-    v0, v1 = int(max(0, c_v - half)), int(min(64, c_v + half + 1))
-    return cv2.resize(rgb[v0:v1, u0:u1], (size, size), interpolation=cv2.INTER_LINEAR)
-
-
 def heading_frame(T_world_cam: np.ndarray) -> tuple[np.ndarray, float]:
     """(origin xy, yaw) of the camera's heading frame on the floor: x ahead, y left."""
-    from models.g1.pregrasp import camera_heading_yaw
-
     return T_world_cam[:2, 3].copy(), camera_heading_yaw(T_world_cam)
 
 
@@ -190,9 +176,10 @@ def training_arrays(d: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         pts = lift(d["traj_px"][i, :K_WAYPOINTS], d["wp_depth"][i], d["T_world_cam"][i], K)
         g = None
         if int(d["task"][i]) == TASKS.index("goal_nav"):
-            g = _crop(d["rgb"][i], d["attn"][i].astype(bool))
-            if g is None:
+            mask = d["attn"][i].astype(bool)
+            if mask.sum() < 4:
                 continue
+            g = square_crop(d["rgb"][i], mask, 64)
         obs.append(d["rgb"][i])
         goal.append(np.zeros((64, 64, 3), np.uint8) if g is None else g)
         has_goal.append(g is not None)
@@ -206,7 +193,7 @@ def _images(a: np.ndarray) -> torch.Tensor:
     return torch.from_numpy(a).float().permute(0, 3, 1, 2) / 255.0
 
 
-def train_nomad(data_dirs: list[Path], out_path: Path, steps: int = 4000, batch: int = 64, lr: float = 1e-4,
+def train_nomad(data_dirs: list[Path], out_path: Path, steps: int = 6000, batch: int = 32, lr: float = 1e-4,
                 cfg: NomadConfig | None = None, seed: int = 0, threads: int = 2, val_every_scene: int = 20) -> dict:
     """Train on the navigation samples of ``data_dirs``; scenes whose seed is a multiple of ``val_every_scene``
     are held out for a validation loss. Writes ``out_path`` (weights in half precision, config, metadata) and the
@@ -233,12 +220,12 @@ def train_nomad(data_dirs: list[Path], out_path: Path, steps: int = 4000, batch:
     lr_sched = torch.optim.lr_scheduler.LambdaLR(
         opt, lambda k: min(1.0, (k + 1) / warm) * 0.5 * (1 + np.cos(np.pi * min(k, steps) / max(steps, 1))))
 
-    def loss_of(model, b: dict, mask_draw: np.ndarray, t=None, eps=None) -> torch.Tensor:
+    def loss_of(model, b: dict, mask_draw: np.ndarray) -> torch.Tensor:
         x0 = torch.from_numpy(b["wp"]) / WAYPOINT_SCALE_M
         masked = torch.from_numpy(~b["has_goal"] | mask_draw)
         ctx = model.context(_images(b["obs"]), _images(b["goal"]), masked)
-        t = torch.randint(0, sched.steps, (len(x0),)) if t is None else t
-        eps = torch.randn_like(x0) if eps is None else eps
+        t = torch.randint(0, sched.steps, (len(x0),))
+        eps = torch.randn_like(x0)
         return F.mse_loss(model.unet(sched.add_noise(x0, t, eps), t, ctx), eps)
 
     def validate() -> float:
@@ -297,8 +284,6 @@ class NomadPolicy:
     def plan(self, rgb: np.ndarray, T_world_cam: np.ndarray, goal_rgb: np.ndarray | None = None,
              n_samples: int = 8, steps: int = 10, seed: int = 0) -> np.ndarray:
         """Waypoints (K, 3) in the world: the sample nearest the samples' median (their consensus)."""
-        import cv2
-
         obs = _images(rgb[None])
         has = goal_rgb is not None
         g = (cv2.resize(goal_rgb, (64, 64), interpolation=cv2.INTER_LINEAR) if has

@@ -7,6 +7,7 @@ import mujoco
 import numpy as np
 
 from models.g1 import constants as C
+from planner.geometry import square_crop
 
 from .camera import HeadCamera
 from .world import build_world
@@ -49,11 +50,8 @@ class SceneRenderer:
         self.cam.close()
 
 
-
 def reference_crop(r: SceneRenderer, item, rng, size: int = 32) -> np.ndarray | None:
     """The target seen once from another viewpoint, cropped around it (what a user would show)."""
-    import cv2
-
     ids = r.world.item_geoms[item.name]
     for _ in range(10):
         a = rng.uniform(-np.pi, np.pi)
@@ -64,11 +62,5 @@ def reference_crop(r: SceneRenderer, item, rng, size: int = 32) -> np.ndarray | 
         mask = np.isin(seg, ids)
         if mask.sum() < 20:
             continue
-        vs, us = np.nonzero(mask)
-        c_u, c_v = (us.min() + us.max()) / 2, (vs.min() + vs.max()) / 2
-        half = max(us.max() - us.min(), vs.max() - vs.min()) / 2 + 2
-        u0, u1 = int(max(0, c_u - half)), int(min(64, c_u + half + 1))
-        v0, v1 = int(max(0, c_v - half)), int(min(64, c_v + half + 1))
-        crop = rgb[v0:v1, u0:u1]
-        return cv2.resize(crop, (size, size), interpolation=cv2.INTER_LINEAR)
+        return square_crop(rgb, mask, size)
     return None

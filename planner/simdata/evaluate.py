@@ -98,7 +98,6 @@ def evaluate(checkpoint: Path, seeds: list[int], out_dir: Path, views: int = 2, 
             K = r.cam.intrinsics.K
             got = 0
             nomad_pending: list = []  # goal_table samples whose reference view the baseline still needs
-            ref = None
             for v in range(views * 4):
                 if got >= views:
                     break
