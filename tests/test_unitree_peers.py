@@ -20,7 +20,7 @@ from g1_stack.bridge import idl
 from g1_stack.bridge.dds import CYCLONEDDS_VERSION, ROBOT_DDS_SERIES, SPEAKS_ROBOT_DDS
 from g1_stack.bridge.dds_robot import DdsRobot
 from g1_stack.bridge.doctor import run_checks
-from g1_stack.bridge.loco_rpc import OK, LocoClient
+from g1_stack.bridge.loco_rpc import ERR_TIMEOUT, OK, LocoClient
 from g1_stack.bridge.sim_server import SIM_RESET, SIM_SERVICE
 from models.g1 import constants as C
 from models.g1.messages import LowCmd
@@ -69,7 +69,10 @@ def _json_line(out: str) -> dict:
 
 
 def _fresh(srv) -> idl.SimTruth_:
-    assert srv.sim.call(SIM_RESET, {"fsm": 500})[0] == OK
+    code = srv.sim.call(SIM_RESET, {"fsm": 500})[0]
+    if code == ERR_TIMEOUT:  # the first call after start-up: the reply can leave before discovery matched its reader
+        code = srv.sim.call(SIM_RESET, {"fsm": 500})[0]
+    assert code == OK
     time.sleep(0.3)
     srv.truth.take(256)
     return wait_for_truth(srv.truth, 5.0)
