@@ -2,7 +2,7 @@
 # `g1-stack results`. No setting of the stack was chosen by looking at them (development and tuning use other seeds;
 # g1_stack/eval_sets.yaml names both, and `g1-stack results` refuses a row outside the reporting seeds).
 # Each task leads with the planner alone on RGB (no depth stream), then the depth-refined stack, then the baselines on
-# the same seeds: planner-free (heuristic) and the oracles (true attention, a straight line to the true goal), which
+# the same seeds: planner-free (heuristic), the NoMaD-style policy (planner.nomad, trained here on the same data) and the oracles (true attention, a straight line to the true goal), which
 # see the truth.
 note: >-
   Success rates with their 95 % Wilson intervals; falls and collision-free are counts and rates over the same seeds.
@@ -17,8 +17,11 @@ rows:
   - {key: goal_nav_rgb, label: "goal navigation, RGB only: the planner's own attention and goal", scenario: scenarios/goal_nav.yaml, seeds: "5000:5020", set: ["nav.goal_refine=none"]}
   - {key: goal_nav, label: "... the planner's goal measured by the depth stream", scenario: scenarios/goal_nav.yaml, seeds: "5000:5020"}
   - {key: goal_nav_heuristic, label: "... baseline, planner-free: a line to 2.5 m ahead, the goal measured by depth", scenario: scenarios/goal_nav.yaml, seeds: "5000:5020", set: ["nav.planner=heuristic"]}
+  - {key: goal_nav_nomad, label: "... baseline, NoMaD-style policy: shown a picture of the goal table, RGB only", scenario: scenarios/goal_nav.yaml, seeds: "5000:5020", set: ["nav.planner=nomad", "nav.goal_refine=none"]}
   - {key: goal_nav_gt_attention, label: "... oracle: the true attention mask", scenario: scenarios/goal_nav.yaml, seeds: "5000:5020", set: ["nav.planner=gt_attention"]}
   - {key: goal_nav_straight, label: "... oracle: a straight line to the true goal", scenario: scenarios/goal_nav.yaml, seeds: "5000:5020", set: ["nav.planner=straight"]}
   - {key: ref_goal, label: "goal shown once in a reference image", scenario: scenarios/ref_goal.yaml, seeds: "5000:5020"}
+  - {key: ref_goal_nomad, label: "... baseline, NoMaD-style policy given the same reference image", scenario: scenarios/ref_goal.yaml, seeds: "5000:5020", set: ["nav.planner=nomad"]}
   - {key: explore, label: "exploration (success: no collision, no fall, walked >= 1.5 m)", scenario: scenarios/explore.yaml, seeds: "5000:5020"}
+  - {key: explore_nomad, label: "... baseline, NoMaD-style policy exploring (goal masked)", scenario: scenarios/explore.yaml, seeds: "5000:5020", set: ["nav.planner=nomad"]}
   - {key: walk_then_reach, label: "walk 2-4 m to a table, then the vision reach", scenario: scenarios/walk_then_reach.yaml, seeds: "5000:5020"}

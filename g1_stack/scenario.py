@@ -225,8 +225,10 @@ class NavConfig:
     """Vision navigation (goal_nav, ref_goal, explore, walk_then_reach): the planner in the loop."""
 
     # baselines: gt_attention and straight (oracles: they read the truth); heuristic (planner-free: a straight line
-    # to heuristic_ahead_m in front of the start, then as nav.goal_refine says)
-    planner: Literal["diffusion", "gt_attention", "straight", "heuristic"] = "diffusion"
+    # to heuristic_ahead_m in front of the start, then as nav.goal_refine says); nomad (the NoMaD-style policy,
+    # planner.nomad: its waypoints followed unchecked, the goal given as a picture of the target seen from
+    # elsewhere, on goal_nav too; goal_nav, ref_goal and explore only)
+    planner: Literal["diffusion", "gt_attention", "straight", "heuristic", "nomad"] = "diffusion"
     heuristic_ahead_m: Positive = 2.5
     plan_hz: Annotated[float, Range(0.5, 50.0)] = 10.0  # of robot time
     stand_before_s: NonNegative = 1.0  # standing before the first plan

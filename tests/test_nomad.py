@@ -104,3 +104,22 @@ def test_planner_eval_with_the_baselines_and_the_same_planner_rows_without_nomad
         assert with_n[task] == without[task], task
     assert with_n["baselines"] == without["baselines"]
     assert (tmp_path / "a" / "summary.json").is_file()
+
+
+def test_nomad_in_the_closed_loop_walks_toward_the_object_in_its_reference_image():
+    """``nav.planner: nomad``: the shipped baseline drives the walker from the head camera and the reference image
+    (its own waypoints, unchecked), toward the goal, touching nothing, on a development seed."""
+    from g1_stack.runner import run_one
+
+    m = run_one("scenarios/ref_goal.yaml", 100, None, ["nav.max_duration_s=4.0", "nav.planner=nomad"])
+    assert m["planner"] == "nomad" and m["nomad_goal_image"] and m["plans"] >= 25
+    assert not m["fell"] and m["collisions"] == 0
+    start, goal = np.array(m["start_xy_yaw"][:2]), np.array(m["goal_true_xy"])
+    assert m["distance_m"] > 0.3 and m["goal_error_m"] < np.linalg.norm(goal - start) - 0.2
+
+
+def test_walk_then_reach_refuses_a_navigation_baseline():
+    from g1_stack.runner import run_one
+
+    with pytest.raises(ValueError, match="nav.planner must be 'diffusion'"):
+        run_one("scenarios/walk_then_reach.yaml", 0, None, ["nav.planner=nomad"])

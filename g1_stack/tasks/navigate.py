@@ -8,7 +8,8 @@ table's or object's footprint ``GOAL_STANDOFF_M`` away, on the robot's side, as 
 collision, no fall; ``explore``: no collision, no fall, and the base walked at least ``nav.explore_min_distance_m``
 (its metrics also give the area covered and the clearance along the way). Baselines on the same scenes (``nav.planner``):
 ``gt_attention`` (the planner fed the true attention mask), ``straight`` (a straight line to the true goal), both
-oracles; ``heuristic`` (planner-free: a straight line to a fixed point ahead, the depth stream measuring the goal).
+oracles; ``heuristic`` (planner-free: a straight line to a fixed point ahead, the depth stream measuring the goal);
+``nomad`` (the NoMaD-style policy of ``planner.nomad``, the goal shown as a picture of the target).
 """
 
 from __future__ import annotations
@@ -134,7 +135,10 @@ def goal_point(scene, table, start_xy):
 
 
 def nav_attention(scn, planner, camera, world, goal_item, reference) -> object:
-    """The attention source for ``nav.planner`` and the task (None: predicted from RGB)."""
+    """The attention source for ``nav.planner`` and the task (None: predicted from RGB; the NoMaD-style policy has
+    none)."""
+    if scn.nav.planner == "nomad":
+        return None
     if scn.nav.planner == "gt_attention" and goal_item is not None:
         ids = world.item_geoms[goal_item.name]
         return lambda rgb, data: np.isin(camera.segmentation(data), ids).astype(np.float32)
@@ -159,10 +163,19 @@ def run_navigate(scn: NavScenario, seed: int, out_dir: Path | None = None, video
         goal_item, reference = _pick_reference_goal(scene, seed)
     else:
         goal_item = face_a_table(scene, seed) if goal_directed else None
+    goal_image = None  # nav.planner nomad: the goal as a picture (ref_goal's reference; goal_nav: the table's)
+    if nav.planner == "nomad" and goal_directed:
+        goal_image = reference if reference is not None else _reference_of(scene, goal_item, seed)
     with Episode(scn, seed, out_dir, video, viewer, robot_opts, scene=scene, log=log) as ep:
-        from planner.policy import DiffusionPlanner
         # one torch thread: beside the controller (numpy/BLAS, pinocchio) two threads starve each other on 2 cores
-        planner = DiffusionPlanner(threads=1) if nav.planner not in ("straight", "heuristic") else None
+        if nav.planner == "nomad":
+            from planner.nomad import DEFAULT_NOMAD, NomadPolicy
+            planner = NomadPolicy(DEFAULT_NOMAD, threads=1)
+        elif nav.planner not in ("straight", "heuristic"):
+            from planner.policy import DiffusionPlanner
+            planner = DiffusionPlanner(threads=1)
+        else:
+            planner = None
         cam = ep.camera()
         start = ep.start_pose()
         goal_true = goal_point(scene, goal_item, start[:2]) if goal_directed else None
@@ -172,21 +185,36 @@ def run_navigate(scn: NavScenario, seed: int, out_dir: Path | None = None, video
         navigator = VisionNavigator(scn, "goal_nav" if goal_directed else "explore", planner, cam,
                                     ep.plan_world.model, ep.world.joints, seed,
                                     nav_attention(scn, planner, cam, ep.world, goal_item, reference),
-                                    _line_goal(nav, goal_true, start), depth_cam)
+                                    _line_goal(nav, goal_true, start), depth_cam, goal_image)
         log = PathLog(ep)
         walker = Walker(ep, scn.walking, scn.command_limits)
         ep.run([Navigate(walker, navigator, nav)], nav.max_duration_s, samplers=[log])
         m = _metrics(ep, navigator, log, goal_directed, goal_true, goal_item, start)
         m["command_limiter"] = walker.limiter.counters()
+        if nav.planner == "nomad":
+            m["nomad_goal_image"] = goal_image is not None
         ep.write(m, {"xy": np.array(log.xy), "plans": np.array(navigator.log_plan)})
         if out_dir is not None:
             frames = list(navigator.frames)
-            if reference is not None:
-                frames.insert(0, (reference, None, None, "reference image (shown once)"))
+            shown = reference if reference is not None else goal_image
+            if shown is not None:
+                frames.insert(0, (shown, None, None, "reference image (shown once)"))
             plot_navigation(scene, np.array(log.xy), np.array(navigator.log_plan), goal_true, frames[:4],
                             Path(out_dir) / "nav.png", np.array(navigator.goal_measured),
                             scn.nav.success_m if goal_directed else None, run_title(m))
     return m
+
+
+def _reference_of(scene, item, seed: int) -> np.ndarray | None:
+    """The goal table seen once from another viewpoint, cropped around it (the NoMaD-style baseline's goal image on
+    goal_nav, where the planner's own attention picks the table); None where no view shows it."""
+    from ..sim.views import SceneRenderer, reference_crop
+
+    r = SceneRenderer(scene)
+    try:
+        return reference_crop(r, item, np.random.default_rng([seed, 80]))
+    finally:
+        r.close()
 
 
 def _line_goal(nav, goal_true, start):

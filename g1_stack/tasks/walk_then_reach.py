@@ -75,6 +75,9 @@ def run_walk_then_reach(scn: WalkThenReachScenario, seed: int, out_dir: Path | N
     if robot_opts is not None and robot_opts.backend != "sim" and not highlevel:
         raise ValueError(f"task {scn.task}: over DDS only in high-level mode (--mode highlevel: the robot's own "
                          f"loco controller walks); low-level walking runs on the in-process simulator")
+    if scn.nav.planner != "diffusion":
+        raise ValueError(f"task walk_then_reach: nav.planner must be 'diffusion' (its approach and reach need the "
+                         f"planner), got {scn.nav.planner!r}; the navigation baselines run as goal_nav scenarios")
     if scn.scene.kind != "table":
         raise ValueError(f"task walk_then_reach: scene.kind must be 'table' (a table with the target object), "
                          f"got {scn.scene.kind!r}")

@@ -21,6 +21,8 @@ ending face-on to the table; with no measurement it stands, looking (never walks
 ``explore`` walks; with no usable plan for ``nav.stop_after_rejects`` plans in a row it turns in place
 (``nav.search_turn_rad_s``) until a plan passes. A plan whose goal cannot be seen (attention peak under
 ``nav.min_goal_attention``) is not planned at all: it counts as rejected ("goal not visible").
+With ``nav.planner: nomad`` the NoMaD-style policy (``planner.nomad``) plans instead, from the image and a goal
+picture (none: exploring); its waypoints are followed as they come (it predicts nothing to check them by).
 """
 
 from __future__ import annotations
@@ -84,8 +86,10 @@ class VisionNavigator:
     """
 
     def __init__(self, scn, mode: str, planner, camera, kin_model, joints, seed: int,
-                 attention_fn=None, straight_goal=None, depth_camera=None):
+                 attention_fn=None, straight_goal=None, depth_camera=None, goal_image=None):
         self.scn, self.nav, self.mode = scn, scn.nav, mode
+        # nav.planner nomad: ``planner`` is a ``NomadPolicy``; its waypoints have no predictions to check them by
+        self.nomad, self.goal_image = scn.nav.planner == "nomad", goal_image
         self.planner, self.cam, self.K = planner, camera, camera.intrinsics.K
         self.kin_model, self.kin_data, self.joints = kin_model, mujoco.MjData(kin_model), joints
         self.seed, self.attention_fn, self.straight_goal = seed, attention_fn, straight_goal
@@ -136,6 +140,13 @@ class VisionNavigator:
         if self.straight_goal is not None:
             pts = np.column_stack([np.linspace(xy, self.straight_goal, 8), np.zeros(8)])
             why = None
+        elif self.nomad:
+            T = camera_pose(self.kin_model, self.joints, est.q, self.kin_data)
+            rgb = self.cam.rgb(data)
+            pts = self.planner.plan(rgb, T, self.goal_image, seed=self.seed * 1000 + self.plans)
+            why = None if np.all(np.isfinite(pts)) else "non-finite waypoints"
+            if len(self.frames) < 4 and self.plans % 10 == 0:
+                self.frames.append((rgb, project(pts, T, self.K)[0], None, f"head camera, NoMaD plan {self.plans}"))
         else:
             T = camera_pose(self.kin_model, self.joints, est.q, self.kin_data)
             rgb = self.cam.rgb(data)  # the head camera's image (rendered by the simulator)
