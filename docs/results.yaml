@@ -25,3 +25,7 @@ rows:
   - {key: explore, label: "exploration (success: no collision, no fall, walked >= 1.5 m)", scenario: scenarios/explore.yaml, seeds: "5000:5020"}
   - {key: explore_nomad, label: "... baseline, NoMaD-style policy exploring (goal masked)", scenario: scenarios/explore.yaml, seeds: "5000:5020", set: ["nav.planner=nomad"]}
   - {key: walk_then_reach, label: "walk 2-4 m to a table, then the vision reach", scenario: scenarios/walk_then_reach.yaml, seeds: "5000:5020"}
+  - {key: goal_nav_rgb_novel, label: "held-out look (scene.appearance novel): goal navigation, RGB only", scenario: scenarios/goal_nav.yaml, seeds: "5000:5020", set: ["nav.goal_refine=none", "scene.appearance=novel"]}
+  - {key: goal_nav_heuristic_novel, label: "... baseline, planner-free, the goal measured by depth", scenario: scenarios/goal_nav.yaml, seeds: "5000:5020", set: ["nav.planner=heuristic", "scene.appearance=novel"]}
+  - {key: explore_novel, label: "... exploration", scenario: scenarios/explore.yaml, seeds: "5000:5020", set: ["scene.appearance=novel"]}
+  - {key: walk_then_reach_novel, label: "... walk to a table, then the vision reach", scenario: scenarios/walk_then_reach.yaml, seeds: "5000:5020", set: ["scene.appearance=novel"]}
