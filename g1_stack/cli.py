@@ -261,7 +261,8 @@ def _cmd_planner_train(a) -> int:
     from planner.label_noise import LabelNoiseConfig
 
     model = PlannerConfig(**{x: False for x in a.ablate})
-    meta = train(Path(a.data), Path(a.out), TrainConfig(steps=a.steps, batch=a.batch, lr=a.lr, model=model,
+    data = [Path(p) for p in a.data]
+    meta = train(data if len(data) > 1 else data[0], Path(a.out), TrainConfig(steps=a.steps, batch=a.batch, lr=a.lr, model=model,
                                                         threads=a.threads, device=a.device,
                                                         label_noise=LabelNoiseConfig() if a.label_noise else None),
                  Path(a.init) if a.init else None, tuple(a.tasks.split(",")) if a.tasks else None)
@@ -599,7 +600,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="scenes: plain (flat-shaded) or train (randomised appearance, clutter); novel is held out")
     pd.set_defaults(fn=_cmd_planner_data)
     pt = psub.add_parser("train", help="train (or fine-tune with --init) a planner checkpoint")
-    pt.add_argument("--data", default="data/planner")
+    pt.add_argument("--data", nargs="+", default=["data/planner"],
+                    help="data folders (planner data; several: e.g. the plain and the train family's)")
     pt.add_argument("--out", default="planner/checkpoints/planner.pt")
     pt.add_argument("--steps", type=int, default=4000)
     pt.add_argument("--batch", type=int, default=32)

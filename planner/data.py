@@ -49,12 +49,16 @@ def write_shard(path: Path, samples: list[Sample]) -> None:
     tmp.replace(path)
 
 
-def load_dir(data_dir: Path) -> dict[str, np.ndarray]:
-    """All shards of a folder concatenated."""
+def load_dir(data_dir: Path | list[Path]) -> dict[str, np.ndarray]:
+    """All shards of a folder (or of several: ordered by subset, then folder, then shard) concatenated."""
+    dirs = [Path(d) for d in data_dir] if isinstance(data_dir, (list, tuple)) else [Path(data_dir)]
     parts: dict[str, list] = {f: [] for f in FIELDS}
-    paths = sorted(p for p in Path(data_dir).glob("*.npz") if not p.name.endswith(".tmp.npz"))
-    if not paths:
-        raise FileNotFoundError(f"no dataset shards in {data_dir}; make them with `g1-stack planner data --out {data_dir}`")
+    found = [(p.stem.rsplit("_", 1)[0], i, p.name, p) for i, d in enumerate(dirs) for p in d.glob("*.npz")
+             if not p.name.endswith(".tmp.npz")]
+    paths = [p for *_, p in sorted(found)]
+    for i, d in enumerate(dirs):
+        if not any(f[1] == i for f in found):
+            raise FileNotFoundError(f"no dataset shards in {d}; make them with `g1-stack planner data --out {d}`")
     parts["subset"] = []  # the shard's subset (explore, goal_nav, pregrasp, pregrasp_far) per sample
     for p in paths:
         with np.load(p) as z:

@@ -88,7 +88,7 @@ def losses(net: PlannerNet, sched: Schedule, b: dict, use_gt_attn: bool) -> dict
     return out
 
 
-def train(data_dir: Path, out_path: Path, cfg: TrainConfig, init_checkpoint: Path | None = None,
+def train(data_dir: Path | list[Path], out_path: Path, cfg: TrainConfig, init_checkpoint: Path | None = None,
           tasks: tuple[str, ...] | None = None) -> dict:
     from tqdm import tqdm
 
@@ -136,7 +136,7 @@ def train(data_dir: Path, out_path: Path, cfg: TrainConfig, init_checkpoint: Pat
     def meta_now(step: int) -> dict:
         return {"train_steps": step, "batch": cfg.batch, "samples": n, "val_samples": int(len(val_idx)),
                 "val_scenes": int(len(np.unique(d_val["scene_seed"]))), "train_time_s": round(time.time() - t0, 1),
-                "tasks": list(tasks or TASKS), "data_dir": str(data_dir), "device": str(dev),
+                "tasks": list(tasks or TASKS), "data_dir": [str(p) for p in data_dir] if isinstance(data_dir, (list, tuple)) else str(data_dir), "device": str(dev),
                 "val_loss": val_history[-1] if val_history else None,
                 "label_noise": None if cfg.label_noise is None else dataclasses.asdict(cfg.label_noise),
                 "subsets": {k: int(v) for k, v in zip(*np.unique(d["subset"], return_counts=True))} if "subset" in d
