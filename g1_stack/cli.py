@@ -261,8 +261,7 @@ def _cmd_planner_train(a) -> int:
     from planner.label_noise import LabelNoiseConfig
 
     model = PlannerConfig(**{x: False for x in a.ablate})
-    data = [Path(p) for p in a.data]
-    meta = train(data if len(data) > 1 else data[0], Path(a.out), TrainConfig(steps=a.steps, batch=a.batch, lr=a.lr, model=model,
+    meta = train([Path(p) for p in a.data], Path(a.out), TrainConfig(steps=a.steps, batch=a.batch, lr=a.lr, model=model,
                                                         threads=a.threads, device=a.device,
                                                         label_noise=LabelNoiseConfig() if a.label_noise else None),
                  Path(a.init) if a.init else None, tuple(a.tasks.split(",")) if a.tasks else None)

@@ -56,9 +56,10 @@ def load_dir(data_dir: Path | list[Path]) -> dict[str, np.ndarray]:
     found = [(p.stem.rsplit("_", 1)[0], i, p.name, p) for i, d in enumerate(dirs) for p in d.glob("*.npz")
              if not p.name.endswith(".tmp.npz")]
     paths = [p for *_, p in sorted(found)]
-    for i, d in enumerate(dirs):
-        if not any(f[1] == i for f in found):
-            raise FileNotFoundError(f"no dataset shards in {d}; make them with `g1-stack planner data --out {d}`")
+    missing = [d for i, d in enumerate(dirs) if i not in {f[1] for f in found}]
+    if missing:
+        d = missing[0]
+        raise FileNotFoundError(f"no dataset shards in {d}; make them with `g1-stack planner data --out {d}`")
     parts["subset"] = []  # the shard's subset (explore, goal_nav, pregrasp, pregrasp_far) per sample
     for p in paths:
         with np.load(p) as z:

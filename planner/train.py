@@ -95,7 +95,8 @@ def train(data_dir: Path | list[Path], out_path: Path, cfg: TrainConfig, init_ch
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
-    d = load_dir(data_dir)
+    dirs = list(data_dir) if isinstance(data_dir, (list, tuple)) else [data_dir]
+    d = load_dir(dirs)
     if tasks:
         keep = np.isin(d["task"], [TASKS.index(t) for t in tasks])
         d = {k: v[keep] for k, v in d.items()}
@@ -136,7 +137,7 @@ def train(data_dir: Path | list[Path], out_path: Path, cfg: TrainConfig, init_ch
     def meta_now(step: int) -> dict:
         return {"train_steps": step, "batch": cfg.batch, "samples": n, "val_samples": int(len(val_idx)),
                 "val_scenes": int(len(np.unique(d_val["scene_seed"]))), "train_time_s": round(time.time() - t0, 1),
-                "tasks": list(tasks or TASKS), "data_dir": [str(p) for p in data_dir] if isinstance(data_dir, (list, tuple)) else str(data_dir), "device": str(dev),
+                "tasks": list(tasks or TASKS), "data_dir": str(dirs[0]) if len(dirs) == 1 else [str(p) for p in dirs], "device": str(dev),
                 "val_loss": val_history[-1] if val_history else None,
                 "label_noise": None if cfg.label_noise is None else dataclasses.asdict(cfg.label_noise),
                 "subsets": {k: int(v) for k, v in zip(*np.unique(d["subset"], return_counts=True))} if "subset" in d
