@@ -165,8 +165,8 @@ def test_sim_server_walker_settings_take_walking_keys_only():
     from g1_stack.bridge.server_cli import walking_config
     from models.config import ConfigError
 
-    assert walking_config([]).ik.period_ticks == 1
-    assert walking_config(["walking.ik.period_ticks=2"]).ik.period_ticks == 2
+    assert walking_config([]).ik.period_ticks == 3
+    assert walking_config(["walking.ik.period_ticks=1"]).ik.period_ticks == 1
     with pytest.raises(ConfigError, match="ik.com_cost"):
         walking_config(["ik.com_cost=3"])
     with pytest.raises(ConfigError, match="period_ticks"):

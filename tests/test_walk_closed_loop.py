@@ -303,19 +303,26 @@ def test_walking_bench_rung_that_fell_in_the_first_half_has_no_achieved_velocity
     assert "0.6->+0.58" in text and "0.7 fell at 3.8 s" in text and "nan" not in text
 
 
-def test_ik_solved_every_other_tick_keeps_the_every_tick_reference(flat_world):
-    """``walking.ik.period_ticks=2`` solves the reference IK on every other tick toward the targets one tick ahead.
-    Fed the same LowStates as a walk by the every-tick walker (1 s standing, 2.5 s at 0.3 m/s turning 0.3 rad/s),
-    its joint targets stay within 5 mrad of that walk's and its torques within 0.5 Nm at the median; the every-tick
-    walker fed them again repeats its own outputs exactly."""
+def test_ik_solved_every_third_tick_keeps_the_every_tick_reference(flat_world):
+    """The default ``walking.ik.period_ticks=3`` solves the reference IK every third tick toward the targets where
+    they will be by the next solve. Fed the same LowStates as a walk by the every-tick walker (1 s standing, 2.5 s
+    at 0.3 m/s turning 0.3 rad/s), its joint targets stay within 8 mrad of that walk's and its torques within
+    0.5 Nm at the median; the every-tick walker fed them again repeats its own outputs exactly, and so does the
+    every-third-tick walker without the solve's preparation on the tick before (``WalkingIK.prepare`` moves work,
+    not numbers)."""
     import copy
 
     from control.kinematics import build_pin_model
     from control.locomotion.walking import WalkingConfig, WalkingController
     from g1_stack.robot.mujoco_backend import MujocoRobot
 
+    def config(period):
+        cfg = WalkingConfig()
+        cfg.ik.period_ticks = period
+        return cfg
+
     robot = MujocoRobot(flat_world)
-    ctrl = WalkingController(build_pin_model(), flat_world.joints, 0.002)
+    ctrl = WalkingController(build_pin_model(), flat_world.joints, 0.002, config(1))
     start = robot.read()
     ctrl.reset(start, flat_world.scene.robot_start_xy_yaw)
     states, cmds, outs = [], [], []
@@ -331,19 +338,38 @@ def test_ik_solved_every_other_tick_keeps_the_every_tick_reference(flat_world):
         robot.advance(0.002)
     assert ctrl.steps >= 3
 
-    def replay(period):
-        cfg = WalkingConfig()
-        cfg.ik.period_ticks = period
-        c = WalkingController(build_pin_model(), flat_world.joints, 0.002, cfg)
+    def replay(period, prepare=True):
+        c = WalkingController(build_pin_model(), flat_world.joints, 0.002, config(period))
+        if not prepare:
+            c.ik.prepare = lambda: None
         c.reset(start, flat_world.scene.robot_start_xy_yaw)
         res = []
         for st, cmd in zip(states, cmds):
             c.set_command(*cmd)
             o = c.step(st, 0.0)
             res.append(np.stack([o.motor_cmd.q, o.motor_cmd.tau]).copy())
-        return np.abs(np.array(res) - np.array(outs))
+        return np.array(res)
 
-    assert replay(1).max() == 0.0
-    d = replay(2)
-    assert d[:, 0].max() < 5e-3, d[:, 0].max()
+    assert np.abs(replay(1) - np.array(outs)).max() == 0.0
+    r3 = replay(3)
+    assert WalkingConfig().ik.period_ticks == 3
+    d = np.abs(r3 - np.array(outs))
+    assert d[:, 0].max() < 8e-3, d[:, 0].max()
     assert np.median(d[:, 1].max(axis=1)) < 0.5, np.median(d[:, 1].max(axis=1))
+    assert np.abs(replay(3, prepare=False) - r3).max() == 0.0
+
+
+def test_solve_schedule_keeps_the_ik_off_the_plan_restarts():
+    """Every n-th tick solves; with the CoM plan's period a multiple of n (the defaults: 3 and 6 ticks) no solve
+    falls on a plan restart (tick 0 of each period) nor on the tick after it, where the solve is prepared."""
+    from control.locomotion.dcm_plan import ComPlanConfig
+    from control.locomotion.walking import WalkingConfig, solve_schedule
+
+    n = WalkingConfig().ik.period_ticks
+    plan = round(ComPlanConfig().dt_s / 0.002)
+    s = solve_schedule(n, plan)
+    assert len(s) % plan == 0 and sum(1 for k in s if k) == len(s) // n and set(s) == {0, n}
+    solves = [k for k, p in enumerate(s) if p]
+    assert all(k % plan not in (0, 1) for k in solves) and all(b - a == n for a, b in zip(solves, solves[1:]))
+    assert solve_schedule(1, plan) == [1] * plan
+    assert solve_schedule(3, 5) == [3, 0, 0] * 5  # not a multiple: every third tick from the first

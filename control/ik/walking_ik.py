@@ -46,7 +46,7 @@ class WalkingIkConfig:
     # reference moves on along the solved velocity in between (1: every tick, toward the tick's own targets). The
     # weak pulls (posture, leg posture, torso yaw) correct a share of their error per solve that goes with their
     # cost squared: their costs are scaled by sqrt(period_ticks) so that they pull as fast per second
-    period_ticks: Annotated[int, Range(lo=1, hi=10)] = 1
+    period_ticks: Annotated[int, Range(lo=1, hi=10)] = 3
     solver: Literal["daqp"] = "daqp"  # the QP solver mink calls; the one installed and tested
 
 
@@ -66,20 +66,86 @@ class VerticalMomentumTask(mink.Task):
         self.fixed = np.zeros(model.nv, bool) if fixed_dofs is None else np.asarray(fixed_dofs, bool)
         self.v_fixed = np.zeros(model.nv)  # the fixed dofs' rates this step (their momentum is the error)
         self.dt = 0.0
+        self._version = None  # the configuration's version ``_H`` was computed at (``PreparedConfiguration``)
+
+    def _momentum_matrix(self, configuration) -> np.ndarray:
+        version = getattr(configuration, "version", None)
+        if version is None or version != self._version:
+            mujoco.mj_angmomMat(configuration.model, configuration.data, self._H, self._root)
+            self._version = version
+        return self._H
 
     def compute_error(self, configuration: mink.Configuration) -> np.ndarray:
         if not self.fixed.any():
             return np.zeros(1)
-        mujoco.mj_angmomMat(configuration.model, configuration.data, self._H, self._root)
-        h = self._H[2]  # the fixed dofs are joints, never the floating base's
+        h = self._momentum_matrix(configuration)[2]  # the fixed dofs are joints, never the floating base's
         return np.array([float(h[self.fixed] @ self.v_fixed[self.fixed]) * self.dt])
 
     def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
-        mujoco.mj_angmomMat(configuration.model, configuration.data, self._H, self._root)
-        J = self._H[2:3].copy()
+        J = self._momentum_matrix(configuration)[2:3].copy()
         J[:, :6] = 0.0
         J[:, self.fixed] = 0.0
         return J
+
+
+class PreparedConfiguration(mink.Configuration):
+    """mink's configuration that keeps each frame's Jacobian and pose from their first use until it next moves
+    (``version`` counts the moves). The walking IK computes what depends on the configuration alone on the tick
+    before a solve (``WalkingIK.prepare``), where the reference already is where the solve starts, so that the
+    solve's tick computes only what depends on its targets; the numbers are the same either way."""
+
+    def __init__(self, model: mujoco.MjModel):
+        self.version = 0
+        self._jac: dict = {}
+        self._pose: dict = {}
+        super().__init__(model)
+
+    def update(self, q: np.ndarray | None = None) -> None:
+        super().update(q)
+        self.version += 1
+        self._jac.clear()
+        self._pose.clear()
+
+    def get_frame_jacobian(self, frame_name, frame_type: str) -> np.ndarray:
+        jac = self._jac.get((frame_name, frame_type))
+        if jac is None:
+            jac = self._jac[frame_name, frame_type] = super().get_frame_jacobian(frame_name, frame_type)
+        return jac
+
+    def _get_transform_frame_to_world_wxyz_xyz(self, frame_name, frame_type: str) -> np.ndarray:
+        pose = self._pose.get((frame_name, frame_type))
+        if pose is None:
+            pose = self._pose[frame_name, frame_type] = super()._get_transform_frame_to_world_wxyz_xyz(
+                frame_name, frame_type)
+        return pose
+
+
+class _PreparedComTask(mink.ComTask):
+    """``mink.ComTask`` whose Jacobian (the configuration's alone) is kept per configuration version."""
+
+    def __init__(self, cost: float):
+        super().__init__(cost=cost)
+        self._version, self._J = None, None
+
+    def compute_jacobian(self, configuration: PreparedConfiguration) -> np.ndarray:
+        if configuration.version != self._version:
+            self._J, self._version = super().compute_jacobian(configuration), configuration.version
+        return self._J
+
+
+class _PreparedConfigurationLimit(mink.ConfigurationLimit):
+    """``mink.ConfigurationLimit`` whose inequalities (the configuration's alone) are kept per configuration
+    version."""
+
+    def __init__(self, model: mujoco.MjModel):
+        super().__init__(model)
+        self._version, self._constraint = None, None
+
+    def compute_qp_inequalities(self, configuration: PreparedConfiguration, dt: float):
+        if configuration.version != self._version:
+            self._constraint = super().compute_qp_inequalities(configuration, dt)
+            self._version = configuration.version
+        return self._constraint
 
 
 def _yaw_so3(yaw: float) -> mink.SO3:
@@ -90,8 +156,8 @@ class WalkingIK:
     def __init__(self, model: mujoco.MjModel, cfg: WalkingIkConfig | None = None):
         self.cfg = cfg = cfg or WalkingIkConfig()
         self.model = model
-        self.conf = mink.Configuration(model)
-        self.com = mink.ComTask(cost=cfg.com_cost)
+        self.conf = PreparedConfiguration(model)
+        self.com = _PreparedComTask(cost=cfg.com_cost)
         self.foot = {s: mink.FrameTask(C.FOOT_SITES[s], "site", cfg.foot_position_cost, cfg.foot_orientation_cost)
                      for s in ("left", "right")}
         self.pelvis = mink.FrameTask("pelvis", "body", 0.0, cfg.pelvis_orientation_cost)
@@ -109,7 +175,7 @@ class WalkingIK:
         for name in C.LEG_JOINTS:
             cost[model.joint(name).dofadr[0]] = cfg.leg_posture_cost
         self.posture = mink.PostureTask(model, cost=cost * weak)
-        self.limits = [mink.ConfigurationLimit(model)]
+        self.limits = [_PreparedConfigurationLimit(model)]
         self._sole_offset = np.array(C.SOLE_CENTER_M)
         self.v = np.zeros(model.nv)
         self._target_keys: dict = {}  # each frame task's last target inputs: a planted foot's is rebuilt only as it moves
@@ -151,6 +217,20 @@ class WalkingIK:
         """The reference ``dt`` further along the last solved velocity. Returns (q_ref, v_ref) MuJoCo order."""
         self.conf.integrate_inplace(self.v, dt)
         return self.conf.q.copy(), self.v.copy()
+
+    def prepare(self) -> None:
+        """Compute the next solve's terms that depend on the reference configuration alone (frame Jacobians and
+        poses, the CoM's and the momentum's Jacobians, the joint limits) now; the solve reuses them while the
+        reference stays where it is."""
+        c = self.conf
+        for task in (self.foot["left"], self.foot["right"], self.pelvis, self.torso):
+            c.get_frame_jacobian(task.frame_name, task.frame_type)
+            c._get_transform_frame_to_world_wxyz_xyz(task.frame_name, task.frame_type)
+        self.com.compute_jacobian(c)
+        if self.angmom is not None:
+            self.angmom._momentum_matrix(c)
+        for limit in self.limits:
+            limit.compute_qp_inequalities(c, 0.0)
 
     def solve(self, dt: float, com_target: np.ndarray, soles: dict, heading: float) -> None:
         """The velocity that brings the reference onto the targets in ``dt`` (one QP step), kept in ``v``."""

@@ -53,10 +53,8 @@ class FeedForwardConfig:
 
 
 class ContactFeedForward:
-    def __init__(self, cop: CopConfig, ff: FeedForwardConfig, gait: G.GaitParams, estimator, table, dt_s: float,
-                 ref_period_ticks: int = 1):
+    def __init__(self, cop: CopConfig, ff: FeedForwardConfig, gait: G.GaitParams, estimator, table, dt_s: float):
         self.cop_cfg, self.cfg, self.gait, self.est, self.table, self.dt = cop, ff, gait, estimator, table, dt_s
-        self.ref_period = ref_period_ticks  # the reference velocity changes every this many ticks (the IK's solve)
 
     def reset(self) -> None:
         self.v_prev = np.zeros(C.NUM_MOTORS)
@@ -70,8 +68,9 @@ class ContactFeedForward:
             return dcm.off_meas + G.rot(dcm.turn) @ (zmp_ref - dcm.off_ref) + self.cop_cfg.k_dcm * dcm.e_xi
         return zmp_ref + (dcm.off_meas - dcm.off_ref) + self.cop_cfg.k_dcm * dcm.e_xi
 
-    def torques(self, ph: G.Phase, cop, cdd_ref, v_ref, est, swing_side, command, v_ref_new: bool = True) -> np.ndarray:
-        """Feed-forward torques (29,) in motor order. ``v_ref_new``: the reference velocity was solved this tick."""
+    def torques(self, ph: G.Phase, cop, cdd_ref, v_ref, est, swing_side, command, v_ref_new: int = 1) -> np.ndarray:
+        """Feed-forward torques (29,) in motor order. ``v_ref_new``: the reference velocity was solved this tick,
+        the last one having been held this many ticks (0: not solved this tick)."""
         mass = self.est.mass
         force = np.array([mass * cdd_ref[0], mass * cdd_ref[1], mass * GRAVITY])
         if ph.kind == "ss":
@@ -80,7 +79,7 @@ class ContactFeedForward:
         else:
             contacts = self.split(cop, force, command)
         if v_ref_new:  # the reference velocity's change over its period, held until the next solve
-            self.acc = (v_ref[self.table.mj_qvel] - self.v_prev) / (self.ref_period * self.dt)
+            self.acc = (v_ref[self.table.mj_qvel] - self.v_prev) / (v_ref_new * self.dt)
             self.v_prev = v_ref[self.table.mj_qvel].copy()
         a = 1.0 - np.exp(-2 * np.pi * self.cfg.acc_filter_hz * self.dt)
         self.acc_filt += a * (self.acc - self.acc_filt)

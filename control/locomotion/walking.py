@@ -20,6 +20,7 @@ No simulator ground truth anywhere: the controller reads LowState and its own es
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import mujoco
@@ -128,6 +129,16 @@ def build_ik_model() -> mujoco.MjModel:
     return build_g1_spec().compile()
 
 
+def solve_schedule(n: int, plan_ticks: int) -> list[int]:
+    """The reference IK's solves over one cycle of lcm(n, plan_ticks) control ticks: per tick, ``n`` where it
+    solves, else 0. Every ``n``-th tick; where the CoM plan's period (``plan_ticks``) is a multiple of ``n`` the
+    solves fall on the last tick of each n, the plan's restarts on the first, and the solve's preparation
+    (``WalkingIK.prepare``, on the tick before a solve) between, so that the costly parts of a tick never meet."""
+    length = math.lcm(n, plan_ticks)
+    first = n - 1 if n >= 2 and plan_ticks % n == 0 else 0
+    return [n if k % n == first else 0 for k in range(length)]
+
+
 class WalkingController:
     def __init__(self, pin_model: pin.Model, table: JointTable, control_dt_s: float,
                  cfg: WalkingConfig | None = None, ik_model: mujoco.MjModel | None = None):
@@ -141,8 +152,8 @@ class WalkingController:
         self.com_plan = ComPlanner(cfg.com, cfg.gait, control_dt_s)
         self.dcm = DcmTracker(cfg.dcm, control_dt_s)
         self.stepper = StepAdjuster(cfg.step_adjust, cfg.gait, self.com_plan.w, control_dt_s)
-        self.feedforward = ContactFeedForward(cfg.cop, cfg.feedforward, cfg.gait, self.estimator, table, control_dt_s,
-                                              cfg.ik.period_ticks)
+        self.feedforward = ContactFeedForward(cfg.cop, cfg.feedforward, cfg.gait, self.estimator, table, control_dt_s)
+        self._solves = solve_schedule(cfg.ik.period_ticks, self.com_plan.n_sub)
         self.torso = TorsoStabiliser(cfg.torso, self.estimator)
         kp = np.array(C.default_kp(), float)
         kd = np.array(C.default_kd(), float)
@@ -170,7 +181,7 @@ class WalkingController:
         self.posture_from, self.posture_to = q_mj.copy(), posture
         self.t_reset = 0.0
         self.ik.reset(q_mj, posture if self.cfg.arms.ramp_s <= 0 else q_mj)
-        self._ik_tick = 0
+        self._ik_tick, self._last_solve = 0, -1
         self.stepper.offset = np.zeros(2)
 
     def set_command(self, vx: float, vy: float, wz: float) -> None:
@@ -240,20 +251,24 @@ class WalkingController:
         return pos, yaw
 
     def _reference(self, ph: G.Phase, t_in: float, c_ref, cd_ref, cdd_ref, soles: dict, swing_side: str | None):
-        """The reference robot this tick (q_ref, v_ref): every ``ik.period_ticks`` ticks the IK solves for the
+        """The reference robot this tick (q_ref, v_ref): on the ticks of ``solve_schedule`` the IK solves for the
         targets as they will be at the last tick before its next solve (the CoM's plan by its rate and
         acceleration, the swing along its trajectory), and the ticks between follow the solved velocity. Returns
-        (q_ref, v_ref, whether it solved this tick)."""
-        n = self.cfg.ik.period_ticks
-        solve = self._ik_tick % n == 0
-        if solve:
-            lead = (n - 1) * self.dt
+        (q_ref, v_ref, the ticks the last solved velocity was held when it solved this tick, else 0)."""
+        period = self._solves[self._ik_tick % len(self._solves)]
+        held = 0
+        if period:
+            lead = (period - 1) * self.dt
             c = c_ref + cd_ref * lead + 0.5 * cdd_ref * lead * lead
             if lead > 0 and swing_side is not None:
                 soles = {**soles, swing_side: self._swing_at(ph, t_in + lead)}
-            self.ik.solve(n * self.dt, np.array([c[0], c[1], self.com_plan.z]), soles, heading_of(ph, t_in + lead))
+            self.ik.solve(period * self.dt, np.array([c[0], c[1], self.com_plan.z]), soles, heading_of(ph, t_in + lead))
+            held, self._last_solve = self._ik_tick - self._last_solve, self._ik_tick
         self._ik_tick += 1
-        return (*self.ik.advance(self.dt), solve)
+        q_ref, v_ref = self.ik.advance(self.dt)
+        if self.cfg.ik.period_ticks > 1 and self._solves[self._ik_tick % len(self._solves)]:
+            self.ik.prepare()  # the reference is now where the next tick's solve starts
+        return q_ref, v_ref, held
 
     def step(self, state: LowState, t_s: float) -> LowCmd:
         self._ramp_posture()
