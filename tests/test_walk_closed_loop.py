@@ -306,7 +306,7 @@ def test_walking_bench_rung_that_fell_in_the_first_half_has_no_achieved_velocity
 def test_ik_solved_every_third_tick_keeps_the_every_tick_reference(flat_world):
     """The default ``walking.ik.period_ticks=3`` solves the reference IK every third tick toward the targets where
     they will be by the next solve. Fed the same LowStates as a walk by the every-tick walker (1 s standing, 2.5 s
-    at 0.3 m/s turning 0.3 rad/s), its joint targets stay within 8 mrad of that walk's and its torques within
+    at 0.3 m/s turning 0.3 rad/s), its joint targets stay within 8 mrad of that walk's (measured 6.1) and its torques within
     0.5 Nm at the median; the every-tick walker fed them again repeats its own outputs exactly, and so does the
     every-third-tick walker without the solve's preparation on the tick before (``WalkingIK.prepare`` moves work,
     not numbers)."""
