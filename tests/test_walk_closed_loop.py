@@ -238,10 +238,11 @@ def test_step_timing_survives_half_metre_per_second_pushes_the_walker_without_it
 @pytest.mark.slow
 def test_a_cop_kept_off_the_soles_corners_stops_the_stance_sole_turning_after_a_push(tmp_path):
     """walk_random seed 30's first 11 s (walking, turning, then a stop pushed 0.3 m/s sideways at 9.42 s): with the
-    CoP allowed into the sole's corners (``cop.corner_cut`` 0) the recovery steps stand on one contact sphere and the
-    stance soles turn, the base yaw rate and the feet's slip (ground truth) well past the done limits; with the
-    default cut the robot stands the push out. (Measured: yaw-rate RMS 0.244 against 0.069 on the default 0.3 and
-    0.067 on 0.5, slip 0.132 against 0.021 and 0.016 m; walk_random 0-99 mean yaw-rate RMS 0.079 -> 0.069 on 0.5.)
+    CoP allowed into the sole's corners (``cop.corner_cut`` 0) the every-tick walker's (``ik.period_ticks`` 1, the
+    10 ms plan: where the cut was chosen) recovery steps stand on one contact sphere and the stance soles turn, the
+    base yaw rate and the feet's slip (ground truth) well past the done limits; with the default cut the default
+    walker stands the push out. (Measured, every tick: yaw-rate RMS 0.232 against 0.069 with the cut, slip 0.124
+    against 0.021 m; the default walker: 0.078 without the cut, 0.068 with it, slip 0.030 and 0.020 m.)
     Both with the lateral step gain equal to the forward one (``step_adjust.k_across`` 0): with the default 0.5 the
     recovery steps take more of the sideways error and this push leaves the CoP off the corners without the cut too
     (yaw-rate RMS 0.086)."""
@@ -250,7 +251,8 @@ def test_a_cop_kept_off_the_soles_corners_stops_the_stance_sole_turning_after_a_
                 {"vx": 0.0, "vy": 0.0, "wz": 0.0, "duration_s": 4.43}]
     gain = ["walking.step_adjust.k_across=0"]
     corner = _pushed_walk_metrics(tmp_path / "corner", commands, 9.42, (0.065, -0.293),
-                                  gain + ["walking.cop.corner_cut=0"])
+                                  gain + ["walking.cop.corner_cut=0", "walking.ik.period_ticks=1",
+                                          "walking.com.dt_s=0.01"])
     cut = _pushed_walk_metrics(tmp_path / "cut", commands, 9.42, (0.065, -0.293), gain)
     assert not corner["fell"] and not cut["fell"]
     assert corner["yaw_rate_tracking_rms"] > 0.15 and corner["foot_slip_m"] > 0.08, corner

@@ -112,7 +112,8 @@ def test_momentum_task_swings_the_arms_against_the_swing_leg(arms_only):
     upper[:6] = False
     out = {}
     for cost in (0.0, 100.0):
-        ik = WalkingIK(m, WalkingIkConfig(angmom_cost=cost, torso_yaw_cost=5.0, angmom_arms_only=arms_only))
+        ik = WalkingIK(m, WalkingIkConfig(angmom_cost=cost, torso_yaw_cost=5.0, angmom_arms_only=arms_only,
+                                          period_ticks=1))  # stepped every tick here
         ik.reset(q0)
         soles = {s: (ik.site_pos(s) + np.array(C.SOLE_CENTER_M), 0.0) for s in ("left", "right")}
         com0 = ik.com_position()
@@ -169,8 +170,9 @@ def _arm_error_and_yaw_torque(world, upper_id: bool):
 def test_upper_body_inverse_dynamics_tracks_the_arm_swing_and_cuts_the_yaw_torque(flat_world):
     """The momentum task swings the arms against the swing leg; with their reference acceleration in the
     feed-forward (``feedforward.upper_id``) the arms track it closer than by the PD alone and the robot's vertical angular
-    momentum changes less (measured: arm error 0.040 -> 0.015 rad, yaw torque 5.6 -> 4.4 N m RMS)."""
+    momentum changes less (measured: arm error 0.042 -> 0.015 rad, yaw torque 4.55 -> 4.17 N m RMS; with the IK every
+    tick, ``ik.period_ticks`` 1: 0.040 -> 0.015 and 5.6 -> 4.4)."""
     err0, tz0 = _arm_error_and_yaw_torque(flat_world, False)
     err1, tz1 = _arm_error_and_yaw_torque(flat_world, True)
     assert err1 * 2.0 < err0, (err1, err0)
-    assert tz1 < 0.9 * tz0, (tz1, tz0)
+    assert tz1 < 0.95 * tz0, (tz1, tz0)
