@@ -361,17 +361,17 @@ def test_ik_solved_every_third_tick_keeps_the_every_tick_reference(flat_world):
     assert np.abs(replay(3, prepare=False) - r3).max() == 0.0
 
 
-def test_solve_schedule_keeps_the_ik_off_the_plan_restarts():
+def test_solve_phase_keeps_the_ik_off_the_plan_restarts():
     """Every n-th tick solves; with the CoM plan's period a multiple of n (the defaults: 3 and 6 ticks) no solve
     falls on a plan restart (tick 0 of each period) nor on the tick after it, where the solve is prepared."""
     from control.locomotion.dcm_plan import ComPlanConfig
-    from control.locomotion.walking import WalkingConfig, solve_schedule
+    from control.locomotion.walking import WalkingConfig, solve_phase
 
     n = WalkingConfig().ik.period_ticks
     plan = round(ComPlanConfig().dt_s / 0.002)
-    s = solve_schedule(n, plan)
-    assert len(s) % plan == 0 and sum(1 for k in s if k) == len(s) // n and set(s) == {0, n}
-    solves = [k for k, p in enumerate(s) if p]
+    assert plan % n == 0
+    solves = [k for k in range(4 * plan) if k % n == solve_phase(n, plan)]
+    assert len(solves) == 4 * plan // n
     assert all(k % plan not in (0, 1) for k in solves) and all(b - a == n for a, b in zip(solves, solves[1:]))
-    assert solve_schedule(1, plan) == [1] * plan
-    assert solve_schedule(3, 5) == [3, 0, 0] * 5  # not a multiple: every third tick from the first
+    assert solve_phase(1, plan) == 0  # every tick
+    assert solve_phase(3, 5) == 0  # not a multiple: every third tick from the first

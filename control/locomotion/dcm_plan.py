@@ -35,7 +35,7 @@ class ComPlanConfig:
 
     height_m: Positive = 0.66  # walking CoM height (the LIPM's)
     height_rate_m_s: NonNegative = 0.05  # how fast the CoM height moves to a new goal (``set_com_height``)
-    dt_s: Positive = 0.012  # the plan's period (sampled in between at the control rate; 6 ticks, a multiple of ik.period_ticks)
+    dt_s: Positive = 0.012  # the plan's period, sampled in between at the control rate (6 ticks: a multiple of 3)
     horizon_s: Positive = 1.6  # the footstep plan looked ahead
 
 

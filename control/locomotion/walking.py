@@ -20,7 +20,6 @@ No simulator ground truth anywhere: the controller reads LowState and its own es
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import mujoco
@@ -129,14 +128,11 @@ def build_ik_model() -> mujoco.MjModel:
     return build_g1_spec().compile()
 
 
-def solve_schedule(n: int, plan_ticks: int) -> list[int]:
-    """The reference IK's solves over one cycle of lcm(n, plan_ticks) control ticks: per tick, ``n`` where it
-    solves, else 0. Every ``n``-th tick; where the CoM plan's period (``plan_ticks``) is a multiple of ``n`` the
-    solves fall on the last tick of each n, the plan's restarts on the first, and the solve's preparation
-    (``WalkingIK.prepare``, on the tick before a solve) between, so that the costly parts of a tick never meet."""
-    length = math.lcm(n, plan_ticks)
-    first = n - 1 if n >= 2 and plan_ticks % n == 0 else 0
-    return [n if k % n == first else 0 for k in range(length)]
+def solve_phase(n: int, plan_ticks: int) -> int:
+    """The tick of each ``n`` on which the reference IK solves (it solves every ``n``-th tick). Where the CoM plan's
+    period (``plan_ticks``) is a multiple of ``n``: the last, so that the plan's restarts (the first tick of each
+    period), the solve's preparation (``WalkingIK.prepare``, the tick before) and the solve never meet."""
+    return n - 1 if n >= 2 and plan_ticks % n == 0 else 0
 
 
 class WalkingController:
@@ -153,7 +149,7 @@ class WalkingController:
         self.dcm = DcmTracker(cfg.dcm, control_dt_s)
         self.stepper = StepAdjuster(cfg.step_adjust, cfg.gait, self.com_plan.w, control_dt_s)
         self.feedforward = ContactFeedForward(cfg.cop, cfg.feedforward, cfg.gait, self.estimator, table, control_dt_s)
-        self._solves = solve_schedule(cfg.ik.period_ticks, self.com_plan.n_sub)
+        self._solve_phase = solve_phase(cfg.ik.period_ticks, self.com_plan.n_sub)
         self.torso = TorsoStabiliser(cfg.torso, self.estimator)
         kp = np.array(C.default_kp(), float)
         kd = np.array(C.default_kd(), float)
@@ -251,13 +247,13 @@ class WalkingController:
         return pos, yaw
 
     def _reference(self, ph: G.Phase, t_in: float, c_ref, cd_ref, cdd_ref, soles: dict, swing_side: str | None):
-        """The reference robot this tick (q_ref, v_ref): on the ticks of ``solve_schedule`` the IK solves for the
-        targets as they will be at the last tick before its next solve (the CoM's plan by its rate and
+        """The reference robot this tick (q_ref, v_ref): every ``ik.period_ticks`` ticks (on ``solve_phase``) the IK
+        solves for the targets as they will be at the last tick before its next solve (the CoM's plan by its rate and
         acceleration, the swing along its trajectory), and the ticks between follow the solved velocity. Returns
         (q_ref, v_ref, the ticks the last solved velocity was held when it solved this tick, else 0)."""
-        period = self._solves[self._ik_tick % len(self._solves)]
+        period = self.cfg.ik.period_ticks
         held = 0
-        if period:
+        if self._ik_tick % period == self._solve_phase:
             lead = (period - 1) * self.dt
             c = c_ref + cd_ref * lead + 0.5 * cdd_ref * lead * lead
             if lead > 0 and swing_side is not None:
@@ -266,7 +262,7 @@ class WalkingController:
             held, self._last_solve = self._ik_tick - self._last_solve, self._ik_tick
         self._ik_tick += 1
         q_ref, v_ref = self.ik.advance(self.dt)
-        if self.cfg.ik.period_ticks > 1 and self._solves[self._ik_tick % len(self._solves)]:
+        if period > 1 and self._ik_tick % period == self._solve_phase:
             self.ik.prepare()  # the reference is now where the next tick's solve starts
         return q_ref, v_ref, held
 
