@@ -17,6 +17,7 @@ from models.config import Positive
 from models.g1 import constants as C
 from models.g1.joint_table import JointTable
 
+from . import kalman
 from .kinematics import SOLE_FRAMES, joints_to_pin
 from .numeric import cross3
 
@@ -76,7 +77,6 @@ class ImuLegFilter:
         self.on = {"left": False, "right": False}
         self.slipping = {"left": False, "right": False}
         self._sl = {"left": slice(6, 9), "right": slice(9, 12)}
-        self._eye = np.eye(15)
         self._F = np.eye(15)  # the prediction's transition matrix, its blocks set every predict
         self._Q: dict[tuple, np.ndarray] = {}  # (dt, contacts) -> the process noise's diagonal, built once each
         self._meas: dict[tuple, tuple] = {}  # the sides in contact -> (H, diag(noise)), built once each
@@ -106,14 +106,6 @@ class ImuLegFilter:
 
     def predict(self, dt: float, R: np.ndarray, acc: np.ndarray) -> None:
         c = self.cfg
-        x = self.x
-        a = R @ (np.asarray(acc, float) - x[12:15]) + self.G
-        x[0:3] += x[3:6] * dt + 0.5 * a * dt * dt
-        x[3:6] += a * dt
-        F = self._F  # identity but for the blocks set here
-        F[0:3, 3:6] = self._eye[:3, :3] * dt
-        F[0:3, 12:15] = -0.5 * R * dt * dt
-        F[3:6, 12:15] = -R * dt
         key = (dt, self.on["left"], self.on["right"])
         Q = self._Q.get(key)
         if Q is None:
@@ -122,40 +114,29 @@ class ImuLegFilter:
             Q[12:15] = c.acc_bias_walk**2 * dt
             for side, on in self.on.items():
                 Q[self._sl[side]] = (c.contact_walk**2 if on else 1.0) * dt
-        self.P = F @ self.P @ F.T
-        self.P.flat[::16] += Q
+        self.P = kalman.predict(self.x, self.P, self._F, Q, float(dt), np.ascontiguousarray(R, float),
+                                np.ascontiguousarray(acc, float), self.G)
 
     def correct(self, r_world: dict[str, np.ndarray], floor_z: float) -> None:
-        """Update with each anchored sole's contact point from the IMU, ``r_world[side]`` (world axes)."""
+        """Update with each anchored sole's contact point from the IMU, ``r_world[side]`` (world axes).
+
+        Slip: a contact point whose kinematics disagree with the body's (accelerometer-predicted) motion beyond the
+        gate has moved; its prior is widened by the disagreement so the contact takes it (a contact's block of the
+        innovation covariance does not depend on the other contact's prior, so one serves every gate)."""
         sides = tuple(s for s, on in self.on.items() if on)
-        H, R, z, gate = self._measurement(sides)
+        H, R, z, gate, slots = self._measurement(sides)
         for k, side in enumerate(sides):
             z[4 * k:4 * k + 3] = r_world[side]
             z[4 * k + 3] = floor_z
-        y = z - H @ self.x
-        HP = H @ self.P
-        S = HP @ H.T + R
-        # slip: a contact point whose kinematics disagree with the body's (accelerometer-predicted) motion
-        # beyond the gate has moved; its prior is widened by the disagreement so the contact takes it
-        # (a contact's block of S does not depend on the other contact's prior, so one S serves every gate)
-        ya = y[gate]  # (contacts, 3): each contact point's innovation
-        d2 = np.einsum("ki,ki->k", ya, np.linalg.solve(S[gate[:, :, None], gate[:, None, :]], ya[:, :, None])[..., 0])
+        slipping = np.zeros(len(sides), np.bool_)
+        self.P = kalman.correct(self.x, self.P, H, R, z, gate, slots, float(self.cfg.slip_gate), slipping)
         self.slipping = {"left": False, "right": False}
         for k, side in enumerate(sides):
-            if d2[k] > self.cfg.slip_gate:
-                self.slipping[side] = True
-                i = self._sl[side]
-                self.P[i, i] += self._eye[:3, :3] * float(ya[k] @ ya[k])
-        if any(self.slipping.values()):
-            HP = H @ self.P
-            S = HP @ H.T + R
-        K = np.linalg.solve(S, HP).T
-        self.x += K @ y
-        IKH = self._eye - K @ H
-        self.P = IKH @ self.P @ IKH.T + K @ R @ K.T  # Joseph form
+            self.slipping[side] = bool(slipping[k])
 
     def _measurement(self, sides: tuple) -> tuple:
-        """(H, diag(noise), the measurement vector to fill, each contact's three rows) for the contact points of
+        """(H, diag(noise), the measurement vector to fill, each contact's three rows, each contact's first state row)
+        for the contact points of
         ``sides``: each point relative to the IMU, and its height."""
         if sides not in self._meas:
             c = self.cfg
@@ -167,8 +148,9 @@ class ImuLegFilter:
                 H[r, i] = np.eye(3)
                 H[4 * k + 3, i.start + 2] = 1.0
                 noise += [c.kinematics_noise**2] * 3 + [c.floor_noise**2]
-            gate = np.array([[4 * k, 4 * k + 1, 4 * k + 2] for k in range(len(sides))]).reshape(-1, 3)
-            self._meas[sides] = (H, np.diag(noise), np.zeros(4 * len(sides)), gate)
+            gate = np.array([[4 * k, 4 * k + 1, 4 * k + 2] for k in range(len(sides))], np.int64).reshape(-1, 3)
+            slots = np.array([self._sl[side].start for side in sides], np.int64)
+            self._meas[sides] = (H, np.diag(noise), np.zeros(4 * len(sides)), gate, slots)
         return self._meas[sides]
 
     @property

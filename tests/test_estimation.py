@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import pinocchio as pin
 
 from control.estimation import LegOdometry
 from control.reach import ReachController
@@ -125,6 +126,72 @@ def test_imu_filter_gives_a_sliding_contact_its_slide():
     assert flagged
     assert np.linalg.norm(f.position - p0) < 0.002, f.position - p0
     assert np.linalg.norm(f.x[6:9] - c0 - [0.01, 0, 0]) < 0.002
+
+
+def test_compiled_filter_steps_match_the_textbook_kalman_filter():
+    """``ImuLegFilter``'s compiled predict/correct against the textbook equations written out here (x+ = F x + B u,
+    P+ = F P F^T + Q; K = P H^T S^-1, x += K y, P = (I - K H) P), over 200 random steps with one and two contacts,
+    a tilted orientation and a slip now and then (whose prior widening is applied to the reference by hand), each step
+    from the filter's own state."""
+    f = _filter(slip_gate=4.0)
+    f.land("right", np.array([0.0, -0.1, -0.7]))
+    rng = np.random.default_rng(5)
+    x, P = f.x.copy(), f.P.copy()
+    c, dt = f.cfg, 0.002
+    slips = 0
+    for k in range(200):
+        R = pin.exp3(rng.normal(0, 0.1, 3))
+        acc = np.array([0.0, 0.0, 9.81]) + rng.normal(0, 0.5, 3)
+        sides = ("left",) if k % 3 == 0 else ("left", "right")
+        if k % 3 == 0:
+            f.lift("right")
+        elif not f.on["right"]:
+            f.land("right", np.array([0.0, -0.1, -0.7]))
+            x, P = f.x.copy(), f.P.copy()
+        # prediction
+        F = np.eye(15)
+        F[0:3, 3:6] = np.eye(3) * dt
+        F[0:3, 12:15] = -0.5 * R * dt**2
+        F[3:6, 12:15] = -R * dt
+        u = R @ acc + f.G  # the input; the bias's part is in F
+        x = F @ x + np.concatenate([0.5 * u * dt**2, u * dt, np.zeros(9)])
+        q = np.zeros(15)
+        q[3:6], q[12:15] = c.acc_noise**2 * dt, c.acc_bias_walk**2 * dt
+        q[6:9] = c.contact_walk**2 * dt  # left: always anchored
+        q[9:12] = (c.contact_walk**2 if len(sides) == 2 else 1.0) * dt
+        P = F @ P @ F.T + np.diag(q)
+        f.predict(dt, R, acc)
+        np.testing.assert_allclose(f.x, x, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(f.P, P, rtol=1e-9, atol=1e-15)
+        # correction: each contact point from the IMU, and its height on the floor
+        r = {s: x[6:9] - x[0:3] + rng.normal(0, 0.002 if k % 17 else 0.05, 3) if s == "left"
+             else x[9:12] - x[0:3] + rng.normal(0, 0.002, 3) for s in sides}
+        rows, z, noise = [], [], []
+        for s in sides:
+            i = 6 if s == "left" else 9
+            Hs = np.zeros((4, 15))
+            Hs[0:3, 0:3], Hs[0:3, i:i + 3], Hs[3, i + 2] = -np.eye(3), np.eye(3), 1.0
+            rows.append(Hs)
+            z += list(r[s]) + [0.0]
+            noise += [c.kinematics_noise**2] * 3 + [c.floor_noise**2]
+        H, z, Rn = np.vstack(rows), np.array(z), np.diag(noise)
+        y = z - H @ x
+        S = H @ P @ H.T + Rn
+        for j, s in enumerate(sides):
+            g = slice(4 * j, 4 * j + 3)
+            if y[g] @ np.linalg.solve(S[g, g], y[g]) > c.slip_gate:
+                i = 6 if s == "left" else 9
+                P[i:i + 3, i:i + 3] += np.eye(3) * (y[g] @ y[g])
+                slips += 1
+        S = H @ P @ H.T + Rn
+        K = P @ H.T @ np.linalg.inv(S)
+        x = x + K @ y
+        P = (np.eye(15) - K @ H) @ P
+        f.correct(r, 0.0)
+        np.testing.assert_allclose(f.x, x, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(f.P, P, rtol=1e-6, atol=1e-13)
+        x, P = f.x.copy(), f.P.copy()  # each step checked on its own: the two forms' rounding differs
+    assert slips >= 5, slips  # the slip branch was exercised
 
 
 def test_imu_filter_estimates_the_accelerometer_bias_while_standing(flat_world, pin_model):

@@ -12,8 +12,10 @@ reference lags its targets by at most second-order terms.
 
 from __future__ import annotations
 
+from ctypes import c_int
 from dataclasses import dataclass
 
+import daqp
 import mink
 import mujoco
 import numpy as np
@@ -205,6 +207,13 @@ class WalkingIK:
     def com_position(self) -> np.ndarray:
         return self.conf.data.subtree_com[1].copy()
 
+    def pelvis_rotation(self) -> np.ndarray:
+        """The reference pelvis's rotation matrix, as ``conf.get_transform_frame_to_world("pelvis", "body")`` gives it
+        (its quaternion's matrix), without building the SE3."""
+        mat = np.empty(9)
+        mujoco.mju_quat2Mat(mat, self.conf._get_transform_frame_to_world_wxyz_xyz("pelvis", "body")[:4])
+        return mat.reshape(3, 3)
+
     def site_pos(self, side: str) -> np.ndarray:
         return self.conf.data.site(C.FOOT_SITES[side]).xpos.copy()
 
@@ -245,7 +254,17 @@ class WalkingIK:
             tasks.append(self.angmom)
         # mink.solve_ik without its configuration-limit check, which only warns: the QP keeps the limits
         problem = mink.build_ik(self.conf, tasks, dt, self.cfg.damping, self.limits)
-        result = qpsolvers.solve_problem(problem, solver=self.cfg.solver)
-        if not result.found:
-            raise mink.NoSolutionFound(self.cfg.solver)
-        self.v = result.x / dt
+        self.v = _solve_daqp(problem) / dt
+
+
+def _solve_daqp(problem: qpsolvers.Problem) -> np.ndarray:
+    """qpsolvers' DAQP call for an objective with inequalities only (what ``build_ik`` builds here): the same arrays
+    to ``daqp.solve``, without qpsolvers' per-call bookkeeping (a tenth of the walker's solve tick)."""
+    if problem.A is not None or problem.lb is not None or problem.ub is not None:
+        raise ValueError("walking IK: the QP has equalities or bounds; only inequalities are passed to DAQP")
+    G = np.zeros((0, problem.q.size)) if problem.G is None else problem.G
+    h = np.zeros(0) if problem.h is None else problem.h
+    x, _, exitflag, _ = daqp.solve(problem.P, problem.q, G, h, np.full(h.size, -1e30), np.zeros(h.size, c_int))
+    if exitflag <= 0:
+        raise mink.NoSolutionFound("daqp")
+    return x

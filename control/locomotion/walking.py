@@ -281,8 +281,7 @@ class WalkingController:
         tau = self.feedforward.torques(ph, cop, cdd_ref, v_ref, est, swing_side, self.command, v_ref_new)
         q_des = q_ref[self.table.mj_qpos].copy()
         dq_des = v_ref[self.table.mj_qvel].copy()
-        R_ref = self.ik.conf.get_transform_frame_to_world("pelvis", "body").rotation().as_matrix()
-        self.torso.apply(ph, cop, R_ref, est, swing_side, tau, q_des)
+        self.torso.apply(ph, cop, self.ik.pelvis_rotation(), est, swing_side, tau, q_des)
         mc, sl = self.cmd.motor_cmd, self.table.motor
         mc.q[sl] = q_des
         mc.dq[sl] = dq_des
