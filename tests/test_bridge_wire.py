@@ -160,6 +160,33 @@ def test_odometry_cdr_matches_cyclonedds():
     np.testing.assert_allclose(back.position, np.float32(pos))
 
 
+def test_odometry_encoder_writes_what_the_full_pack_writes():
+    """The sim server's odometry encoder (the fields it fills, into a zeroed body) against the full pack of the same
+    message, twice in a row with different values (nothing of the first message stays)."""
+    rng = np.random.default_rng(8)
+    enc = codec.OdometryEncoder()
+    for t, mode in ((3.75, 1), (1234.002, 0)):
+        st = LowState()
+        for f in ("quaternion", "gyroscope", "accelerometer", "rpy"):
+            getattr(st.imu_state, f)[:] = rng.normal(size=getattr(st.imu_state, f).size)
+        pos, vel, wz = rng.normal(size=3), rng.normal(size=3), float(rng.normal())
+        full = codec.encode_odometry(codec.odometry_state(t, pos, vel, wz, st.imu_state, mode=mode))
+        assert enc.encode(t, pos, vel, wz, st.imu_state, mode=mode) == full
+
+
+def test_sim_truth_cdr_matches_cyclonedds():
+    """The sim server's ground-truth message, encoded by hand, against cyclonedds' serialiser, and read back by it."""
+    rng = np.random.default_rng(4)
+    qpos, qvel = rng.normal(size=36), rng.normal(size=35)
+    counters = (7, 0, 3, 1, 12)
+    ref = idl.SimTruth_(12.346, qpos.tolist(), qvel.tolist(), *counters)
+    data = codec.encode_sim_truth(12.346, qpos, qvel, counters)
+    assert data == ref.serialize()
+    back = idl.SimTruth_.deserialize(data)
+    np.testing.assert_array_equal(back.qvel, qvel)
+    assert back.torque_clamp_steps == 12
+
+
 def test_sim_server_walker_settings_take_walking_keys_only():
     """``sim-server --set``: a walking.* setting reaches its walker's config; anything else is refused by name."""
     from g1_stack.bridge.server_cli import walking_config

@@ -16,6 +16,7 @@ Layout rules (no 8-byte members in these types, so XCDR1 and XCDR2 agree):
 
 from __future__ import annotations
 
+import struct
 import zlib
 from dataclasses import dataclass
 from types import SimpleNamespace
@@ -290,5 +291,44 @@ def odometry_state(t_s: float, position, velocity, yaw_speed: float, imu, mode: 
         path_point=SimpleNamespace(**{n: z(10) for n, _, _ in PATH_POINT}))
 
 
+def encode_sim_truth(time_s: float, qpos: np.ndarray, qvel: np.ndarray, counters) -> bytes:
+    """``idl.SimTruth_`` as CDR (XCDR1, little endian; its float64 members 8-aligned from the body's start): the time,
+    the two sequences (length, padding, values), then its five uint32 counters. Byte for byte what cyclonedds'
+    serialiser gives, at a tenth of its cost."""
+    return (CDR_LE + struct.pack("<dI4x", time_s, len(qpos)) + np.ascontiguousarray(qpos, "<f8").tobytes()
+            + struct.pack("<I4x", len(qvel)) + np.ascontiguousarray(qvel, "<f8").tobytes()
+            + struct.pack("<5I", *counters))
+
+
 def encode_odometry(state: SimpleNamespace) -> bytes:
     return CDR_LE + ODOM_CDR.pack(state).tobytes()
+
+
+class OdometryEncoder:
+    """``encode_odometry(odometry_state(...))`` without building the message: the fields ``odometry_state`` fills
+    written into a zeroed body at their offsets (each a contiguous run of bytes in CDR), a few microseconds instead of
+    about fifty."""
+
+    FIELDS = ("stamp.sec", "stamp.nanosec", "imu_state.quaternion", "imu_state.gyroscope", "imu_state.accelerometer",
+              "imu_state.rpy", "mode", "position", "body_height", "velocity", "yaw_speed")
+
+    def __init__(self) -> None:
+        self._body = bytearray(ODOM_CDR.size)
+        self._at = {}
+        for f in self.FIELDS:
+            dt, idx, _ = ODOM_CDR.fields[f]
+            assert np.array_equal(idx, idx[0] + np.arange(idx.size)), f  # contiguous
+            self._at[f] = (dt, int(idx[0]), int(idx.size))
+
+    def _put(self, field: str, value) -> None:
+        dt, off, n = self._at[field]
+        self._body[off:off + n] = np.asarray(value, dt).tobytes()
+
+    def encode(self, t_s: float, position, velocity, yaw_speed: float, imu, mode: int = 1) -> bytes:
+        sec = int(t_s)
+        for f, v in (("stamp.sec", sec), ("stamp.nanosec", int((t_s - sec) * 1e9)), ("imu_state.quaternion", imu.quaternion),
+                     ("imu_state.gyroscope", imu.gyroscope), ("imu_state.accelerometer", imu.accelerometer),
+                     ("imu_state.rpy", imu.rpy), ("mode", mode), ("position", position), ("body_height", position[2]),
+                     ("velocity", velocity), ("yaw_speed", yaw_speed)):
+            self._put(f, v)
+        return CDR_LE + bytes(self._body)

@@ -26,8 +26,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from cyclonedds.pub import DataWriter
-from cyclonedds.topic import Topic
 
 from control.kinematics import base_velocity_world, base_yaw, build_pin_model
 from control.reach import ReachController
@@ -207,8 +205,9 @@ class SimServer:
         self._state_w = BytesWriter(dp, TOPIC_LOWSTATE, idl.LowState_)
         self._cmd_r = BytesReader(dp, TOPIC_LOWCMD, idl.LowCmd_)
         self._arm_r = BytesReader(dp, TOPIC_ARM_SDK, idl.LowCmd_)
-        self._truth_w = DataWriter(dp, Topic(dp, TOPIC_SIM_TRUTH, idl.SimTruth_))
+        self._truth_w = BytesWriter(dp, TOPIC_SIM_TRUTH, idl.SimTruth_)
         self._odom_w = BytesWriter(dp, TOPIC_ODOM, idl.SportModeState_)
+        self._odom_enc = codec.OdometryEncoder()
         stand = ReachController(build_pin_model(), world.joints, world.model, [], 1.0 / self.cfg.rate_hz)
         self.loco = LocoService(stand, start_xy_yaw, self.cfg.start_fsm, walker)
         self.rpc = RpcServer(dp, LOCO_SERVICE, lambda a, p: self.loco.handle(a, p, self.robot.time_s),
@@ -337,21 +336,20 @@ class SimServer:
         self._state_w.write(codec.encode_lowstate_with_crc(st))
         d = self.robot.data
         if k % max(1, int(round(self.cfg.rate_hz / self.cfg.truth_hz))) == 0:
-            self._truth_w.write(idl.SimTruth_(float(d.time), d.qpos.tolist(), d.qvel.tolist(),
-                                              self.n.lowcmd_ok + self.n.arm_sdk_ok, self.n.dropped,
-                                              self.robot.rejected_cmds, self.n.watchdog_trips,
-                                              self.robot.clamp_steps))
+            self._truth_w.write(codec.encode_sim_truth(float(d.time), d.qpos, d.qvel, (
+                self.n.lowcmd_ok + self.n.arm_sdk_ok, self.n.dropped, self.robot.rejected_cmds, self.n.watchdog_trips,
+                self.robot.clamp_steps)))
         if k % max(1, int(round(self.cfg.rate_hz / self.cfg.odom_hz))) == 0:
-            self._odom_w.write(codec.encode_odometry(self._odometry(st, d.time)))
+            self._odom_w.write(self._odometry(st, d.time))
 
-    def _odometry(self, st: LowState, t: float):
-        """The internal controller's leg odometry, as the robot's odometry service reports it."""
+    def _odometry(self, st: LowState, t: float) -> bytes:
+        """The internal controller's leg odometry, as the robot's odometry service reports it (CDR)."""
         walking = self.loco.walker is not None and self.loco.fsm == FSM_START and self._lowcmd is None
         est = self.loco.walker.estimate if walking else self.loco.stand.estimate
         if est is None:
-            return codec.odometry_state(t, np.zeros(3), np.zeros(3), 0.0, st.imu_state, mode=0)
-        return codec.odometry_state(t, est.q[0:3], base_velocity_world(est.q, est.v), float(st.imu_state.gyroscope[2]),
-                                    st.imu_state, mode=int(self.loco.fsm != FSM_DAMP))
+            return self._odom_enc.encode(t, np.zeros(3), np.zeros(3), 0.0, st.imu_state, mode=0)
+        return self._odom_enc.encode(t, est.q[0:3], base_velocity_world(est.q, est.v), float(st.imu_state.gyroscope[2]),
+                                     st.imu_state, mode=int(self.loco.fsm != FSM_DAMP))
 
     def _serve_rpc(self) -> None:
         """RPC never stops the physics: a request that breaks the handler is counted and logged."""
@@ -383,6 +381,10 @@ class SimServer:
         wall0 = time.perf_counter()
         try:
             while duration_s is None or time.perf_counter() - wall0 < duration_s:
+                # the state goes out first, on the loop's clock as the robot's own state publisher does, whatever the
+                # period's work costs; a command that arrives during a period drives the next one
+                self._publish(k)
+                self.timer.tick()
                 t = self.robot.time_s
                 self._receive(t)
                 self._serve_rpc()
@@ -390,9 +392,7 @@ class SimServer:
                 self.robot.write(cmd)
                 self.robot.step()
                 self._state = self.robot.read()
-                self._publish(k)
                 k += 1
-                self.timer.tick()
                 if not quiet and time.perf_counter() > next_log:
                     next_log += self.cfg.log_every_s
                     s = self.timer.summary()
