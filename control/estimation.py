@@ -295,7 +295,7 @@ class LegOdometry:
         """The base's orientation (wxyz quaternion, unit), angular velocity and specific force (base frame) from the
         IMU, through the calibrated mount."""
         imu = state.imu_state
-        w, x, y, z = (float(c) for c in imu.quaternion)
+        w, x, y, z = np.asarray(imu.quaternion, float).tolist()
         gyro, acc = np.asarray(imu.gyroscope, float), np.asarray(imu.accelerometer, float)
         if not self._mounted:
             quat = np.array([w, x, y, z])
@@ -348,13 +348,13 @@ class LegOdometry:
             bias = self.imu.bias if self.imu is not None else 0.0
             self._v_imu += (R @ (acc - bias) + ImuLegFilter.G) * self.dt
             if self._slew > 0:
-                self._v_imu += np.clip(v_kin - self._v_imu, -self._slew, self._slew)
+                self._v_imu += (v_kin - self._v_imu).clip(-self._slew, self._slew)
             else:
                 self._v_imu += self._alpha_v * (v_kin - self._v_imu)
         return self._v_imu - lever
 
     def update(self, state) -> BaseEstimate:
-        if all(a is None for a in self._anchor.values()):
+        if self._anchor["left"] is None and self._anchor["right"] is None:
             raise RuntimeError("LegOdometry.reset() must be called with the start pose first")
         self._sole_w = {}
         q_m, dq_m = self.joint_state(state)

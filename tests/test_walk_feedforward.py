@@ -94,6 +94,27 @@ def test_vertical_momentum_task_matches_mujoco_angular_momentum():
         VerticalMomentumTask(m, -1.0)
 
 
+def test_walking_ik_joint_limits_are_minks():
+    """The walking IK's joint-limit inequalities (its matrix built once, the bounds per configuration) are exactly
+    mink's ``ConfigurationLimit`` at random configurations, some beyond the limits."""
+    import mink
+
+    from control.ik.walking_ik import PreparedConfiguration, _PreparedConfigurationLimit
+    from control.locomotion.walking import build_ik_model
+
+    m = build_ik_model()
+    ours, ref = _PreparedConfigurationLimit(m), mink.ConfigurationLimit(m)
+    conf = PreparedConfiguration(m)
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        q = m.key("stand").qpos.copy()
+        q[7:] += rng.uniform(-1.5, 1.5, m.nq - 7)
+        conf.update(q)
+        a, b = ours.compute_qp_inequalities(conf, 0.01), ref.compute_qp_inequalities(conf, 0.01)
+        np.testing.assert_array_equal(a.G, b.G)
+        np.testing.assert_array_equal(a.h, b.h)
+
+
 @pytest.mark.parametrize("arms_only", [False, True])
 def test_momentum_task_swings_the_arms_against_the_swing_leg(arms_only):
     """The reference robot swinging a foot forward: with the task the arms and waist carry vertical angular momentum

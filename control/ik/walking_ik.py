@@ -137,17 +137,30 @@ class _PreparedComTask(mink.ComTask):
 
 class _PreparedConfigurationLimit(mink.ConfigurationLimit):
     """``mink.ConfigurationLimit`` whose inequalities (the configuration's alone) are kept per configuration
-    version."""
+    version. Without ball joints (the G1 has none) its matrix is the same every time, [P; -P] of the limited joints:
+    it is built once and only the bounds are computed per version, as mink computes them."""
 
     def __init__(self, model: mujoco.MjModel):
         super().__init__(model)
         self._version, self._constraint = None, None
+        self._G = None
+        if self.projection_matrix is not None and len(self._ball_qposadr) == 0:
+            self._G = np.vstack([self.projection_matrix, -self.projection_matrix])
 
     def compute_qp_inequalities(self, configuration: PreparedConfiguration, dt: float):
         if configuration.version != self._version:
-            self._constraint = super().compute_qp_inequalities(configuration, dt)
+            self._constraint = (super().compute_qp_inequalities(configuration, dt) if self._G is None
+                                else mink.Constraint(G=self._G, h=self._bounds(configuration.q)))
             self._version = configuration.version
         return self._constraint
+
+    def _bounds(self, q: np.ndarray) -> np.ndarray:
+        """mink's h: [gain (q_max - q), gain (q - q_min)] of the limited joints, on the tangent space."""
+        nv = self.model.nv
+        delta_q_max, delta_q_min = np.empty(nv), np.empty(nv)
+        mujoco.mj_differentiatePos(m=self.model, qvel=delta_q_max, dt=1.0, qpos1=q, qpos2=self.upper)
+        mujoco.mj_differentiatePos(m=self.model, qvel=delta_q_min, dt=1.0, qpos1=self.lower, qpos2=q)
+        return np.hstack([self.gain * delta_q_max[self.indices], self.gain * delta_q_min[self.indices]])
 
 
 def _yaw_so3(yaw: float) -> mink.SO3:

@@ -87,6 +87,7 @@ class DcmTracker:
 
     def __init__(self, cfg: DcmConfig, dt_s: float):
         self.cfg, self.dt = cfg, dt_s
+        self._a_e = 1.0 - np.exp(-2 * np.pi * cfg.error_filter_hz * dt_s)  # the error filter's gain
         self.reset()
 
     def reset(self) -> None:
@@ -104,5 +105,4 @@ class DcmTracker:
         self.e_xi = dcm_error(xi_meas, xi_ref, turn)
         self.turn = turn
         self.off_ref, self.off_meas = off_ref, off_meas
-        a_e = 1.0 - np.exp(-2 * np.pi * self.cfg.error_filter_hz * self.dt)
-        self.e_xi_filt += a_e * (self.e_xi - self.e_xi_filt)
+        self.e_xi_filt += self._a_e * (self.e_xi - self.e_xi_filt)

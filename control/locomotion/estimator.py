@@ -53,6 +53,7 @@ class WalkingEstimator:
         self.mass = float(pin.computeTotalMass(pin_model))
         self.sole = {s: pin_model.getFrameId(SOLE_FRAMES[s]) for s in ("left", "right")}
         self._yaw: dict[str, float] = {}  # the soles' yaws of the last update
+        self._a_vel = 1.0 - np.exp(-2 * np.pi * cfg.com_vel_filter_hz * dt_s)  # the CoM velocity filter's gain
 
     def reset(self, state: LowState, start_xy_yaw) -> tuple[BaseEstimate, np.ndarray, dict]:
         """(estimate, CoM (3,) [m], the soles' poses (x, y, yaw) on the floor) at the start pose."""
@@ -77,8 +78,7 @@ class WalkingEstimator:
         pin.updateFramePlacements(m, d)
         self._yaw = {}
         c_meas = d.com[0].copy()
-        a = 1.0 - np.exp(-2 * np.pi * self.cfg.com_vel_filter_hz * self.dt)
-        self.v_filt += a * (d.vcom[0] - self.v_filt)
+        self.v_filt += self._a_vel * (d.vcom[0] - self.v_filt)
         return est, c_meas, self.v_filt.copy()
 
     def sole_pose(self, side: str) -> tuple[np.ndarray, float]:

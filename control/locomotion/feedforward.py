@@ -55,6 +55,7 @@ class FeedForwardConfig:
 class ContactFeedForward:
     def __init__(self, cop: CopConfig, ff: FeedForwardConfig, gait: G.GaitParams, estimator, table, dt_s: float):
         self.cop_cfg, self.cfg, self.gait, self.est, self.table, self.dt = cop, ff, gait, estimator, table, dt_s
+        self._a_acc = 1.0 - np.exp(-2 * np.pi * ff.acc_filter_hz * dt_s)  # the acceleration filter's gain
 
     def reset(self) -> None:
         self.v_prev = np.zeros(C.NUM_MOTORS)
@@ -81,8 +82,7 @@ class ContactFeedForward:
         if v_ref_new:  # the reference velocity's change over its period, held until the next solve
             self.acc = (v_ref[self.table.mj_qvel] - self.v_prev) / (v_ref_new * self.dt)
             self.v_prev = v_ref[self.table.mj_qvel].copy()
-        a = 1.0 - np.exp(-2 * np.pi * self.cfg.acc_filter_hz * self.dt)
-        self.acc_filt += a * (self.acc - self.acc_filt)
+        self.acc_filt += self._a_acc * (self.acc - self.acc_filt)
         ddq = None
         if self.cfg.swing_id and swing_side is not None:
             ddq = np.zeros(C.NUM_MOTORS)
@@ -100,7 +100,7 @@ class ContactFeedForward:
         R = G.rot(yaw)
         rel = R.T @ (np.asarray(p) - center)
         half = self.cop_cfg.half_m
-        rel = np.clip(rel, -half, half)
+        rel = rel.clip(-half, half)
         cut = self.cop_cfg.corner_cut * (1.0 - self.gait.fast_share(command))  # faded out at speed
         if cut > 0:
             u = np.abs(rel) / half
