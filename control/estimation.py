@@ -373,8 +373,9 @@ class LegOdometry:
             anchor = self._anchor[side]
             if anchor is None:
                 continue
-            r = d.oMf[f].rotation @ self.contact_point[side]
-            points[side] = d.oMf[f].translation + r
+            M = d.oMf[f]
+            r = M.rotation @ self.contact_point[side]
+            points[side] = M.translation + r
             p_base += anchor - points[side]
             vf = pin.getFrameVelocity(m, d, f, pin.LOCAL_WORLD_ALIGNED)
             v_base_world -= vf.linear + (cross3(vf.angular, r) if self.velocity_at_contact else 0.0)
