@@ -334,6 +334,7 @@ class SimServer:
     def _publish(self, k: int) -> None:
         st = self._state
         self._state_w.write(codec.encode_lowstate_with_crc(st))
+        self.timer.tick()  # the loop's period: that of rt/lowstate
         d = self.robot.data
         if k % max(1, int(round(self.cfg.rate_hz / self.cfg.truth_hz))) == 0:
             self._truth_w.write(codec.encode_sim_truth(float(d.time), d.qpos, d.qvel, (
@@ -384,7 +385,6 @@ class SimServer:
                 # the state goes out first, on the loop's clock as the robot's own state publisher does, whatever the
                 # period's work costs; a command that arrives during a period drives the next one
                 self._publish(k)
-                self.timer.tick()
                 t = self.robot.time_s
                 self._receive(t)
                 self._serve_rpc()
