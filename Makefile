@@ -30,6 +30,7 @@ $(STAMP): pyproject.toml constraints.txt $(DDS_HOME)/.linked
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -c constraints.txt -e '.[planner,ray,rerun,dev]'
+	$(BIN)/python -c "import control.kalman"  # compiles the estimator's filter steps once (numba keeps them cached)
 	@touch $(STAMP)
 
 install: $(STAMP)

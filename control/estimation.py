@@ -19,7 +19,7 @@ from models.g1.joint_table import JointTable
 
 from . import kalman
 from .kinematics import SOLE_FRAMES, joints_to_pin
-from .numeric import cross3
+from .numeric import cross3, index_or_slice
 
 
 @dataclass
@@ -229,7 +229,8 @@ class LegOdometry:
         self.table = table
         self._sole_ids = {s: model.getFrameId(SOLE_FRAMES[s]) for s in ("left", "right")}
         self._anchor: dict[str, np.ndarray | None] = {"left": None, "right": None}
-        self._slots = table.motor
+        self._slots = index_or_slice(table.motor)
+        self._pin_v = index_or_slice(table.pin_v)
         self.floor_z = 0.0
         self._last: BaseEstimate | None = None
         self.velocity_at_contact = velocity_at_contact
@@ -362,7 +363,7 @@ class LegOdometry:
         q = joints_to_pin(self.table, q_m, np.zeros(3), quat)
         v = np.zeros(35)
         v[3:6] = gyro
-        v[self.table.pin_v] = dq_m
+        v[self._pin_v] = dq_m
         m, d = self.model, self.data
         pin.forwardKinematics(m, d, q, v)
         pin.updateFramePlacements(m, d)

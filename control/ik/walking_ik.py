@@ -277,6 +277,7 @@ def _solve_daqp(problem: qpsolvers.Problem) -> np.ndarray:
         raise ValueError("walking IK: the QP has equalities or bounds; only inequalities are passed to DAQP")
     G = np.zeros((0, problem.q.size)) if problem.G is None else problem.G
     h = np.zeros(0) if problem.h is None else problem.h
+    # fresh lower bounds and senses every call, as qpsolvers passes them (DAQP takes them as writable buffers)
     x, _, exitflag, _ = daqp.solve(problem.P, problem.q, G, h, np.full(h.size, -1e30), np.zeros(h.size, c_int))
     if exitflag <= 0:
         raise mink.NoSolutionFound("daqp")

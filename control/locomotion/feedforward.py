@@ -13,7 +13,7 @@ from models.config import ConfigError, Fraction, NonNegative, Positive
 from models.g1 import constants as C
 
 from ..balance import GRAVITY, contact_torques
-from ..numeric import clamp
+from ..numeric import clamp, index_or_slice
 from . import gait as G
 
 SOLE_HALF_X_M = 0.5 * (C.SOLE_X_RANGE_M[1] - C.SOLE_X_RANGE_M[0])  # the sole's support patch, half its length
@@ -56,6 +56,7 @@ class ContactFeedForward:
     def __init__(self, cop: CopConfig, ff: FeedForwardConfig, gait: G.GaitParams, estimator, table, dt_s: float):
         self.cop_cfg, self.cfg, self.gait, self.est, self.table, self.dt = cop, ff, gait, estimator, table, dt_s
         self._a_acc = 1.0 - np.exp(-2 * np.pi * ff.acc_filter_hz * dt_s)  # the acceleration filter's gain
+        self._qvel_ix, self._pin_v = index_or_slice(table.mj_qvel), index_or_slice(table.pin_v)
 
     def reset(self) -> None:
         self.v_prev = np.zeros(C.NUM_MOTORS)
@@ -80,8 +81,8 @@ class ContactFeedForward:
         else:
             contacts = self.split(cop, force, command)
         if v_ref_new:  # the reference velocity's change over its period, held until the next solve
-            self.acc = (v_ref[self.table.mj_qvel] - self.v_prev) / (v_ref_new * self.dt)
-            self.v_prev = v_ref[self.table.mj_qvel].copy()
+            self.acc = (v_ref[self._qvel_ix] - self.v_prev) / (v_ref_new * self.dt)
+            self.v_prev = v_ref[self._qvel_ix].copy()
         self.acc_filt += self._a_acc * (self.acc - self.acc_filt)
         ddq = None
         if self.cfg.swing_id and swing_side is not None:
@@ -92,7 +93,7 @@ class ContactFeedForward:
             ddq = np.zeros(C.NUM_MOTORS) if ddq is None else ddq
             upper = slice(len(C.LEG_JOINTS), C.NUM_MOTORS)  # waist and arms
             ddq[upper] = self.acc_filt[upper]
-        return contact_torques(self.est.m, self.est.d, est.q, est.v, self.table.pin_v, contacts, ddq)
+        return contact_torques(self.est.m, self.est.d, est.q, est.v, self._pin_v, contacts, ddq)
 
     def clip_to_sole(self, p, side, command) -> np.ndarray:
         """``p`` (2,) clipped into the sole's support patch, off its corners by ``corner_cut``."""

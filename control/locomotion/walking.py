@@ -33,6 +33,7 @@ from models.g1.messages import MOTOR_MODE_ENABLED, LowCmd, LowState
 
 from ..ik.walking_ik import WalkingIK, WalkingIkConfig
 from ..kinematics import pin_to_mj_qpos
+from ..numeric import index_or_slice
 from . import gait as G
 from .dcm import DcmConfig, DcmTracker
 from .dcm_plan import ComPlanConfig, ComPlanner
@@ -158,6 +159,8 @@ class WalkingController:
         self.kp, self.kd = kp, kd
         self.cmd = LowCmd(mode_pr=C.MODE_PR_PITCH_ROLL, mode_machine=C.MODE_MACHINE_G1_29DOF)
         self.cmd.motor_cmd.mode[table.motor] = MOTOR_MODE_ENABLED
+        self._qpos_ix, self._qvel_ix = index_or_slice(table.mj_qpos), index_or_slice(table.mj_qvel)
+        self._motor_ix = index_or_slice(table.motor)
         self.command = np.zeros(3)
         self.diagnostics: WalkingDiagnostics | None = None
 
@@ -279,10 +282,10 @@ class WalkingController:
         q_ref, v_ref, v_ref_new = self._reference(ph, sched.t_in, c_ref, cd_ref, cdd_ref, soles, swing_side)
         cop = self.feedforward.cop(zmp_ref, self.dcm)
         tau = self.feedforward.torques(ph, cop, cdd_ref, v_ref, est, swing_side, self.command, v_ref_new)
-        q_des = q_ref[self.table.mj_qpos].copy()
-        dq_des = v_ref[self.table.mj_qvel].copy()
+        q_des = q_ref[self._qpos_ix].copy()
+        dq_des = v_ref[self._qvel_ix].copy()
         self.torso.apply(ph, cop, self.ik.pelvis_rotation(), est, swing_side, tau, q_des)
-        mc, sl = self.cmd.motor_cmd, self.table.motor
+        mc, sl = self.cmd.motor_cmd, self._motor_ix
         mc.q[sl] = q_des
         mc.dq[sl] = dq_des
         mc.tau[sl] = tau
