@@ -56,7 +56,8 @@ class ContactFeedForward:
     def __init__(self, cop: CopConfig, ff: FeedForwardConfig, gait: G.GaitParams, estimator, table, dt_s: float):
         self.cop_cfg, self.cfg, self.gait, self.est, self.table, self.dt = cop, ff, gait, estimator, table, dt_s
         self._a_acc = 1.0 - np.exp(-2 * np.pi * ff.acc_filter_hz * dt_s)  # the acceleration filter's gain
-        self._qvel_ix, self._pin_v = index_or_slice(table.mj_qvel), index_or_slice(table.pin_v)
+        if table is not None:  # None: the CoP law alone (cop, clip_to_sole, split), as its tests use it
+            self._qvel_ix, self._pin_v = index_or_slice(table.mj_qvel), index_or_slice(table.pin_v)
 
     def reset(self) -> None:
         self.v_prev = np.zeros(C.NUM_MOTORS)
