@@ -79,7 +79,7 @@ class ImuLegFilter:
         self._sl = {"left": slice(6, 9), "right": slice(9, 12)}
         self._F = np.eye(15)  # the prediction's transition matrix, its blocks set every predict
         self._Q: dict[tuple, np.ndarray] = {}  # (dt, contacts) -> the process noise's diagonal, built once each
-        self._meas: dict[tuple, tuple] = {}  # the sides in contact -> (H, diag(noise)), built once each
+        self._meas: dict[tuple, tuple] = {}  # the sides in contact -> their measurement's arrays, built once each
 
     def reset(self, p_imu: np.ndarray, contacts: dict[str, np.ndarray]) -> None:
         """Start at rest at ``p_imu`` with the given soles anchored at their world contact points."""
@@ -136,8 +136,7 @@ class ImuLegFilter:
 
     def _measurement(self, sides: tuple) -> tuple:
         """(H, diag(noise), the measurement vector to fill, each contact's three rows, each contact's first state row)
-        for the contact points of
-        ``sides``: each point relative to the IMU, and its height."""
+        for the contact points of ``sides``: each point relative to the IMU, and its height."""
         if sides not in self._meas:
             c = self.cfg
             H = np.zeros((4 * len(sides), 15))

@@ -49,7 +49,7 @@ class WalkingIkConfig:
     # weak pulls (posture, leg posture, torso yaw) correct a share of their error per solve that goes with their
     # cost squared: their costs are scaled by sqrt(period_ticks) so that they pull as fast per second
     period_ticks: Annotated[int, Range(lo=1, hi=10)] = 3
-    solver: Literal["daqp"] = "daqp"  # the QP solver mink calls; the one installed and tested
+    solver: Literal["daqp"] = "daqp"  # the QP solver (DAQP, called with the arrays qpsolvers would pass it)
 
 
 class VerticalMomentumTask(mink.Task):
