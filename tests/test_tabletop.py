@@ -17,10 +17,10 @@ from g1_stack.perception.tabletop import TableTop, depth_points, measure_tableto
 from models.g1 import constants as C
 
 
-def _view(seed: int, size: int = 128, shift_x: float = 0.0):
+def _view(seed: int, size: int = 128, shift_x: float = 0.0, n_distractors=(0, 0)):
     """The stand keyframe's head-camera depth of a table scene (the robot ``shift_x`` toward the
     table), and the true camera pose."""
-    scene = generate_scene("table", TableParams(n_distractors=(0, 0)), seed)
+    scene = generate_scene("table", TableParams(n_distractors=n_distractors), seed)
     world = build_world(scene)
     m = world.model
     d = mujoco.MjData(m)
@@ -172,3 +172,69 @@ def test_navigation_goal_measured_by_depth_matches_the_tasks_goal_point(seed):
     assert p is not None and np.linalg.norm(p - goal) < 0.08
     assert table_approach_point(pts, hint + 2.0 * u, start, GOAL_STANDOFF_M) is None, \
         "a hint with no table beyond it is not refined"
+
+
+@pytest.mark.parametrize("seed", [0, 2])
+def test_every_object_on_a_cluttered_top_is_measured_and_in_the_collision_model(seed):
+    """A table with 4-6 objects: the depth measurement around the target finds each of the others once (their
+    centres within 1 cm at the median, 3 cm at most: one cut by the image's border is seen in part), and the reach's
+    collision model built from it holds the target and all of them."""
+    from g1_stack.perception.scene_model import perceived_scene
+
+    scene, depth, T, K = _view(seed, n_distractors=(3, 5))
+    objs = scene.of_kind("object")
+    assert len(objs) >= 4, "the scene is cluttered"
+    tgt = scene.item(scene.target)
+    m = measure_tabletop(depth_points(noisy_depth(depth, 0.003, 0.02, np.random.default_rng(seed)), T, K),
+                         np.array(tgt.pos) + np.array([0.03, -0.02, 0.05]), 0.0)
+    assert np.linalg.norm(m.object_center[:2] - np.array(tgt.pos[:2])) < 0.012
+    others = [o for o in objs if o.name != scene.target]
+    assert len(m.others) == len(others)
+    errs = [min(np.linalg.norm(c[:2] - np.array(o.pos[:2])) for c, _ in m.others) for o in others]
+    assert np.median(errs) < 0.01 and max(errs) < 0.03, errs
+    sc = perceived_scene(m.surface_point(1.0, 0.0, 0.075), T[:3, 3, None][:2, 0], 0.0, m)
+    model = sc.of_kind("object")
+    assert len(model) == len(objs)
+    for o in objs:
+        assert min(np.linalg.norm(np.array(it.pos[:2]) - np.array(o.pos[:2])) for it in model) < 0.03, o.name
+    for it in model:
+        assert it.pos[2] - it.half_height_m() == pytest.approx(m.top_z_m), "each standing on the measured top"
+
+
+def test_one_object_on_the_top_has_no_others():
+    scene, depth, T, K = _view(3)
+    m = measure_tabletop(depth_points(noisy_depth(depth, 0.003, 0.02, np.random.default_rng(3)), T, K),
+                         np.array(scene.item(scene.target).pos), 0.0)
+    assert m.has_object and m.others == []
+
+
+def test_objects_on_top_splits_touching_clusters_only_when_apart():
+    """Synthetic points: two 4 cm blobs 3 cm apart are two objects; 1 cm apart (the grid's reach) they are one;
+    points beyond the top's outline are nobody's."""
+    from g1_stack.perception.tabletop import objects_on_top
+
+    rng = np.random.default_rng(0)
+    top_pts = np.column_stack([rng.uniform(0.3, 0.9, 4000), rng.uniform(-0.5, 0.5, 4000), np.full(4000, 0.65)])
+
+    def blob(x, y, n=200):
+        return np.column_stack([rng.uniform(x - 0.02, x + 0.02, n), rng.uniform(y - 0.02, y + 0.02, n),
+                                rng.uniform(0.67, 0.75, n)])
+
+    apart = objects_on_top(np.vstack([blob(0.5, 0.0), blob(0.5, 0.07)]), top_pts, 0.65, 0.0)
+    assert len(apart) == 2
+    assert sorted(round(float(c[1]), 2) for c, _ in apart) == [0.0, 0.07]
+    assert all(h == pytest.approx(0.02, abs=0.003) for _, h in apart)
+    assert len(objects_on_top(np.vstack([blob(0.5, 0.0), blob(0.5, 0.05)]), top_pts, 0.65, 0.0)) == 1
+    assert objects_on_top(blob(1.2, 0.0), top_pts, 0.65, 0.0) == [], "beyond the table: a wall, not an object"
+
+
+def test_object_reached_names_the_object_whose_pregrasp_pose_the_palm_is_at():
+    from g1_stack.sim.truth import object_reached
+
+    scene = generate_scene("table", TableParams(n_distractors=(2, 2)), 4)
+    objs = scene.of_kind("object")
+    assert len(objs) == 3
+    for o in objs:
+        p = scene_pregrasp_target(scene, "right", object_name=o.name).p_world
+        assert object_reached(scene, p, "right") == (o.name, 0.0)
+        assert object_reached(scene, p + np.array([0.0, 0.0, 0.02]), "right") == (o.name, pytest.approx(0.02))

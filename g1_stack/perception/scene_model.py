@@ -1,5 +1,5 @@
-"""The reach's collision model from what the robot saw: the table and the object as its pre-grasp looks (and the
-depth stream) measured them, in the robot's own odometry frame, where its estimate and the target live (after
+"""The reach's collision model from what the robot saw: the table and the objects on it as its pre-grasp looks (and
+the depth stream) measured them, in the robot's own odometry frame, where its estimate and the target live (after
 walking, that frame has drifted from the world by centimetres; a model from the true geometry would sit off by as
 much)."""
 
@@ -28,7 +28,8 @@ def perceived_scene(p_surface: np.ndarray, viewer_xy: np.ndarray, heading_yaw: f
     """A table and the object as the pre-grasp looks see them, facing ``heading_yaw``.
 
     With a depth measurement (``measured``): the top at its measured height and near edge, the
-    object a cylinder at its measured centre, half-width and height. From the planner's approach
+    object a cylinder at its measured centre, half-width and height, and so every other object seen on the top
+    (``TableTop.others``: ``obj1``, ``obj2``, ...). From the planner's approach
     point alone: the top ``TABLE_TOP_BELOW_POINT_M`` under it, its front edge
     ``TABLE_EDGE_BEHIND_POINT_M`` nearer (the labels' bounds: the highest top, the nearest edge), and a
     cylinder of radius ``OBJECT_RADIUS_M`` just beyond the point along the palm's approach (the
@@ -51,4 +52,8 @@ def perceived_scene(p_surface: np.ndarray, viewer_xy: np.ndarray, heading_yaw: f
     sc.items.append(make_table("table0", centre, float(heading_yaw), depth, width, top, (0.5, 0.5, 0.5, 1.0)))
     sc.items.append(SceneItem("obj0", "object", (float(c[0]), float(c[1]), top + hh), 0.0,
                               [SceneGeom("cylinder", (radius, hh))]))
+    for k, (oc, oh) in enumerate(measured.others if measured is not None else [], start=1):
+        ohh = max(float(oc[2]) - top, 0.01)  # the other objects seen on the top, as cylinders the same way
+        sc.items.append(SceneItem(f"obj{k}", "object", (float(oc[0]), float(oc[1]), top + ohh), 0.0,
+                                  [SceneGeom("cylinder", (max(float(oh), 0.01), ohh))]))
     return sc

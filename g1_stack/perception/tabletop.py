@@ -21,7 +21,7 @@ is the robot's reach heading.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -31,6 +31,7 @@ from planner.geometry import lift
 
 MIN_TOP_POINTS = 30
 MIN_OBJECT_POINTS = 8
+OBJECT_GRID_M = 0.01  # the cell of the above-top occupancy grid the objects are separated on
 
 
 @dataclass
@@ -48,6 +49,9 @@ class TableTop:
     # False: the top runs off the image's bottom where the object is: the near edge is out of view,
     # nearer than ``edge_fwd_m`` (then only a bound)
     edge_visible: bool = True
+    # the other objects seen on the top (distractors), each (centre (3,), half-width across the heading) by the
+    # target's rule; the reach's collision model holds them beside the target
+    others: list[tuple[np.ndarray, float]] = field(default_factory=list)
 
     @property
     def has_object(self) -> bool:
@@ -178,29 +182,76 @@ def measure_tabletop(points: np.ndarray, p_hint: np.ndarray, heading_yaw: float,
         obj = points[above & (np.linalg.norm(points[:, :2] - seed_pt[:2], axis=1) < object_radius_m)]
         if len(obj) < MIN_OBJECT_POINTS:
             return out
+    out.object_center, out.object_half_width_m = _object_geometry(obj, top, fwd, left)
+    out.n_object = len(obj)
+    # the target's own cluster: the one whose footprint holds the target's centre
+    out.others = [(c, h) for c, h in objects_on_top(points[above], whole, top, heading_yaw)
+                  if np.linalg.norm(c[:2] - out.object_center[:2]) > h + 0.01]
+    return out
+
+
+def _object_geometry(obj: np.ndarray, top: float, fwd: np.ndarray, left: np.ndarray) -> tuple[np.ndarray, float]:
+    """(centre (3,), half-width) of one object's points above a top at ``top``: across the heading their 2nd..98th
+    percentiles are its sides; its centre lies one half-width behind its front-most point; its centre height
+    half-way between the top and its highest point."""
     lat = obj[:, :2] @ left
     lo, hi = np.percentile(lat, [2, 98])
     half = 0.5 * float(hi - lo)
     front = float(np.percentile(obj[:, :2] @ fwd, 2))
     c_fwd, c_lat = front + half, 0.5 * float(lo + hi)
     c_z = 0.5 * (top + float(np.percentile(obj[:, 2], 98)))
-    out.object_center = np.array([*(c_fwd * fwd + c_lat * left), c_z])
-    out.object_half_width_m, out.n_object = half, len(obj)
-    return out
+    return np.array([*(c_fwd * fwd + c_lat * left), c_z]), half
+
+
+def objects_on_top(above: np.ndarray, top_pts: np.ndarray, top: float, heading_yaw: float,
+                   over_top_m: float = 0.12) -> list[tuple[np.ndarray, float]]:
+    """Every object standing on a table top: the points ``above`` the top (8 mm-30 cm over it) within
+    ``over_top_m`` of a point of the top in view (``top_pts``: nothing beyond the table's outline), split into
+    objects by the connected cells of their ``OBJECT_GRID_M`` occupancy grid (grown by a cell, 8-connected: objects
+    closer than about two cells merge), each with at least ``MIN_OBJECT_POINTS`` points; each object's (centre, half-width) by the
+    target's rule (``_object_geometry``), nearest the robot first."""
+    import cv2
+    from scipy.spatial import cKDTree
+
+    if len(above) < MIN_OBJECT_POINTS or len(top_pts) == 0:
+        return []
+    above = above[cKDTree(top_pts[:, :2]).query(above[:, :2])[0] < over_top_m]
+    if len(above) < MIN_OBJECT_POINTS:
+        return []
+    fwd, left = rot(heading_yaw).T
+    uv = np.floor(np.stack([above[:, :2] @ fwd, above[:, :2] @ left], axis=1) / OBJECT_GRID_M).astype(int)
+    uv -= uv.min(axis=0)
+    grid = np.zeros(uv.max(axis=0) + 1, np.uint8)
+    grid[uv[:, 0], uv[:, 1]] = 1
+    # grown by a cell first: dropped pixels and the points' spacing leave holes in one object's cells
+    n, labels = cv2.connectedComponents(cv2.dilate(grid, np.ones((3, 3), np.uint8)), connectivity=8)
+    lab = labels[uv[:, 0], uv[:, 1]]
+    found = []
+    for k in range(1, n):
+        obj = above[lab == k]
+        if len(obj) >= MIN_OBJECT_POINTS:
+            found.append(_object_geometry(obj, top, fwd, left))
+    return sorted(found, key=lambda ch: float(ch[0][:2] @ fwd))
 
 
 def median_tabletop(ms: list[TableTop]) -> TableTop | None:
-    """Element-wise median of several looks' measurements of the object (None when none saw it)."""
+    """Element-wise median of several looks' measurements of the object (None when none saw it), with every other
+    object any of them saw."""
     ms = [m for m in ms if m.has_object]
     if not ms:
         return None
     normals = [m.normal_yaw_rad for m in ms if m.normal_yaw_rad is not None]
+    others: list[tuple[np.ndarray, float]] = []  # every other object any look saw, once (a look can miss one)
+    for m in ms:
+        for c, h in m.others:
+            if all(np.linalg.norm(c[:2] - c2[:2]) > max(h, h2) for c2, h2 in others):
+                others.append((c, h))
     return TableTop(float(np.median([m.top_z_m for m in ms])), float(np.median([m.edge_fwd_m for m in ms])),
                     np.median(np.array([m.object_center for m in ms]), axis=0),
                     float(np.median([m.object_half_width_m for m in ms])),
                     int(np.median([m.n_top for m in ms])), int(np.median([m.n_object for m in ms])),
                     np.median(np.array([m.top_centroid_xy for m in ms]), axis=0),
-                    float(np.median(normals)) if normals else None, all(m.edge_visible for m in ms))
+                    float(np.median(normals)) if normals else None, all(m.edge_visible for m in ms), others)
 
 
 def refine_with_depth(p_surface: np.ndarray, depth: np.ndarray, T_world_cam: np.ndarray, K: np.ndarray,

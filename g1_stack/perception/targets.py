@@ -30,6 +30,7 @@ class VisionInfo:
     # the reach's collision model as measured: the table top's height [m] and the object's centre (3,) [m]
     collision_top_z_m: float | None = None
     collision_object_world: list | None = None
+    collision_others_world: list | None = None  # the other objects seen on the top, each [x, y, z] (their centres)
 
 
 def camera_pose(plan_model: mujoco.MjModel, table, q_est: np.ndarray, data: mujoco.MjData | None = None) -> np.ndarray:

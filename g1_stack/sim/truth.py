@@ -18,14 +18,25 @@ from .world import World
 
 
 def scene_pregrasp_target(scene: Scene, hand: str = "auto", standoff_m: float = STANDOFF_M,
-                          palm_above_table_m: float = PALM_ABOVE_TABLE_M, robot_xy_yaw=None) -> PreGraspTarget:
-    """The pre-grasp pose of the scene's target object from its true pose, for a robot at ``robot_xy_yaw`` (default:
-    the scene's start pose), above the highest table top."""
-    obj = scene.item(scene.target)
+                          palm_above_table_m: float = PALM_ABOVE_TABLE_M, robot_xy_yaw=None,
+                          object_name: str | None = None) -> PreGraspTarget:
+    """The pre-grasp pose of the scene's target object (or of ``object_name``) from its true pose, for a robot at
+    ``robot_xy_yaw`` (default: the scene's start pose), above the highest table top."""
+    obj = scene.item(scene.target if object_name is None else object_name)
     tables = scene.of_kind("table")
     top = max(t.top_z_m for t in tables) if tables else None
     return pregrasp_pose(obj.pos, obj.half_extent_xy_m(), scene.robot_start_xy_yaw if robot_xy_yaw is None
                          else robot_xy_yaw, hand, standoff_m, top, palm_above_table_m)
+
+
+def object_reached(scene: Scene, palm_world: np.ndarray, hand: str, standoff_m: float = STANDOFF_M,
+                   palm_above_table_m: float = PALM_ABOVE_TABLE_M, robot_xy_yaw=None) -> tuple[str, float]:
+    """The object whose pre-grasp pose (with ``hand``) the palm at ``palm_world`` is nearest, and that distance [m]:
+    which object of a cluttered table a reach went to."""
+    best = min(((o.name, float(np.linalg.norm(np.asarray(palm_world, float) - scene_pregrasp_target(
+        scene, hand, standoff_m, palm_above_table_m, robot_xy_yaw, o.name).p_world))) for o in scene.of_kind("object")),
+        key=lambda nd: nd[1])
+    return best[0], round(best[1], 5)
 
 
 def yaw_of(qpos: np.ndarray) -> float:

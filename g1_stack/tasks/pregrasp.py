@@ -22,7 +22,7 @@ from models.g1.pregrasp import pose_from_surface_point, side_of
 from ..perception.scene_model import perceived_scene
 from ..robot.factory import RobotOptions
 from ..scenario import PregraspScenario
-from ..sim.truth import scene_pregrasp_target
+from ..sim.truth import object_reached, scene_pregrasp_target
 from ..sim.world import build_world
 from .episode import Episode
 from .phases import Reach
@@ -55,6 +55,8 @@ class StandingReach(Reach):
             self.perceived = perceived_scene(*seen)
             self.vision_info.collision_top_z_m = float(self.perceived.item("table0").top_z_m)
             self.vision_info.collision_object_world = [float(x) for x in self.perceived.item("obj0").pos]
+            self.vision_info.collision_others_world = [[float(x) for x in it.pos] for it in
+                                                       self.perceived.of_kind("object")[1:]]
 
 
 def _look(planner, camera, ep: Episode, ctrl, scn):
@@ -118,6 +120,17 @@ def _metrics(ep: Episode, reach: StandingReach) -> dict:
                and ep.contacts.collisions == 0 and not ep.contacts.fell)
     data = ep.truth_data()
     obj = ep.scene.item(ep.scene.target)
+    clutter = {}
+    if len(ep.scene.of_kind("object")) > 1 and data is not None:  # which object the palm went to, what it touched
+        pg = scn.pregrasp
+        reached, d = object_reached(ep.scene, ep.truth.palm(target.hand)[0], target.hand, pg.standoff_m,
+                                    pg.palm_above_table_m)
+        names = {o.name for o in ep.scene.of_kind("object")}
+        touched = sorted({g.split("/")[0] for e in ep.contacts.events if e.kind == "object"
+                          for g in (e.geom_a, e.geom_b) if g.split("/")[0] in names})
+        clutter = {"target_correct": reached == ep.scene.target, "object_reached": reached,
+                   "object_reached_error_m": d, "objects": len(ep.scene.of_kind("object")),
+                   "objects_touched": touched}
     return {
         **ep.common_metrics(), **reach.ik_metrics(),
         "success": bool(success), "status": ep.status,
@@ -137,4 +150,5 @@ def _metrics(ep: Episode, reach: StandingReach) -> dict:
         "target_error_m": round(float(np.linalg.norm(target.p_world - truth.p_world)), 5),
         "vision": reach.vision_info.__dict__ if reach.vision_info is not None else None,
         "target_object": {"name": ep.scene.target, "shape": obj.geoms[0].shape, "pos_world_m": list(obj.pos)},
+        **clutter,
     }

@@ -145,6 +145,8 @@ def _metrics(ep: Episode, walker, navigator, approach: Approach, reach: ReachFro
         "depth_refine": approach.refine, "looks_refined": approach.n_refined,
         "table_top_error_m": None if st is None or st.table_top is None else
         round(st.table_top.top_z_m - table.top_z_m, 4),
+        # the other objects the looks saw on the top (the reach's collision model holds them beside the target)
+        "collision_others": None if st is None or st.table_top is None else len(st.table_top.others),
         **{f"approach_{k}": n(k) for k in ("corrections", "searches", "backoffs", "diverged", "tracks")},
         "approach_track_rejects": n("track_rejects"),
         "object_estimate_error_m": None if st is None or st.p_obj is None else
