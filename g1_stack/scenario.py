@@ -114,11 +114,22 @@ class PregraspConfig:
     refine: Literal["none", "depth"] = "none"
     depth: DepthCameraConfig = field(default_factory=DepthCameraConfig)
     heuristic_point_m: tuple[float, float, float] = (0.35, 0.0, 0.72)  # (ahead, left, height) from the base
+    # vision: how the target is named. image: the object the head camera sees (a table with one object); reference:
+    # the object shown once in a reference image (rendered at the start from another viewpoint, or the PNG at
+    # reference_png), its attention matched by the planner (``attention_from_reference``)
+    by: Literal["image", "reference"] = "image"
+    reference_png: str | None = None
+    reference_distance_m: Span = (0.7, 1.1)  # the rendered reference's viewpoint, from the object [m]
 
     def validate(self, path: str) -> None:
         if self.target == "heuristic" and self.refine != "depth":
             raise ConfigError(f"{path}.refine: target heuristic needs refine: depth (the fixed point is only where "
                               "the depth stream looks)")
+        if self.by == "reference" and self.target != "vision":
+            raise ConfigError(f"{path}.by: reference names the target for the planner; it needs target: vision "
+                              f"(got {self.target!r})")
+        if self.reference_png is not None and self.by != "reference":
+            raise ConfigError(f"{path}.reference_png: only read with by: reference")
 
 
 @dataclass

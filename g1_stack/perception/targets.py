@@ -48,9 +48,11 @@ def camera_pose(plan_model: mujoco.MjModel, table, q_est: np.ndarray, data: mujo
 
 
 def vision_pregrasp_target(planner, rgb: np.ndarray, T_world_cam: np.ndarray, K: np.ndarray, heading_yaw: float,
-                           standoff_m: float, seed: int = 0, looks: int = 1) -> tuple[PreGraspTarget, VisionInfo]:
+                           standoff_m: float, seed: int = 0, looks: int = 1,
+                           attention: np.ndarray | None = None) -> tuple[PreGraspTarget, VisionInfo]:
     """The palm target from ``looks`` pre-grasp plans of one image (each its own diffusion
-    samples): the median of their lifted approach points, backed off by the stand-off."""
+    samples): the median of their lifted approach points, backed off by the stand-off. ``attention`` (64, 64): the
+    object to plan for (e.g. matched from a reference image) in place of the planner's own attention."""
     import time
 
     from planner.geometry import lift
@@ -58,7 +60,7 @@ def vision_pregrasp_target(planner, rgb: np.ndarray, T_world_cam: np.ndarray, K:
     t0 = time.perf_counter()
     points, scores = [], []
     for i in range(max(1, looks)):
-        plan = planner.plan(rgb, "pregrasp", seed=seed * 100 + i if looks > 1 else seed)
+        plan = planner.plan(rgb, "pregrasp", attention=attention, seed=seed * 100 + i if looks > 1 else seed)
         points.append(lift(plan.waypoints_px[-1:], plan.depths_m[-1:], T_world_cam, K)[0])
         scores.append(float(plan.score))
     ms = (time.perf_counter() - t0) * 1e3 / max(1, looks)

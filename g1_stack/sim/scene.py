@@ -15,7 +15,7 @@ import cv2
 import mujoco
 import numpy as np
 
-from models.config import ConfigError, IntSpan, Span
+from models.config import ConfigError, Fraction, IntSpan, NonNegative, Span
 
 from .appearance import Appearance, add_material, sample_appearance
 
@@ -128,6 +128,11 @@ class TableParams:
     object_depth_m: Span = (0.06, 0.12)  # from the table's front edge
     object_lateral_m: Span = (0.10, 0.22)  # |y| of the target
     n_distractors: IntSpan = (0, 2)
+    # clutter: the chance that a distractor stands where the target may (its depth and lateral ranges, on either
+    # side: within reach) and that it has the target's colour; the least gap between objects' footprints [m]
+    distractor_in_reach: Fraction = 0.0
+    distractor_same_colour: Fraction = 0.0
+    object_gap_m: NonNegative = 0.14
     walls: bool = False  # a room around the robot and the table (1.5 m margin behind and beside)
     robot_lateral_m: Span = (0.0, 0.0)  # start offset across the table's axis
     robot_yaw_rad: Span = (0.0, 0.0)  # start heading away from facing the table
@@ -240,14 +245,21 @@ def _table_scene(p: TableParams, rng: np.random.Generator, seed: int) -> Scene:
             if k == 0:
                 x = dist + _u(rng, p.object_depth_m)
                 y = side * _u(rng, p.object_lateral_m)
+            elif p.distractor_in_reach > 0 and rng.uniform() < p.distractor_in_reach:  # where a target could be
+                x = dist + _u(rng, p.object_depth_m)
+                y = (1.0 if rng.uniform() < 0.5 else -1.0) * _u(rng, p.object_lateral_m)
             else:  # distractors: elsewhere on the table, clear of the target and its approach side
                 x = dist + rng.uniform(0.08, depth - 0.08)
                 y = rng.uniform(-width / 2 + 0.08, width / 2 - 0.08)
-            if all(np.hypot(x - px, y - py) > pr + r + 0.14 for px, py, pr in placed):
+            if all(np.hypot(x - px, y - py) > pr + r + p.object_gap_m for px, py, pr in placed):
                 break
         else:
             continue
         cname, rgba = _color(rng)
+        if k == 0:
+            target_colour = cname, rgba
+        elif p.distractor_same_colour > 0 and rng.uniform() < p.distractor_same_colour:
+            cname, rgba = target_colour
         yaw = float(rng.uniform(-np.pi, np.pi)) if shape == "box" else 0.0  # the target: axis-aligned, faces the palm
         if k == 0 or shape in ("mug", "bottle"):
             yaw = 0.0  # a mug's handle away from the robot

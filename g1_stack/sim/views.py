@@ -16,12 +16,12 @@ from .world import build_world
 class SceneRenderer:
     """One compiled scene with the head camera; views are set by moving the robot."""
 
-    def __init__(self, scene):
+    def __init__(self, scene, size_px: int = C.HEAD_CAMERA_SIZE_PX):
         self.scene = scene
         self.world = build_world(scene, static_objects=True)
         self.model = self.world.model
         self.data = mujoco.MjData(self.model)
-        self.cam = HeadCamera(self.model, appearance=scene.appearance, seed=scene.seed)
+        self.cam = HeadCamera(self.model, size_px, size_px, appearance=scene.appearance, seed=scene.seed)
         self.key = self.model.key_qpos[self.model.key("stand").id].copy()
         self.cam_id = self.model.camera(C.HEAD_CAMERA).id
 
@@ -50,17 +50,19 @@ class SceneRenderer:
         self.cam.close()
 
 
-def reference_crop(r: SceneRenderer, item, rng, size: int = 32) -> np.ndarray | None:
-    """The target seen once from another viewpoint, cropped around it (what a user would show)."""
+def reference_crop(r: SceneRenderer, item, rng, size: int = 32, distance_m=(1.2, 2.0),
+                   min_pixels: int = 20) -> np.ndarray | None:
+    """The target seen once from another viewpoint ``distance_m`` away (drawn), cropped around it (what a user would
+    show); None when 10 viewpoints show fewer than ``min_pixels`` of it."""
     ids = r.world.item_geoms[item.name]
     for _ in range(10):
         a = rng.uniform(-np.pi, np.pi)
-        dist = rng.uniform(1.2, 2.0)
+        dist = rng.uniform(*distance_m)
         x, y = item.pos[0] + dist * np.cos(a), item.pos[1] + dist * np.sin(a)
         r.set_view(x, y, a + np.pi, rng)
         rgb, _, seg = r.render()
         mask = np.isin(seg, ids)
-        if mask.sum() < 20:
+        if mask.sum() < min_pixels:
             continue
         return square_crop(rgb, mask, size)
     return None

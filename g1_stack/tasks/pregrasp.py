@@ -32,9 +32,10 @@ from .plots import plot_reach, run_title
 class StandingReach(Reach):
     """The reach from where the robot stands at the start."""
 
-    def __init__(self, scn, planner=None, camera=None):
+    def __init__(self, scn, planner=None, camera=None, reference: np.ndarray | None = None):
         super().__init__(scn)
         self.planner, self.camera = planner, camera  # vision: the planner and the head camera
+        self.reference = reference  # pregrasp.by reference: the picture of the target (RGB uint8)
         self.vision_info = None
         self.perceived = None  # vision: the table and object as the look measured them (``perceived_scene``)
 
@@ -51,7 +52,8 @@ class StandingReach(Reach):
 
     def look(self, ep, t):
         if self.scn.pregrasp.target in ("vision", "heuristic"):
-            self.target, self.vision_info, seen = _look(self.planner, self.camera, ep, self.ctrl, self.scn)
+            self.target, self.vision_info, seen = _look(self.planner, self.camera, ep, self.ctrl, self.scn,
+                                                        self.reference)
             self.perceived = perceived_scene(*seen)
             self.vision_info.collision_top_z_m = float(self.perceived.item("table0").top_z_m)
             self.vision_info.collision_object_world = [float(x) for x in self.perceived.item("obj0").pos]
@@ -59,9 +61,10 @@ class StandingReach(Reach):
                                                        self.perceived.of_kind("object")[1:]]
 
 
-def _look(planner, camera, ep: Episode, ctrl, scn):
-    """Render the head camera, plan, lift with the estimated camera pose: (the commanded target, the look's record,
-    ``perceived_scene``'s arguments for the collision model)."""
+def _look(planner, camera, ep: Episode, ctrl, scn, reference: np.ndarray | None = None):
+    """Render the head camera, plan (for the object of ``reference`` where given: the attention matched from it), lift
+    with the estimated camera pose: (the commanded target, the look's record, ``perceived_scene``'s arguments for
+    the collision model)."""
     from ..perception.tabletop import refine_with_depth
     from ..perception.targets import VisionInfo, camera_pose, vision_pregrasp_target
 
@@ -72,8 +75,9 @@ def _look(planner, camera, ep: Episode, ctrl, scn):
     yaw = base_yaw(q)
     if planner is not None:
         rgb = camera.rgb(data)  # the robot's camera image (the simulator renders what the sensor sees)
+        attention = None if reference is None else planner.attention_from_reference(rgb, reference)
         target, info = vision_pregrasp_target(planner, rgb, T, camera.intrinsics.K, yaw, pg.standoff_m, ep.seed,
-                                              pg.looks)
+                                              pg.looks, attention)
     else:  # the planner-free baseline: a fixed point ahead of the robot, for the depth stream to measure around
         a, b, h = pg.heuristic_point_m
         hint = np.array([q[0] + a * np.cos(yaw) - b * np.sin(yaw), q[1] + a * np.sin(yaw) + b * np.cos(yaw), h])
@@ -103,7 +107,8 @@ def run_pregrasp(scn: PregraspScenario, seed: int, out_dir: Path | None = None, 
             from planner.policy import DiffusionPlanner
             planner = DiffusionPlanner(threads=1)  # beside the controller, one thread
             camera = ep.camera()
-        reach = StandingReach(scn, planner, camera)
+        reference = target_reference(scn, ep.scene, seed, out_dir) if scn.pregrasp.by == "reference" else None
+        reach = StandingReach(scn, planner, camera, reference)
         ep.run([reach], scn.reach.max_duration_s)
         m = _metrics(ep, reach)
         ep.write(m, trace_npy=np.array(reach.trace))
@@ -111,6 +116,34 @@ def run_pregrasp(scn: PregraspScenario, seed: int, out_dir: Path | None = None, 
             plot_reach(np.array(reach.trace), reach.target, Path(out_dir) / "reach.png", scn.success.pos_tol_m,
                        run_title(m))
     return m
+
+
+def target_reference(scn: PregraspScenario, scene, seed: int, out_dir: Path | None = None) -> np.ndarray:
+    """``pregrasp.by: reference``: the picture that names the target, RGB uint8: the PNG at ``pregrasp.reference_png``,
+    or the target object rendered once from another viewpoint ``pregrasp.reference_distance_m`` away and cropped
+    around it, as a user would show it (written to ``out_dir/reference.png``)."""
+    import cv2
+
+    from ..sim.views import SceneRenderer, reference_crop
+
+    pg = scn.pregrasp
+    if pg.reference_png is not None:
+        bgr = cv2.imread(str(pg.reference_png), cv2.IMREAD_COLOR)
+        if bgr is None:
+            raise ValueError(f"pregrasp.reference_png: {pg.reference_png!r} is not a readable image")
+        return np.ascontiguousarray(bgr[..., ::-1])
+    r = SceneRenderer(scene, size_px=256)  # the object a few cm wide: a finer render than the planner's 64 px
+    try:
+        ref = reference_crop(r, scene.item(scene.target), np.random.default_rng([seed, 81]), size=64,
+                             distance_m=pg.reference_distance_m, min_pixels=60)
+    finally:
+        r.close()
+    if ref is None:
+        raise ValueError(f"pregrasp.by reference: no viewpoint {pg.reference_distance_m} m from the target shows it "
+                         f"(seed {seed})")
+    if out_dir is not None:
+        cv2.imwrite(str(Path(out_dir) / "reference.png"), ref[..., ::-1])
+    return ref
 
 
 def _metrics(ep: Episode, reach: StandingReach) -> dict:
