@@ -145,6 +145,10 @@ class ReachPhaseConfig:
     # commanded target, at most this many times (a robot whose own controller moves the pelvis under the reach)
     max_corrections: Annotated[int, Range(lo=0, zero="no corrections")] = 0
     correction_tol_m: Positive = 0.005
+    # a plan whose final pose tilts the torso more than this from upright is not executed: the robot stands and the
+    # phase ends "target_unreachable" (folded over a table for an object out of reach, the standing balance does
+    # not hold it: docs/planner.md, pregrasp_clutter)
+    max_torso_tilt_rad: Annotated[float, Range(lo=0.0, zero="no limit")] = 0.6
 
     def validate(self, path: str) -> None:
         if self.max_duration_s <= self.stand_before_s:

@@ -87,6 +87,31 @@ def test_unreachable_target_is_reported_with_closest_feasible_pose(flat_world):
         assert js.q_min_rad - 1e-6 <= res.qpos[a] <= js.q_max_rad + 1e-6
     p0, _, _ = _palm(m, d.qpos, "right")
     assert np.linalg.norm(p - p_t) < np.linalg.norm(p0 - p_t) - 0.1
+    # the final pose's torso tilt and CoM margin as MuJoCo's own kinematics give them: leaning for it, inside support
+    _, _, dk = _palm(m, res.qpos, "right")
+    torso = m.body("torso_link").id
+    assert res.torso_tilt_rad == pytest.approx(np.arccos(dk.xmat[torso].reshape(3, 3)[2, 2]), abs=1e-9)
+    assert res.torso_tilt_rad > 0.3
+    assert res.com_margin_m >= IkConfig().support_margin_m - 1e-9
+
+
+def test_a_reach_plan_that_folds_the_torso_over_is_not_executed():
+    """reach.max_torso_tilt_rad: a solved plan tilting the torso past it is not started and the phase ends
+    target_unreachable; under it, it starts."""
+    from types import SimpleNamespace
+
+    from g1_stack.scenario import load_scenario
+    from g1_stack.tasks.pregrasp import StandingReach
+
+    scn = load_scenario("scenarios/pregrasp_table.yaml")
+    for tilt, started in ((0.7, False), (0.5, True)):
+        phase = StandingReach(scn)
+        calls = []
+        phase.ctrl = SimpleNamespace(start_path=lambda plan, t: calls.append(t), settled=lambda *a: False)
+        phase.t0, phase.target = 0.0, SimpleNamespace(hand="right")
+        phase._execute((SimpleNamespace(torso_tilt_rad=tilt), None, None), 1.0)
+        assert bool(calls) is started
+        assert (phase.after_tick(None, 1.0) == "target_unreachable") is not started
 
 
 def test_pregrasp_path_keeps_clear_of_table_and_objects(plan_world, table_scene):

@@ -85,6 +85,10 @@ class IkResult:
     solve_time_s: float = 0.0
     per_iter_ms: float = 0.0
     notes: list[str] = field(default_factory=list)
+    # the final pose's CoM, horizontally, inside the support polygon as the IK bounds it [m] (>= support_margin_m),
+    # and its torso's tilt from upright [rad]
+    com_margin_m: float = float("nan")
+    torso_tilt_rad: float = float("nan")
 
 
 def rotation_error_rad(R_a: np.ndarray, R_b: np.ndarray) -> float:
@@ -194,9 +198,11 @@ class PreGraspIK:
         if reason == "com_outside_support":
             notes.append("the CoM would leave the support polygon: stopped at the last balanced pose")
         T = conf.get_transform_frame_to_world(self.palm_site, "site")
+        torso_z = conf.get_transform_frame_to_world("torso_link", "body").rotation().as_matrix()[:, 2]
         return IkResult(reachable, reason, conf.q.copy(), np.array(path), cfg.dt_s,
                         T.translation().copy(), T.rotation().as_matrix().copy(), pe, oe, com, iters, dt,
-                        1e3 * dt / max(iters, 1), notes)
+                        1e3 * dt / max(iters, 1), notes, self._com_margin(conf, com),
+                        float(np.arccos(np.clip(torso_z[2], -1.0, 1.0))))
 
     def _run(self, p_t, R_t, limits, path, max_iters, pos_tol, ori_tol) -> tuple[str, int]:
         """Iterate the QP toward one palm target; append iterates to ``path``."""
@@ -254,6 +260,13 @@ class PreGraspIK:
                 return False
         ys = [(R.T @ (com - p))[1] for p, R in self._soles(conf)]
         return min(ys) <= C.SOLE_Y_HALF_M - m and max(ys) >= -(C.SOLE_Y_HALF_M - m)
+
+    def _com_margin(self, conf, com) -> float:
+        """The largest margin ``_com_in_support`` would still pass the CoM with [m] (negative: outside)."""
+        locals_ = [R.T @ (com - p) for p, R in self._soles(conf)]
+        x = min(min(lc[0] - C.SOLE_X_RANGE_M[0], C.SOLE_X_RANGE_M[1] - lc[0]) for lc in locals_)
+        ys = [lc[1] for lc in locals_]
+        return float(min(x, C.SOLE_Y_HALF_M - min(ys), max(ys) + C.SOLE_Y_HALF_M))
 
 
 def _yaw_of(R: np.ndarray) -> float:

@@ -146,6 +146,9 @@ def target_reference(scn: PregraspScenario, scene, seed: int, out_dir: Path | No
     return ref
 
 
+TARGET_AT_M = 0.10
+
+
 def _metrics(ep: Episode, reach: StandingReach) -> dict:
     scn, target, truth = ep.scn, reach.target, reach.truth_target
     pos_err, ori_err = reach.errors(ep)
@@ -161,7 +164,9 @@ def _metrics(ep: Episode, reach: StandingReach) -> dict:
         names = {o.name for o in ep.scene.of_kind("object")}
         touched = sorted({g.split("/")[0] for e in ep.contacts.events if e.kind == "object"
                           for g in (e.geom_a, e.geom_b) if g.split("/")[0] in names})
-        clutter = {"target_correct": reached == ep.scene.target, "object_reached": reached,
+        # at the named object: its pre-grasp pose the nearest to the palm, and within TARGET_AT_M of it (a palm that
+        # never left the robot's side is at no object)
+        clutter = {"target_correct": reached == ep.scene.target and d <= TARGET_AT_M, "object_reached": reached,
                    "object_reached_error_m": d, "objects": len(ep.scene.of_kind("object")),
                    "objects_touched": touched}
     return {

@@ -38,6 +38,7 @@ class Reach(Phase):
         self._looked = False
         self._pool = self._planning = None
         self.corrections = 0
+        self.refused: str | None = None  # why a solved plan was not executed (``reach.max_torso_tilt_rad``)
 
     # -- what a reach differs in -----------------------------------------------------------------------------
 
@@ -84,14 +85,22 @@ class Reach(Phase):
                 ep.mark("commanded target", tg.p_world, (1.0, 0.55, 0.0, 0.8), 0.015)  # orange: the controller's
             if ep.sim_clock:  # simulated time waits for the planner: plan in line, deterministic
                 self._set_collision_model(ep)
-                self.ik = self.ctrl.plan_reach(tg.p_world, tg.R_world, tg.hand, t)
+                self._execute(self.ctrl.solve_reach(tg.p_world, tg.R_world, tg.hand), t)
             elif self._planning is None:  # the model is built in the planning thread too (a compile: ~0.4 s)
                 self._planning = self._pool.submit(self._solve, ep, tg)
             elif self._planning.done():
-                plan = self._planning.result()
-                self.ctrl.start_path(plan, t)
-                self.ik = plan[0]
+                self._execute(self._planning.result(), t)
         return self.ctrl.step(state, t)
+
+    def _execute(self, plan, t) -> None:
+        """Start a solved plan, unless its final pose folds the torso past ``reach.max_torso_tilt_rad``: then the
+        robot keeps standing and the phase ends ``target_unreachable``."""
+        self.ik = plan[0]
+        limit = self.cfg.max_torso_tilt_rad
+        if limit > 0 and plan[0].torso_tilt_rad > limit:
+            self.refused = f"the plan tilts the torso {plan[0].torso_tilt_rad:.2f} rad (reach.max_torso_tilt_rad {limit})"
+            return
+        self.ctrl.start_path(plan, t)
 
     def _set_collision_model(self, ep) -> None:
         if not self._collision_set:
@@ -113,6 +122,8 @@ class Reach(Phase):
         self.trace.append((t, *palm[0], *bal.cop_world, *bal.dcm_world))
 
     def after_tick(self, ep, t):
+        if self.refused is not None:
+            return "target_unreachable"
         if self.ik is not None and self.ctrl.settled(t, self.target.hand, self.cfg.settle_speed_m_s,
                                                      self.cfg.settle_hold_s):
             off = float(np.linalg.norm(self.ctrl.palm_estimate(self.target.hand)[0] - self.target.p_world))
@@ -151,5 +162,7 @@ class Reach(Phase):
                 "ik_iterations": ik.iterations if ik else 0,
                 "ik_ms_per_iter": round(ik.per_iter_ms, 4) if ik else None,
                 "ik_pos_error_m": round(ik.pos_error_m, 5) if ik else None,
+                "ik_com_margin_m": round(ik.com_margin_m, 4) if ik else None,
+                "ik_torso_tilt_rad": round(ik.torso_tilt_rad, 4) if ik else None, "reach_refused": self.refused,
                 "settled": self.settle_time is not None, "ik_corrections": self.corrections,
                 "settle_time_s": None if self.settle_time is None else round(self.settle_time, 3)}
