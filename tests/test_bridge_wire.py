@@ -141,28 +141,33 @@ def test_truncated_longer_or_big_endian_bytes_are_rejected():
         codec.decode_lowcmd(b"\x00\x00" + data[2:])
 
 
+def _odometry_reference(t, pos, vel, wz, imu, mode=1):
+    """The same odometry message built through the IDL classes (cyclonedds serialises it)."""
+    sec = int(t)
+    f = [float(x) for x in np.float32(pos)]
+    return idl.SportModeState_(
+        idl.TimeSpec_(sec, int((t - sec) * 1e9)), 0,
+        idl.GoIMUState_(*([float(x) for x in getattr(imu, k)] for k in ("quaternion", "gyroscope", "accelerometer",
+                                                                          "rpy")), 0),
+        mode, 0.0, 0, 0.0, f, f[2], [float(x) for x in np.float32(vel)], wz, [0.0] * 4, [0] * 4, [0.0] * 12,
+        [0.0] * 12, [idl.PathPoint_(0, 0, 0, 0, 0, 0, 0) for _ in range(10)])
+
+
 def test_odometry_cdr_matches_cyclonedds():
     rng = np.random.default_rng(3)
     st = LowState()
     st.imu_state.quaternion[:] = rng.normal(size=4)
     st.imu_state.rpy[:] = rng.normal(size=3)
     pos, vel = rng.normal(size=3), rng.normal(size=3)
-    ns = codec.odometry_state(12.25, pos, vel, 0.3, st.imu_state)
-    f = [float(x) for x in np.float32(pos)]
-    ref = idl.SportModeState_(
-        idl.TimeSpec_(12, 250000000), 0,
-        idl.GoIMUState_([float(x) for x in st.imu_state.quaternion], [0.0] * 3, [0.0] * 3,
-                        [float(x) for x in st.imu_state.rpy], 0),
-        1, 0.0, 0, 0.0, f, f[2], [float(x) for x in np.float32(vel)], 0.3, [0.0] * 4, [0] * 4, [0.0] * 12,
-        [0.0] * 12, [idl.PathPoint_(0, 0, 0, 0, 0, 0, 0) for _ in range(10)])
-    assert codec.encode_odometry(ns) == ref.serialize()
-    back = idl.SportModeState_.deserialize(codec.encode_odometry(ns))
+    data = codec.OdometryEncoder().encode(12.25, pos, vel, 0.3, st.imu_state)
+    assert data == _odometry_reference(12.25, pos, vel, 0.3, st.imu_state).serialize()
+    back = idl.SportModeState_.deserialize(data)
     np.testing.assert_allclose(back.position, np.float32(pos))
 
 
-def test_odometry_encoder_writes_what_the_full_pack_writes():
-    """The sim server's odometry encoder (the fields it fills, into a zeroed body) against the full pack of the same
-    message, twice in a row with different values (nothing of the first message stays)."""
+def test_odometry_encoder_writes_the_whole_message_each_time():
+    """The sim server's odometry encoder (the fields it fills, into a zeroed body) against cyclonedds' serialiser of
+    the same message, twice in a row with different values (nothing of the first message stays)."""
     rng = np.random.default_rng(8)
     enc = codec.OdometryEncoder()
     for t, mode in ((3.75, 1), (1234.002, 0)):
@@ -170,8 +175,8 @@ def test_odometry_encoder_writes_what_the_full_pack_writes():
         for f in ("quaternion", "gyroscope", "accelerometer", "rpy"):
             getattr(st.imu_state, f)[:] = rng.normal(size=getattr(st.imu_state, f).size)
         pos, vel, wz = rng.normal(size=3), rng.normal(size=3), float(rng.normal())
-        full = codec.encode_odometry(codec.odometry_state(t, pos, vel, wz, st.imu_state, mode=mode))
-        assert enc.encode(t, pos, vel, wz, st.imu_state, mode=mode) == full
+        ref = _odometry_reference(t, pos, vel, float(np.float32(wz)), st.imu_state, mode)
+        assert enc.encode(t, pos, vel, wz, st.imu_state, mode=mode) == ref.serialize()
 
 
 def test_sim_truth_cdr_matches_cyclonedds():

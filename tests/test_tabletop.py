@@ -192,7 +192,7 @@ def test_every_object_on_a_cluttered_top_is_measured_and_in_the_collision_model(
     assert len(m.others) == len(others)
     errs = [min(np.linalg.norm(c[:2] - np.array(o.pos[:2])) for c, _ in m.others) for o in others]
     assert np.median(errs) < 0.01 and max(errs) < 0.03, errs
-    sc = perceived_scene(m.surface_point(1.0, 0.0, 0.075), T[:3, 3, None][:2, 0], 0.0, m)
+    sc = perceived_scene(m.surface_point(1.0, 0.0, 0.075), T[:2, 3], 0.0, m)
     model = sc.of_kind("object")
     assert len(model) == len(objs)
     for o in objs:

@@ -251,18 +251,11 @@ class PreGraspIK:
         return 0.5 * (c[0] + c[1])
 
     def _com_in_support(self, conf, com) -> bool:
-        m = self.cfg.support_margin_m
-        for p, R in self._soles(conf):
-            local = R.T @ (com - p)
-            if C.SOLE_X_RANGE_M[0] + m <= local[0] <= C.SOLE_X_RANGE_M[1] - m:
-                pass
-            else:
-                return False
-        ys = [(R.T @ (com - p))[1] for p, R in self._soles(conf)]
-        return min(ys) <= C.SOLE_Y_HALF_M - m and max(ys) >= -(C.SOLE_Y_HALF_M - m)
+        return self._com_margin(conf, com) >= self.cfg.support_margin_m
 
     def _com_margin(self, conf, com) -> float:
-        """The largest margin ``_com_in_support`` would still pass the CoM with [m] (negative: outside)."""
+        """How far inside the support the CoM is [m] (negative: outside): along each sole within its length, and
+        across between the soles' outer edges."""
         locals_ = [R.T @ (com - p) for p, R in self._soles(conf)]
         x = min(min(lc[0] - C.SOLE_X_RANGE_M[0], C.SOLE_X_RANGE_M[1] - lc[0]) for lc in locals_)
         ys = [lc[1] for lc in locals_]

@@ -19,7 +19,6 @@ from __future__ import annotations
 import struct
 import zlib
 from dataclasses import dataclass
-from types import SimpleNamespace
 
 import numpy as np
 
@@ -277,20 +276,6 @@ def decode_lowstate_checked(data: bytes) -> tuple[LowState, bool]:
     return st, st.crc == STATE_WIRE.crc_of_body(body)
 
 
-def odometry_state(t_s: float, position, velocity, yaw_speed: float, imu, mode: int = 1) -> SimpleNamespace:
-    """A SportModeState_ as nested namespaces of arrays (unused fields zero), for ``encode_odometry``."""
-    sec = int(t_s)
-    z = np.zeros
-    return SimpleNamespace(
-        stamp=SimpleNamespace(sec=sec, nanosec=int((t_s - sec) * 1e9)), error_code=0,
-        imu_state=SimpleNamespace(quaternion=imu.quaternion, gyroscope=imu.gyroscope,
-                                  accelerometer=imu.accelerometer, rpy=imu.rpy, temperature=0),
-        mode=mode, progress=0.0, gait_type=0, foot_raise_height=0.0, position=np.asarray(position, np.float32),
-        body_height=float(position[2]), velocity=np.asarray(velocity, np.float32), yaw_speed=float(yaw_speed),
-        range_obstacle=z(4), foot_force=z(4), foot_position_body=z(12), foot_speed_body=z(12),
-        path_point=SimpleNamespace(**{n: z(10) for n, _, _ in PATH_POINT}))
-
-
 def encode_sim_truth(time_s: float, qpos: np.ndarray, qvel: np.ndarray, counters) -> bytes:
     """``idl.SimTruth_`` as CDR (XCDR1, little endian; its float64 members 8-aligned from the body's start): the time,
     the two sequences (length, padding, values), then its five uint32 counters. Byte for byte what cyclonedds'
@@ -300,14 +285,10 @@ def encode_sim_truth(time_s: float, qpos: np.ndarray, qvel: np.ndarray, counters
             + struct.pack("<5I", *counters))
 
 
-def encode_odometry(state: SimpleNamespace) -> bytes:
-    return CDR_LE + ODOM_CDR.pack(state).tobytes()
-
-
 class OdometryEncoder:
-    """``encode_odometry(odometry_state(...))`` without building the message: the fields ``odometry_state`` fills
-    written into a zeroed body at their offsets (each a contiguous run of bytes in CDR), a few microseconds instead of
-    about fifty."""
+    """``SportModeState_`` (the robot's odometry topic) as CDR: the fields the sim server fills (stamp, IMU, mode,
+    position, body height, velocity, yaw speed; the rest zero) written into a zeroed body at their offsets (each a
+    contiguous run of bytes in CDR), a few microseconds where building and packing the message takes about fifty."""
 
     FIELDS = ("stamp.sec", "stamp.nanosec", "imu_state.quaternion", "imu_state.gyroscope", "imu_state.accelerometer",
               "imu_state.rpy", "mode", "position", "body_height", "velocity", "yaw_speed")
